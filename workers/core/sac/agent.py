@@ -1,0 +1,211 @@
+"""Soft Actor-Critic for S stacked seeds: networks, optimisers and one gradient update.
+
+The update reads top to bottom as in Haarnoja et al. (2018, "SAC: Algorithms and
+Applications"), with Stable-Baselines3's order of operations: temperature, critics, actor,
+target critics. Batched seeds are independent problems: each loss is a *sum over seeds* of the
+per-seed mean, so every seed receives exactly the gradient it would receive alone, and Adam
+acts element-wise.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+from torch import Tensor
+
+from workers.core.sac.buffer import ReplayBatch
+from workers.core.sac.config import SACConfig
+from workers.core.sac.distributions import squashed_gaussian
+from workers.core.sac.networks import (
+    MLPParams,
+    init_member,
+    mlp_forward,
+    mlp_forward_numpy,
+    numpy_views,
+    stack_members,
+)
+from workers.core.sac.optim import FusedAdam
+from workers.core.sac.randomness import UpdateDraws
+
+
+class UpdateStats(NamedTuple):
+    """Losses of one update, per seed, as tensors (no ``.item()`` in the hot loop)."""
+
+    critic_loss: Tensor
+    actor_loss: Tensor
+    alpha: Tensor
+
+
+def polyak_update(online: Sequence[Tensor], target: Sequence[Tensor], tau: float) -> None:
+    """``target ← (1 - τ) target + τ online``, in place, in one fused call."""
+    with torch.no_grad():
+        torch._foreach_lerp_(list(target), list(online), tau)
+
+
+def soft_bellman_target(
+    rewards: Tensor,
+    terminated: Tensor,
+    next_q: Tensor,
+    next_log_prob: Tensor,
+    alpha: Tensor,
+    gamma: float,
+) -> Tensor:
+    """``y = r + γ (1 - terminated) (min_j Q̄_j(s', a') - α log π(a'|s'))``.
+
+    Only *termination* stops the bootstrap: a truncated episode (time limit) still
+    bootstraps from ``s'``, since the state itself was not terminal.
+
+    Args:
+        rewards, terminated, next_q, next_log_prob: ``(S, B)``.
+        alpha: Temperatures, ``(S,)``.
+        gamma: Discount factor.
+    """
+    soft_value = next_q - alpha.unsqueeze(-1) * next_log_prob
+    return rewards + gamma * (1.0 - terminated) * soft_value
+
+
+def critic_values(params: Sequence[Tensor], obs: Tensor, actions: Tensor) -> Tensor:
+    """Both critics of every seed: ``(S, B, ·) -> (S, 2, B)``.
+
+    Critic parameters are stacked as ``2S`` members, seed-major (seed i's twins at 2i, 2i+1).
+    """
+    x = torch.cat([obs, actions], dim=-1)
+    n_seeds, batch, width = x.shape
+    x = x.unsqueeze(1).expand(n_seeds, 2, batch, width).reshape(2 * n_seeds, batch, width)
+    return mlp_forward(params, x).view(n_seeds, 2, batch)
+
+
+class SACAgent:
+    """Actor, twin critics, target critics and temperature of S seeds, stacked.
+
+    Args:
+        obs_dim: Observation size.
+        act_dim: Action size (actions live in [-1, 1]; the trainer rescales them).
+        seeds: One seed per stacked agent; seed i's networks come from ``torch.Generator``
+            seeded with it (actor first, then its two critics).
+        config: Hyperparameters.
+    """
+
+    def __init__(
+        self, obs_dim: int, act_dim: int, seeds: Sequence[int], config: SACConfig
+    ) -> None:
+        self.obs_dim, self.act_dim, self.config = obs_dim, act_dim, config
+        self.n_seeds = len(seeds)
+        hidden = list(config.hidden_sizes)
+        actor_members: list[MLPParams] = []
+        critic_members: list[MLPParams] = []
+        for seed in seeds:
+            generator = torch.Generator()
+            generator.manual_seed(seed)
+            actor_members.append(init_member([obs_dim, *hidden, 2 * act_dim], generator))
+            for _ in range(2):
+                critic_members.append(init_member([obs_dim + act_dim, *hidden, 1], generator))
+        self.actor = stack_members(actor_members)
+        self.critic = stack_members(critic_members)
+        self.critic_target = [p.detach().clone() for p in self.critic]
+        # Aliases of the critics' storage without autograd: the actor loss differentiates
+        # through the critics with respect to actions only.
+        self._critic_fixed = [p.detach() for p in self.critic]
+        self.log_alpha = torch.full((self.n_seeds,), float(np.log(config.init_alpha)))
+        self.log_alpha.requires_grad_(False)
+        self.target_entropy = (
+            -float(act_dim) if config.target_entropy is None else config.target_entropy
+        )
+        self.actor_optimizer = FusedAdam(self.actor, config.actor_lr)
+        self.critic_optimizer = FusedAdam(self.critic, config.critic_lr)
+        self.alpha_optimizer = FusedAdam([self.log_alpha], config.alpha_lr)
+        self._actor_numpy = numpy_views(self.actor)
+
+    # ----------------------------------------------------------------------------- policy
+    def _policy_head(self, obs: Tensor) -> tuple[Tensor, Tensor]:
+        out = mlp_forward(self.actor, obs)
+        mean, log_std = out.split(self.act_dim, dim=-1)
+        return mean, log_std.clamp(self.config.log_std_min, self.config.log_std_max)
+
+    def act(
+        self, obs: NDArray[np.float32], noise: NDArray[np.float64] | None = None
+    ) -> NDArray[np.float32]:
+        """Actions in [-1, 1] for observations ``(S, n, obs_dim)``, computed in numpy.
+
+        Args:
+            obs: One row of observations per seed.
+            noise: Standard normal ``(S, n, act_dim)`` to sample ``tanh(μ + σ ε)``; ``None``
+                gives the deterministic action ``tanh(μ)`` (evaluation).
+        """
+        out = mlp_forward_numpy(self._actor_numpy, obs)
+        mean = out[..., : self.act_dim]
+        if noise is None:
+            return np.tanh(mean)
+        log_std = np.clip(out[..., self.act_dim :], self.config.log_std_min,
+                          self.config.log_std_max)
+        return np.tanh(mean + np.exp(log_std) * noise).astype(np.float32)
+
+    # ----------------------------------------------------------------------------- update
+    def update(self, batch: ReplayBatch, draws: UpdateDraws) -> UpdateStats:
+        """One SAC gradient step for every seed on its own batch."""
+        config = self.config
+        alpha = self.log_alpha.detach().exp()  # this step's α, fixed before its own update
+
+        # Reparameterised policy sample at s; its graph is reused by the actor loss below.
+        mean, log_std = self._policy_head(batch.obs)
+        pi = squashed_gaussian(mean, log_std, draws.noise[:, 0], draws.half_noise_sq[:, 0])
+
+        # Temperature: J(α) = E[-log α · (log π(a|s) + H̄)] (Haarnoja et al. 2018b, Eq. 18,
+        # in log α as SB3); its gradient is a batch mean, written directly.
+        alpha_grad = -(pi.log_prob.detach() + self.target_entropy).mean(dim=-1)
+        self.alpha_optimizer.step([alpha_grad])
+
+        # Critics: regress both Q_j(s, a) on the soft Bellman target (Eq. 5 of the paper).
+        with torch.no_grad():
+            next_mean, next_log_std = self._policy_head(batch.next_obs)
+            nxt = squashed_gaussian(
+                next_mean, next_log_std, draws.noise[:, 1], draws.half_noise_sq[:, 1]
+            )
+            next_q = critic_values(self.critic_target, batch.next_obs, nxt.action).amin(dim=1)
+            target = soft_bellman_target(
+                batch.rewards, batch.terminated, next_q, nxt.log_prob, alpha, config.gamma
+            )
+        q = critic_values(self.critic, batch.obs, batch.actions)
+        # Σ_seeds ½ Σ_j MSE(Q_j, y): SB3's critic loss, per seed.
+        critic_loss = 0.5 * (q - target.unsqueeze(1)).square().mean(dim=-1).sum(dim=1)
+        self.critic_optimizer.step(torch.autograd.grad(critic_loss.sum(), self.critic))
+
+        # Actor: minimise E[α log π(a|s) - min_j Q_j(s, a)] through the updated critics.
+        q_pi = critic_values(self._critic_fixed, batch.obs, pi.action).amin(dim=1)
+        actor_loss = (alpha.unsqueeze(-1) * pi.log_prob - q_pi).mean(dim=-1)
+        self.actor_optimizer.step(torch.autograd.grad(actor_loss.sum(), self.actor))
+
+        polyak_update(self.critic, self.critic_target, config.tau)
+        return UpdateStats(critic_loss.detach(), actor_loss.detach(), alpha)
+
+    # ----------------------------------------------------------------------------- state
+    def state_dict(self) -> dict[str, Any]:
+        """Everything the agent learned: networks, target networks, α and optimiser states."""
+        return {
+            "actor": [p.detach().clone() for p in self.actor],
+            "critic": [p.detach().clone() for p in self.critic],
+            "critic_target": [p.clone() for p in self.critic_target],
+            "log_alpha": self.log_alpha.detach().clone(),
+            "actor_optimizer": self.actor_optimizer.state_dict(),
+            "critic_optimizer": self.critic_optimizer.state_dict(),
+            "alpha_optimizer": self.alpha_optimizer.state_dict(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore in place (numpy views and aliases of the parameters stay valid)."""
+        with torch.no_grad():
+            for mine, saved in (
+                (self.actor, state["actor"]),
+                (self.critic, state["critic"]),
+                (self.critic_target, state["critic_target"]),
+            ):
+                for p, s in zip(mine, saved, strict=True):
+                    p.copy_(s)
+            self.log_alpha.copy_(state["log_alpha"])
+        self.actor_optimizer.load_state_dict(state["actor_optimizer"])
+        self.critic_optimizer.load_state_dict(state["critic_optimizer"])
+        self.alpha_optimizer.load_state_dict(state["alpha_optimizer"])

@@ -1,0 +1,45 @@
+"""What training reports as it goes: the workers forward these to the service."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+class EvaluationEvent(NamedTuple):
+    """One point of the learning curve: deterministic episodes at env step ``step``."""
+
+    step: int
+    returns: NDArray[np.float64]
+    """Episode returns, ``(S, eval_episodes)``."""
+    lengths: NDArray[np.int64]
+    """Episode lengths, ``(S, eval_episodes)``."""
+
+
+class EpisodeEvent(NamedTuple):
+    """A training episode of seed ``seed`` ended at env step ``step``."""
+
+    seed_index: int
+    seed: int
+    step: int
+    episode_return: float
+    length: int
+
+
+class ProgressEvent(NamedTuple):
+    """Periodic progress: ``done`` of ``total`` units of the current ``phase``."""
+
+    phase: str
+    done: int
+    total: int
+
+
+TrainingEvent = EvaluationEvent | EpisodeEvent | ProgressEvent
+Callback = Callable[[TrainingEvent], None]
+StopCheck = Callable[[], bool]
+BehaviourPolicy = Callable[[NDArray[np.float32]], NDArray[np.floating]]
+"""Maps the seeds' observations ``(S, obs_dim)`` to actions ``(S, act_dim)`` in env units;
+row i belongs to seed i. Used instead of the agent's own actor (Algorithm 2)."""

@@ -1,0 +1,393 @@
+"""The SAC training loop for S seeds in lockstep, with SimKnoT's hooks.
+
+Per env step every seed acts in its own env, stores the transition in its own buffer, and,
+once warm-up is over, all seeds take one stacked gradient update. On top of plain SAC:
+
+* ``train(..., behaviour=fn)``: act with any callable (the transferred source policy) while
+  every transition still lands in the buffer and the agent keeps updating (Algorithm 2);
+* ``optimize_fixed_buffer(E)``: E updates on the current buffer, no new data (Algorithm 1,
+  lines 13-15);
+* ``dataset(i)``: seed i's whole replay data as a :class:`~workers.core.dataset.Dataset`;
+* ``save_checkpoint`` / ``load_checkpoint``: resume exactly where a run stopped.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import NDArray
+
+from workers.core.dataset import Dataset
+from workers.core.envs import TaskSpec, describe_env, make_env
+from workers.core.envs.factory import EnvInfo
+from workers.core.sac.agent import SACAgent
+from workers.core.sac.buffer import BatchedReplayBuffer
+from workers.core.sac.config import SACConfig
+from workers.core.sac.events import (
+    BehaviourPolicy,
+    Callback,
+    EpisodeEvent,
+    EvaluationEvent,
+    ProgressEvent,
+    StopCheck,
+)
+from workers.core.sac.policy import GaussianPolicy, PolicyConfig
+from workers.core.sac.randomness import UpdateRandomness
+
+PROGRESS_EVERY = 250
+"""Env steps (or updates) between progress events and stop checks."""
+
+
+class UnsupportedTaskError(ValueError):
+    """The task's spaces are not the flat continuous boxes SAC needs."""
+
+
+@dataclass
+class LearningCurve:
+    """Evaluation returns by env step: ``returns[k]`` is ``(S, eval_episodes)`` at ``steps[k]``."""
+
+    steps: list[int] = field(default_factory=list)
+    returns: list[NDArray[np.float64]] = field(default_factory=list)
+
+    def mean_returns(self) -> NDArray[np.float64]:
+        """Mean over evaluation episodes, ``(n_points, S)``."""
+        if not self.returns:
+            return np.zeros((0, 0))
+        return np.stack([r.mean(axis=1) for r in self.returns])
+
+
+@dataclass(frozen=True)
+class SegmentResult:
+    """What one call of :meth:`SACTrainer.train` did."""
+
+    steps: int
+    """Env steps taken per seed."""
+    updates: int
+    """Gradient updates taken (each serves all seeds)."""
+    seconds: float
+    stopped: bool
+    """Whether ``should_stop`` ended the segment early."""
+
+    @property
+    def steps_per_second(self) -> float:
+        """Env steps per second per seed."""
+        return self.steps / self.seconds if self.seconds > 0 else 0.0
+
+
+class ActionScaler:
+    """Maps the policy's [-1, 1] to the env's ``[low, high]`` and back."""
+
+    def __init__(self, low: NDArray[np.floating], high: NDArray[np.floating]) -> None:
+        self.low = np.asarray(low, dtype=np.float32)
+        self.high = np.asarray(high, dtype=np.float32)
+        self.half_range = 0.5 * (self.high - self.low)
+
+    def to_env(self, unit: NDArray[np.floating]) -> NDArray[np.float32]:
+        """[-1, 1] to env units."""
+        return (self.low + (np.asarray(unit, np.float32) + 1.0) * self.half_range).astype(
+            np.float32
+        )
+
+    def to_unit(self, action: NDArray[np.floating]) -> NDArray[np.float32]:
+        """Env units (clipped to the bounds) to [-1, 1]."""
+        clipped = np.clip(np.asarray(action, np.float32), self.low, self.high)
+        return ((clipped - self.low) / self.half_range - 1.0).astype(np.float32)
+
+
+def _check_continuous(info: EnvInfo, env_id: str) -> None:
+    for name, space in (("observation", info.observation), ("action", info.action)):
+        if not space.is_continuous:
+            raise UnsupportedTaskError(
+                f"{env_id}: SAC needs a flat continuous (Box) {name} space, "
+                f"got {space.kind} {list(space.shape)}"
+            )
+    assert info.action.low is not None and info.action.high is not None
+    if not (np.isfinite(info.action.low).all() and np.isfinite(info.action.high).all()):
+        raise UnsupportedTaskError(f"{env_id}: SAC needs a bounded action space")
+
+
+def _eval_seed(seed: int, evaluation: int, episode: int) -> int:
+    """Reset seed of one evaluation episode: fixed by (seed, evaluation index, episode)."""
+    state = np.random.SeedSequence([seed, 2, evaluation, episode]).generate_state(1)
+    return int(state[0])
+
+
+class SACTrainer:
+    """SAC on one task for S seeds, stacked in one process.
+
+    Args:
+        task: The environment.
+        seeds: One independent run per seed; seed ``k`` seeds its env (first reset), its
+            action space (warm-up samples), its networks and update noise (torch), and its
+            action noise (numpy).
+        config: Hyperparameters (Table A.3 by default).
+    """
+
+    def __init__(
+        self, task: TaskSpec, seeds: Sequence[int], config: SACConfig | None = None
+    ) -> None:
+        if not seeds:
+            raise ValueError("at least one seed is needed")
+        if len(set(seeds)) != len(seeds):
+            raise ValueError(f"seeds must be distinct, got {list(seeds)}")
+        self.task, self.seeds = task, [int(s) for s in seeds]
+        self.config = config or SACConfig()
+        self.envs = [make_env(task, seed) for seed in self.seeds]
+        self.env_info = describe_env(self.envs[0])
+        _check_continuous(self.env_info, task.env_id)
+        self.obs_dim = self.env_info.observation.dim
+        self.act_dim = self.env_info.action.dim
+        space = self.envs[0].action_space
+        assert isinstance(space, gym.spaces.Box)
+        self.scaler = ActionScaler(space.low, space.high)
+
+        cfg = self.config
+        n = len(self.seeds)
+        self.agent = SACAgent(self.obs_dim, self.act_dim, self.seeds, cfg)
+        self.buffer = BatchedReplayBuffer(n, cfg.buffer_size, self.obs_dim, self.act_dim)
+        self.update_randomness = UpdateRandomness(
+            self.seeds, cfg.batch_size, self.act_dim, cfg.rng_pool_updates
+        )
+        self.action_rngs = [np.random.default_rng([seed, 1]) for seed in self.seeds]
+        self.obs = np.stack(
+            [env.reset(seed=seed)[0] for env, seed in zip(self.envs, self.seeds, strict=True)]
+        ).astype(np.float32)
+        self.episode_returns = np.zeros(n)
+        self.episode_lengths = np.zeros(n, dtype=np.int64)
+        self.num_steps = 0
+        self.num_updates = 0
+        self.num_evaluations = 0
+        self.curve = LearningCurve()
+        self.episodes: list[list[tuple[int, float, int]]] = [[] for _ in self.seeds]
+        """Per seed: (env step at the end, return, length) of every training episode."""
+        self._eval_envs: list[list[gym.Env[Any, Any]]] | None = None
+
+    @property
+    def n_seeds(self) -> int:
+        """Number of stacked seeds."""
+        return len(self.seeds)
+
+    # ------------------------------------------------------------------------- env loop
+    def _choose_actions(
+        self, behaviour: BehaviourPolicy | None
+    ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        """(env-unit actions, [-1, 1] actions) of every seed for the current observations."""
+        if behaviour is not None:
+            env_actions = np.asarray(behaviour(self.obs), dtype=np.float32)
+            if env_actions.shape != (self.n_seeds, self.act_dim):
+                raise ValueError(f"behaviour policy returned shape {env_actions.shape}, "
+                                 f"expected {(self.n_seeds, self.act_dim)}")
+            unit = self.scaler.to_unit(env_actions)
+            return self.scaler.to_env(unit), unit
+        if self.num_steps < self.config.learning_starts:
+            env_actions = np.stack([env.action_space.sample() for env in self.envs])
+            unit = self.scaler.to_unit(env_actions)
+            return env_actions.astype(np.float32), unit
+        noise = np.stack([rng.standard_normal(self.act_dim) for rng in self.action_rngs])
+        unit = self.agent.act(self.obs[:, None], noise[:, None])[:, 0]
+        return self.scaler.to_env(unit), unit
+
+    def _env_step(self, behaviour: BehaviourPolicy | None, callback: Callback | None) -> None:
+        env_actions, unit = self._choose_actions(behaviour)
+        n = self.n_seeds
+        next_obs = np.empty((n, self.obs_dim), dtype=np.float32)
+        rewards = np.empty(n, dtype=np.float32)
+        terminated = np.zeros(n, dtype=bool)
+        truncated = np.zeros(n, dtype=bool)
+        for i, env in enumerate(self.envs):
+            o, r, term, trunc, _ = env.step(env_actions[i])
+            next_obs[i], rewards[i], terminated[i], truncated[i] = o, r, term, trunc
+        self.buffer.add(self.obs, unit, rewards, next_obs, terminated, truncated)
+        self.num_steps += 1
+        self.episode_returns += rewards
+        self.episode_lengths += 1
+        self.obs = next_obs
+        for i in np.flatnonzero(terminated | truncated):
+            episode = (self.num_steps, float(self.episode_returns[i]),
+                       int(self.episode_lengths[i]))
+            self.episodes[i].append(episode)
+            if callback is not None:
+                callback(EpisodeEvent(int(i), self.seeds[i], *episode))
+            self.obs[i] = self.envs[i].reset()[0]
+            self.episode_returns[i] = 0.0
+            self.episode_lengths[i] = 0
+
+    def _update(self) -> None:
+        draws = self.update_randomness.draw(self.buffer.size)
+        self.agent.update(self.buffer.sample(draws.indices), draws)
+        self.num_updates += 1
+
+    def _maybe_evaluate(self, callback: Callback | None) -> None:
+        every = self.config.eval_every
+        if every and self.num_steps % every == 0 and (
+            not self.curve.steps or self.curve.steps[-1] != self.num_steps
+        ):
+            event = self.evaluate()
+            self.curve.steps.append(event.step)
+            self.curve.returns.append(event.returns)
+            if callback is not None:
+                callback(event)
+
+    def train(
+        self,
+        steps: int,
+        *,
+        behaviour: BehaviourPolicy | None = None,
+        callback: Callback | None = None,
+        should_stop: StopCheck | None = None,
+        checkpoint_dir: str | Path | None = None,
+        checkpoint_every: int = 0,
+        phase: str = "training",
+    ) -> SegmentResult:
+        """Run ``steps`` env steps per seed (continuing the step count of earlier calls).
+
+        Uniform random actions are used while fewer than ``learning_starts`` steps have been
+        taken in total, unless ``behaviour`` is given: then it acts on every step of this
+        segment. Evaluations happen at every multiple of ``eval_every`` (step 0 included).
+
+        Args:
+            steps: Env steps per seed to take.
+            behaviour: Optional policy acting instead of the agent (Algorithm 2).
+            callback: Receives evaluation, episode and progress events.
+            should_stop: Checked every ``PROGRESS_EVERY`` steps; ``True`` ends the segment.
+            checkpoint_dir: Where to save checkpoints, if anywhere.
+            checkpoint_every: Save a checkpoint every this many env steps (0: never).
+            phase: Name of this segment in progress events (``sampling``, ``transfer``...).
+        """
+        if steps < 0:
+            raise ValueError(f"steps must be non-negative, not {steps}")
+        start_time, start_steps, start_updates = time.perf_counter(), self.num_steps, \
+            self.num_updates
+        self._maybe_evaluate(callback)
+        stopped = False
+        for done in range(1, steps + 1):
+            self._env_step(behaviour, callback)
+            if self.num_steps > self.config.learning_starts:
+                for _ in range(self.config.updates_per_step):
+                    self._update()
+            self._maybe_evaluate(callback)
+            if checkpoint_dir is not None and checkpoint_every and \
+                    self.num_steps % checkpoint_every == 0:
+                self.save_checkpoint(checkpoint_dir)
+            if done % PROGRESS_EVERY == 0 or done == steps:
+                if callback is not None:
+                    callback(ProgressEvent(phase, done, steps))
+                if should_stop is not None and done < steps and should_stop():
+                    stopped = True
+                    break
+        return SegmentResult(self.num_steps - start_steps, self.num_updates - start_updates,
+                             time.perf_counter() - start_time, stopped)
+
+    def optimize_fixed_buffer(
+        self,
+        updates: int,
+        *,
+        callback: Callback | None = None,
+        should_stop: StopCheck | None = None,
+    ) -> SegmentResult:
+        """Fixed-buffer optimisation: ``updates`` gradient updates, no env step, no new data
+        (Algorithm 1, lines 13-15; E = 4000 in the seed)."""
+        if updates < 0:
+            raise ValueError(f"updates must be non-negative, not {updates}")
+        if updates and self.buffer.size == 0:
+            raise ValueError("fixed-buffer optimisation needs a non-empty buffer")
+        start_time, start_updates = time.perf_counter(), self.num_updates
+        stopped = False
+        for done in range(1, updates + 1):
+            self._update()
+            if done % PROGRESS_EVERY == 0 or done == updates:
+                if callback is not None:
+                    callback(ProgressEvent("fbo", done, updates))
+                if should_stop is not None and done < updates and should_stop():
+                    stopped = True
+                    break
+        return SegmentResult(0, self.num_updates - start_updates,
+                             time.perf_counter() - start_time, stopped)
+
+    # ------------------------------------------------------------------------- evaluation
+    def evaluate(self) -> EvaluationEvent:
+        """``eval_episodes`` deterministic episodes per seed, each in its own env.
+
+        All S × E episodes run in lockstep (one actor pass per step). Episode e of
+        evaluation k of seed s resets with a seed fixed by (s, k, e), so evaluations are
+        reproducible and independent of the training envs.
+        """
+        n_eps = self.config.eval_episodes
+        if self._eval_envs is None:
+            self._eval_envs = [[make_env(self.task) for _ in range(n_eps)] for _ in self.seeds]
+        obs = np.zeros((self.n_seeds, n_eps, self.obs_dim), dtype=np.float32)
+        for s, seed in enumerate(self.seeds):
+            for e, env in enumerate(self._eval_envs[s]):
+                obs[s, e] = env.reset(seed=_eval_seed(seed, self.num_evaluations, e))[0]
+        returns = np.zeros((self.n_seeds, n_eps))
+        lengths = np.zeros((self.n_seeds, n_eps), dtype=np.int64)
+        active = np.ones((self.n_seeds, n_eps), dtype=bool)
+        while active.any():
+            actions = self.scaler.to_env(self.agent.act(obs))
+            for s, e in zip(*np.nonzero(active), strict=True):
+                o, r, term, trunc, _ = self._eval_envs[s][e].step(actions[s, e])
+                obs[s, e] = o
+                returns[s, e] += float(r)
+                lengths[s, e] += 1
+                if term or trunc:
+                    active[s, e] = False
+        self.num_evaluations += 1
+        return EvaluationEvent(self.num_steps, returns, lengths)
+
+    # ------------------------------------------------------------------------- outputs
+    def dataset(self, seed_index: int) -> Dataset:
+        """Seed ``seed_index``'s whole replay data, oldest first, actions in env units."""
+        rows = self.buffer.chronological(seed_index)
+        b = self.buffer
+        data = Dataset(
+            obs=rows[:, b.obs_cols].copy(),
+            actions=self.scaler.to_env(rows[:, b.act_cols]),
+            rewards=rows[:, b.rew_col].copy(),
+            next_obs=rows[:, b.next_obs_cols].copy(),
+            terminated=rows[:, b.term_col] > 0.5,
+            truncated=rows[:, b.trunc_col] > 0.5,
+        )
+        return data.with_bounds(self.env_info.observation, self.env_info.action)
+
+    def policy(self, seed_index: int) -> GaussianPolicy:
+        """Seed ``seed_index``'s actor as a standalone policy in env units."""
+        config = PolicyConfig(
+            obs_dim=self.obs_dim,
+            act_dim=self.act_dim,
+            hidden_sizes=tuple(self.config.hidden_sizes),
+            action_low=tuple(float(v) for v in self.scaler.low),
+            action_high=tuple(float(v) for v in self.scaler.high),
+            log_std_min=self.config.log_std_min,
+            log_std_max=self.config.log_std_max,
+        )
+        return GaussianPolicy.from_stacked(config, self.agent.actor, seed_index).eval()
+
+    def close(self) -> None:
+        """Close every env."""
+        for env in self.envs:
+            env.close()
+        for envs in self._eval_envs or []:
+            for env in envs:
+                env.close()
+
+    # ------------------------------------------------------------------------- checkpoints
+    def save_checkpoint(self, directory: str | Path) -> Path:
+        """Save everything a resumed run needs; see :mod:`workers.core.sac.checkpoint`."""
+        from workers.core.sac.checkpoint import save_checkpoint
+
+        return save_checkpoint(self, Path(directory))
+
+    @classmethod
+    def load_checkpoint(cls, directory: str | Path) -> SACTrainer:
+        """Rebuild a trainer from :meth:`save_checkpoint`'s folder, ready to continue."""
+        from workers.core.sac.checkpoint import load_checkpoint
+
+        return load_checkpoint(Path(directory))
+
+
