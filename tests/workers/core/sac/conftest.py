@@ -1,0 +1,21 @@
+import pytest
+import torch
+
+from workers.core.envs import TaskSpec
+from workers.core.sac import SACConfig
+
+
+@pytest.fixture(autouse=True)
+def one_thread() -> None:
+    torch.set_num_threads(1)
+
+
+@pytest.fixture
+def pendulum() -> TaskSpec:
+    return TaskSpec("InvertedPendulum-v5")
+
+
+@pytest.fixture
+def small_config() -> SACConfig:
+    """Table A.3 with evaluation on a short grid and fewer episodes, for fast tests."""
+    return SACConfig(eval_every=100, eval_episodes=2, learning_starts=50, rng_pool_updates=32)
