@@ -34,8 +34,7 @@ class DatasetBounds:
         """JSON form."""
         return {
             name: {"low": b.low.tolist(), "high": b.high.tolist(), "source": list(b.source)}
-            for name, b in (("obs", self.obs), ("actions", self.actions),
-                            ("rewards", self.rewards))
+            for name, b in (("obs", self.obs), ("actions", self.actions), ("rewards", self.rewards))
         }
 
     @classmethod
@@ -43,8 +42,11 @@ class DatasetBounds:
         """Inverse of :meth:`to_dict`."""
 
         def one(v: dict[str, Any]) -> Bounds:
-            return Bounds(np.asarray(v["low"], np.float64), np.asarray(v["high"], np.float64),
-                          tuple(v["source"]))
+            return Bounds(
+                np.asarray(v["low"], np.float64),
+                np.asarray(v["high"], np.float64),
+                tuple(v["source"]),
+            )
 
         return cls(one(values["obs"]), one(values["actions"]), one(values["rewards"]))
 
@@ -65,8 +67,9 @@ class Dataset:
         n = len(self.obs)
         for key in DATASET_KEYS:
             if len(getattr(self, key)) != n:
-                raise ValueError(f"dataset field {key!r} has {len(getattr(self, key))} rows, "
-                                 f"expected {n}")
+                raise ValueError(
+                    f"dataset field {key!r} has {len(getattr(self, key))} rows, expected {n}"
+                )
 
     def __len__(self) -> int:
         return len(self.obs)
@@ -76,16 +79,23 @@ class Dataset:
         states = np.concatenate([self.obs, self.next_obs])
         bounds = DatasetBounds(
             obs=bounds_from(_array(obs_space.low), _array(obs_space.high), states),
-            actions=bounds_from(_array(action_space.low), _array(action_space.high),
-                                self.actions),
+            actions=bounds_from(_array(action_space.low), _array(action_space.high), self.actions),
             rewards=bounds_from(None, None, self.rewards.reshape(-1, 1)),
         )
-        return Dataset(self.obs, self.actions, self.rewards, self.next_obs, self.terminated,
-                       self.truncated, bounds)
+        return Dataset(
+            self.obs,
+            self.actions,
+            self.rewards,
+            self.next_obs,
+            self.terminated,
+            self.truncated,
+            bounds,
+        )
 
     def head(self, n: int) -> Dataset:
         """The first ``n`` transitions (e.g. the initial sampling period of Algorithm 1)."""
-        return Dataset(*(getattr(self, k)[:n] for k in DATASET_KEYS), bounds=self.bounds)
+        fields = {key: getattr(self, key)[:n] for key in DATASET_KEYS}
+        return Dataset(**fields, bounds=self.bounds)
 
     def save(self, path: str | Path) -> Path:
         """Write the ``.npz`` file (compressed) and return its path."""
@@ -105,8 +115,11 @@ class Dataset:
             missing = [k for k in DATASET_KEYS if k not in data]
             if missing:
                 raise ValueError(f"{path}: not a dataset, missing {', '.join(missing)}")
-            bounds = (DatasetBounds.from_dict(json.loads(str(data["bounds"])))
-                      if "bounds" in data else None)
+            bounds = (
+                DatasetBounds.from_dict(json.loads(str(data["bounds"])))
+                if "bounds" in data
+                else None
+            )
             return cls(
                 obs=data["obs"].astype(np.float32),
                 actions=data["actions"].astype(np.float32),

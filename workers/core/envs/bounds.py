@@ -63,7 +63,12 @@ def bounds_from(
         space_high: The space's upper bounds, or ``None``.
         data: The values seen, one row per sample.
     """
-    data = np.asarray(data, dtype=np.float64).reshape(len(data), -1)
+    data = np.asarray(data, dtype=np.float64)
+    data = (
+        data.reshape(-1, 1)
+        if data.ndim == 1
+        else data.reshape(len(data), -1 if len(data) else data.shape[-1])
+    )
     d = data.shape[1]
     data_low = data.min(axis=0) if len(data) else np.zeros(d)
     data_high = data.max(axis=0) if len(data) else np.ones(d)

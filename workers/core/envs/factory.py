@@ -34,14 +34,22 @@ def make_env(spec: TaskSpec, seed: int | None = None) -> gym.Env[Any, Any]:
         TaskSpecError: for an unknown id, bad kwargs, or a reward variant the env lacks.
     """
     try:
-        env = gym.make(spec.env_id, **spec.env_kwargs)
+        gym.spec(spec.env_id)  # imports "module:" prefixes; unknown or deprecated ids fail
     except gym.error.Error as exc:
-        raise TaskSpecError("env_id", f"{spec.env_id!r} is not a registered environment "
-                            f"({exc})") from exc
+        raise TaskSpecError("env_id", f"{spec.env_id!r} cannot be used: {exc}") from exc
     except ModuleNotFoundError as exc:
-        raise TaskSpecError("env_id", f"cannot import the module of {spec.env_id!r}: {exc}") from exc
-    except TypeError as exc:
-        raise TaskSpecError("env_kwargs", f"{spec.env_id} rejected its kwargs: {exc}") from exc
+        raise TaskSpecError(
+            "env_id", f"cannot import the module of {spec.env_id!r}: {exc}"
+        ) from exc
+    try:
+        env = gym.make(spec.env_id, **spec.env_kwargs)
+    except gym.error.DependencyNotInstalled as exc:
+        raise TaskSpecError("env_id", f"{spec.env_id} needs a package: {exc}") from exc
+    except Exception as exc:  # an env rejecting its kwargs may raise anything
+        raise TaskSpecError(
+            "env_kwargs",
+            f"{spec.env_id} rejected env_kwargs {spec.env_kwargs}: {type(exc).__name__}: {exc}",
+        ) from exc
     try:
         env = wrap_reward(env, spec.reward)
     except ValueError as exc:

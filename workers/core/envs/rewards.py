@@ -40,10 +40,7 @@ def dense_pendulum_reward(theta: float, theta_dot: float, terminated: bool) -> f
     """Eq. 5.13 for a pole at angle ``theta`` (rad) turning at ``theta_dot`` (rad/s)."""
     alive = 0.0 if terminated else C_ALIVE
     return float(
-        alive
-        - 0.01 * np.sin(theta) ** 2
-        - (np.cos(theta) - 1.0) ** 2
-        - 0.005 * theta_dot**2
+        alive - 0.01 * np.sin(theta) ** 2 - (np.cos(theta) - 1.0) ** 2 - 0.005 * theta_dot**2
     )
 
 
@@ -66,20 +63,21 @@ class _RewardWrapper(gym.Wrapper[Any, Any, Any, Any]):
         return obs, self.reward_of(obs, terminated, info), terminated, truncated, info
 
     def reward_of(self, obs: Any, terminated: bool, info: dict[str, Any]) -> float:
+        """The variant's reward for a step that produced ``obs``, ``terminated``, ``info``."""
         raise NotImplementedError
 
 
 class DensePendulumReward(_RewardWrapper):
     """InvertedPendulum with the dense reward of Eq. 5.13 (θ = obs[1], θ̇ = obs[3])."""
 
-    def reward_of(self, obs: Any, terminated: bool, info: dict[str, Any]) -> float:
+    def reward_of(self, obs: Any, terminated: bool, info: dict[str, Any]) -> float:  # noqa: D102
         return dense_pendulum_reward(float(obs[1]), float(obs[3]), terminated)
 
 
 class SparseForwardReward(_RewardWrapper):
     """Locomotion (Fig. 5.10): +1 when the agent moved forward during the step, else 0."""
 
-    def reward_of(self, obs: Any, terminated: bool, info: dict[str, Any]) -> float:
+    def reward_of(self, obs: Any, terminated: bool, info: dict[str, Any]) -> float:  # noqa: D102
         if "x_velocity" not in info:
             raise KeyError("sparse locomotion reward needs info['x_velocity'] from the env")
         return 1.0 if float(info["x_velocity"]) > 0.0 else 0.0
@@ -88,7 +86,7 @@ class SparseForwardReward(_RewardWrapper):
 class SparseUprightReward(_RewardWrapper):
     """Pendulums (Fig. 5.10): +1 while the (upper) pole is upright within the env's limit."""
 
-    def reward_of(self, obs: Any, terminated: bool, info: dict[str, Any]) -> float:
+    def reward_of(self, obs: Any, terminated: bool, info: dict[str, Any]) -> float:  # noqa: D102
         if env_family(self.env) == "InvertedPendulumEnv":
             return 1.0 if pendulum_is_upright(float(obs[1])) else 0.0
         tip_height = float(self.env.unwrapped.data.site_xpos[0][2])  # type: ignore[attr-defined]

@@ -63,14 +63,16 @@ def _time_limits(env: gym.Env[Any, Any]) -> list[gym.wrappers.TimeLimit]:
 
 
 def _is_mujoco(unwrapped: Any) -> bool:
-    return hasattr(unwrapped, "model") and hasattr(unwrapped, "data") and hasattr(
-        unwrapped, "frame_skip"
+    return (
+        hasattr(unwrapped, "model")
+        and hasattr(unwrapped, "data")
+        and hasattr(unwrapped, "frame_skip")
     )
 
 
 def capture_env_state(env: gym.Env[Any, Any]) -> dict[str, Any]:
     """Everything needed to put a fresh copy of ``env`` back where ``env`` is now."""
-    unwrapped = env.unwrapped
+    unwrapped: Any = env.unwrapped
     state: dict[str, Any] = {
         "elapsed_steps": [t._elapsed_steps for t in _time_limits(env)],
         "np_random": unwrapped.np_random.bit_generator.state,
@@ -93,7 +95,7 @@ def capture_env_state(env: gym.Env[Any, Any]) -> dict[str, Any]:
 
 def restore_env_state(env: gym.Env[Any, Any], state: dict[str, Any]) -> None:
     """Put ``env`` (already reset once) into a state made by :func:`capture_env_state`."""
-    unwrapped = env.unwrapped
+    unwrapped: Any = env.unwrapped
     for limit, elapsed in zip(_time_limits(env), state["elapsed_steps"], strict=True):
         limit._elapsed_steps = elapsed
     unwrapped.np_random.bit_generator.state = state["np_random"]

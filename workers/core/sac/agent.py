@@ -60,7 +60,10 @@ def soft_bellman_target(
     bootstraps from ``s'``, since the state itself was not terminal.
 
     Args:
-        rewards, terminated, next_q, next_log_prob: ``(S, B)``.
+        rewards: ``r``, ``(S, B)``.
+        terminated: 1.0 where ``s'`` is terminal, ``(S, B)``.
+        next_q: ``min_j Q̄_j(s', a')`` from the target critics, ``(S, B)``.
+        next_log_prob: ``log π(a'|s')``, ``(S, B)``.
         alpha: Temperatures, ``(S,)``.
         gamma: Discount factor.
     """
@@ -90,9 +93,7 @@ class SACAgent:
         config: Hyperparameters.
     """
 
-    def __init__(
-        self, obs_dim: int, act_dim: int, seeds: Sequence[int], config: SACConfig
-    ) -> None:
+    def __init__(self, obs_dim: int, act_dim: int, seeds: Sequence[int], config: SACConfig) -> None:
         self.obs_dim, self.act_dim, self.config = obs_dim, act_dim, config
         self.n_seeds = len(seeds)
         hidden = list(config.hidden_sizes)
@@ -123,7 +124,7 @@ class SACAgent:
     # ----------------------------------------------------------------------------- policy
     def _policy_head(self, obs: Tensor) -> tuple[Tensor, Tensor]:
         out = mlp_forward(self.actor, obs)
-        mean, log_std = out.split(self.act_dim, dim=-1)
+        mean, log_std = out[..., : self.act_dim], out[..., self.act_dim :]
         return mean, log_std.clamp(self.config.log_std_min, self.config.log_std_max)
 
     def act(
@@ -140,8 +141,9 @@ class SACAgent:
         mean = out[..., : self.act_dim]
         if noise is None:
             return np.tanh(mean)
-        log_std = np.clip(out[..., self.act_dim :], self.config.log_std_min,
-                          self.config.log_std_max)
+        log_std = np.clip(
+            out[..., self.act_dim :], self.config.log_std_min, self.config.log_std_max
+        )
         return np.tanh(mean + np.exp(log_std) * noise).astype(np.float32)
 
     # ----------------------------------------------------------------------------- update

@@ -83,7 +83,7 @@ class BatchedReplayBuffer:
 
     def chronological(self, seed_index: int) -> NDArray[np.float32]:
         """One seed's rows, oldest first (``(size, width)``)."""
-        rows = self.storage[seed_index]
+        rows: NDArray[np.float32] = self.storage[seed_index]
         if self.size < self.capacity:
             return rows[: self.size].copy()
         return np.concatenate([rows[self.ptr :], rows[: self.ptr]])

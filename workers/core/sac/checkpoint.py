@@ -72,8 +72,9 @@ def save_checkpoint(trainer: SACTrainer, directory: Path) -> Path:
         },
         "episodes": trainer.episodes,
         "action_rngs": [rng.bit_generator.state for rng in trainer.action_rngs],
-        "action_space_rngs": [env.action_space.np_random.bit_generator.state
-                              for env in trainer.envs],
+        "action_space_rngs": [
+            env.action_space.np_random.bit_generator.state for env in trainer.envs
+        ],
         "envs": [capture_env_state(env) for env in trainer.envs],
     }
     _write_atomically(directory / "tensors.pt", lambda p: torch.save(tensors, p))
@@ -95,8 +96,9 @@ def load_checkpoint(directory: Path) -> SACTrainer:
     if tensors["num_steps"] != state["num_steps"]:
         raise ValueError(f"{directory}: tensors.pt and state.json are from different steps")
 
-    trainer = SACTrainer(TaskSpec(**state["task"]), state["seeds"],
-                         SACConfig.from_dict(state["config"]))
+    trainer = SACTrainer(
+        TaskSpec(**state["task"]), state["seeds"], SACConfig.from_dict(state["config"])
+    )
     trainer.agent.load_state_dict(tensors["agent"])
     trainer.buffer.load_state_dict(tensors["buffer"])
     trainer.update_randomness.load_state_dict(tensors["update_randomness"])
@@ -110,12 +112,15 @@ def load_checkpoint(directory: Path) -> SACTrainer:
         steps=list(state["curve"]["steps"]),
         returns=[np.asarray(r, dtype=np.float64) for r in state["curve"]["returns"]],
     )
-    trainer.episodes = [[(int(s), float(r), int(n)) for s, r, n in seed_episodes]
-                        for seed_episodes in state["episodes"]]
+    trainer.episodes = [
+        [(int(s), float(r), int(n)) for s, r, n in seed_episodes]
+        for seed_episodes in state["episodes"]
+    ]
     for rng, rng_state in zip(trainer.action_rngs, state["action_rngs"], strict=True):
         rng.bit_generator.state = rng_state
-    for env, rng_state, env_state in zip(trainer.envs, state["action_space_rngs"],
-                                         state["envs"], strict=True):
+    for env, rng_state, env_state in zip(
+        trainer.envs, state["action_space_rngs"], state["envs"], strict=True
+    ):
         env.action_space.np_random.bit_generator.state = rng_state
         restore_env_state(env, env_state)
     return trainer

@@ -101,5 +101,3 @@ class SACConfig:
         if "hidden_sizes" in values:
             values["hidden_sizes"] = tuple(values["hidden_sizes"])
         return cls(**values)
-
-

@@ -8,6 +8,7 @@ Parameters are a flat list ``[W0, b0, W1, b1, ...]`` with ``W: (E, in, out)``, `
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 
@@ -22,7 +23,7 @@ MLPParams = list[Tensor]
 def init_member(sizes: Sequence[int], generator: torch.Generator) -> MLPParams:
     """One network's layers, initialised as ``torch.nn.Linear`` does (U(±1/√fan_in))."""
     params: MLPParams = []
-    for fan_in, fan_out in zip(sizes[:-1], sizes[1:], strict=True):
+    for fan_in, fan_out in itertools.pairwise(sizes):
         bound = 1.0 / math.sqrt(fan_in)
         weight = torch.empty(fan_in, fan_out).uniform_(-bound, bound, generator=generator)
         bias = torch.empty(1, fan_out).uniform_(-bound, bound, generator=generator)
@@ -46,9 +47,9 @@ def mlp_forward(params: Sequence[Tensor], x: Tensor) -> Tensor:
     return x
 
 
-def mlp_forward_numpy(params: Sequence[NDArray[np.float32]], x: NDArray[np.float32]) -> NDArray[
-    np.float32
-]:
+def mlp_forward_numpy(
+    params: Sequence[NDArray[np.float32]], x: NDArray[np.float32]
+) -> NDArray[np.float32]:
     """The same network in numpy, for acting: tiny matmuls cost less here than in torch."""
     n_layers = len(params) // 2
     for i in range(n_layers):

@@ -72,7 +72,8 @@ class FusedAdam:
         assert isinstance(exp_avgs, list) and isinstance(exp_avg_sqs, list)
         assert isinstance(step, Tensor)
         with torch.no_grad():
-            for mine, saved in zip(self.exp_avgs + self.exp_avg_sqs, exp_avgs + exp_avg_sqs,
-                                   strict=True):
+            for mine, saved in zip(
+                self.exp_avgs + self.exp_avg_sqs, exp_avgs + exp_avg_sqs, strict=True
+            ):
                 mine.copy_(saved)
             self.step_count.copy_(step)

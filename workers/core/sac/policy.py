@@ -6,6 +6,7 @@ Saved as two files: ``policy.pt`` (a ``state_dict`` of tensors only, loadable wi
 
 from __future__ import annotations
 
+import itertools
 import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -38,26 +39,26 @@ class GaussianPolicy(nn.Module):
         self.config = config
         sizes = [config.obs_dim, *config.hidden_sizes, 2 * config.act_dim]
         layers: list[nn.Module] = []
-        for i, (fan_in, fan_out) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
+        for i, (fan_in, fan_out) in enumerate(itertools.pairwise(sizes)):
             layers.append(nn.Linear(fan_in, fan_out))
             if i < len(sizes) - 2:
                 layers.append(nn.ReLU())
         self.net = nn.Sequential(*layers)
         self.register_buffer("action_low", torch.tensor(config.action_low, dtype=torch.float32))
-        self.register_buffer("action_high", torch.tensor(config.action_high,
-                                                         dtype=torch.float32))
+        self.register_buffer("action_high", torch.tensor(config.action_high, dtype=torch.float32))
 
     def forward(self, obs: Tensor) -> Tensor:
         """Deterministic action ``low + (tanh(μ) + 1)/2 · (high - low)`` for ``obs (..., d)``."""
         mean = self.net(obs)[..., : self.config.act_dim]
         unit = torch.tanh(mean)
-        low, high = self.action_low, self.action_high
+        low, high = self.get_buffer("action_low"), self.get_buffer("action_high")
         return low + (unit + 1.0) * 0.5 * (high - low)
 
     @torch.no_grad()
     def act(self, obs: NDArray[np.floating]) -> NDArray[np.float32]:
         """Numpy in, numpy out: ``(d,)`` or ``(n, d)`` observations to actions."""
-        return self(torch.as_tensor(np.asarray(obs, dtype=np.float32))).numpy()
+        action: NDArray[np.float32] = self(torch.as_tensor(np.asarray(obs, np.float32))).numpy()
+        return action
 
     @classmethod
     def from_stacked(
@@ -67,8 +68,9 @@ class GaussianPolicy(nn.Module):
         policy = cls(config)
         linears = [m for m in policy.net if isinstance(m, nn.Linear)]
         with torch.no_grad():
-            for layer, (w, b) in zip(linears, zip(actor_params[::2], actor_params[1::2],
-                                                  strict=True), strict=True):
+            for layer, (w, b) in zip(
+                linears, zip(actor_params[::2], actor_params[1::2], strict=True), strict=True
+            ):
                 layer.weight.copy_(w[seed_index].T)
                 layer.bias.copy_(b[seed_index, 0])
         return policy

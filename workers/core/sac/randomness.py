@@ -45,8 +45,12 @@ class UpdateRandomness:
 
     def _refill(self) -> None:
         for i, generator in enumerate(self.generators):
-            torch.randint(_INDEX_RANGE, self._raw_indices.shape[1:], generator=generator,
-                          out=self._raw_indices[i])
+            torch.randint(
+                _INDEX_RANGE,
+                self._raw_indices.shape[1:],
+                generator=generator,
+                out=self._raw_indices[i],
+            )
             torch.randn(self._noise.shape[1:], generator=generator, out=self._noise[i])
         torch.mul(self._noise.square(), 0.5, out=self._half_noise_sq)
         self.position = 0

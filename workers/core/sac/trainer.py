@@ -181,8 +181,10 @@ class SACTrainer:
         if behaviour is not None:
             env_actions = np.asarray(behaviour(self.obs), dtype=np.float32)
             if env_actions.shape != (self.n_seeds, self.act_dim):
-                raise ValueError(f"behaviour policy returned shape {env_actions.shape}, "
-                                 f"expected {(self.n_seeds, self.act_dim)}")
+                raise ValueError(
+                    f"behaviour policy returned shape {env_actions.shape}, "
+                    f"expected {(self.n_seeds, self.act_dim)}"
+                )
             unit = self.scaler.to_unit(env_actions)
             return self.scaler.to_env(unit), unit
         if self.num_steps < self.config.learning_starts:
@@ -208,12 +210,11 @@ class SACTrainer:
         self.episode_returns += rewards
         self.episode_lengths += 1
         self.obs = next_obs
-        for i in np.flatnonzero(terminated | truncated):
-            episode = (self.num_steps, float(self.episode_returns[i]),
-                       int(self.episode_lengths[i]))
+        for i in map(int, np.flatnonzero(terminated | truncated)):
+            episode = (self.num_steps, float(self.episode_returns[i]), int(self.episode_lengths[i]))
             self.episodes[i].append(episode)
             if callback is not None:
-                callback(EpisodeEvent(int(i), self.seeds[i], *episode))
+                callback(EpisodeEvent(i, self.seeds[i], *episode))
             self.obs[i] = self.envs[i].reset()[0]
             self.episode_returns[i] = 0.0
             self.episode_lengths[i] = 0
@@ -225,8 +226,10 @@ class SACTrainer:
 
     def _maybe_evaluate(self, callback: Callback | None) -> None:
         every = self.config.eval_every
-        if every and self.num_steps % every == 0 and (
-            not self.curve.steps or self.curve.steps[-1] != self.num_steps
+        if (
+            every
+            and self.num_steps % every == 0
+            and (not self.curve.steps or self.curve.steps[-1] != self.num_steps)
         ):
             event = self.evaluate()
             self.curve.steps.append(event.step)
@@ -262,8 +265,11 @@ class SACTrainer:
         """
         if steps < 0:
             raise ValueError(f"steps must be non-negative, not {steps}")
-        start_time, start_steps, start_updates = time.perf_counter(), self.num_steps, \
-            self.num_updates
+        start_time, start_steps, start_updates = (
+            time.perf_counter(),
+            self.num_steps,
+            self.num_updates,
+        )
         self._maybe_evaluate(callback)
         stopped = False
         for done in range(1, steps + 1):
@@ -272,8 +278,11 @@ class SACTrainer:
                 for _ in range(self.config.updates_per_step):
                     self._update()
             self._maybe_evaluate(callback)
-            if checkpoint_dir is not None and checkpoint_every and \
-                    self.num_steps % checkpoint_every == 0:
+            if (
+                checkpoint_dir is not None
+                and checkpoint_every
+                and self.num_steps % checkpoint_every == 0
+            ):
                 self.save_checkpoint(checkpoint_dir)
             if done % PROGRESS_EVERY == 0 or done == steps:
                 if callback is not None:
@@ -281,8 +290,12 @@ class SACTrainer:
                 if should_stop is not None and done < steps and should_stop():
                     stopped = True
                     break
-        return SegmentResult(self.num_steps - start_steps, self.num_updates - start_updates,
-                             time.perf_counter() - start_time, stopped)
+        return SegmentResult(
+            self.num_steps - start_steps,
+            self.num_updates - start_updates,
+            time.perf_counter() - start_time,
+            stopped,
+        )
 
     def optimize_fixed_buffer(
         self,
@@ -291,8 +304,10 @@ class SACTrainer:
         callback: Callback | None = None,
         should_stop: StopCheck | None = None,
     ) -> SegmentResult:
-        """Fixed-buffer optimisation: ``updates`` gradient updates, no env step, no new data
-        (Algorithm 1, lines 13-15; E = 4000 in the seed)."""
+        """Fixed-buffer optimisation: ``updates`` updates on the buffer, no env step.
+
+        No new data is added (Algorithm 1, lines 13-15; E = 4000 in the seed).
+        """
         if updates < 0:
             raise ValueError(f"updates must be non-negative, not {updates}")
         if updates and self.buffer.size == 0:
@@ -307,8 +322,9 @@ class SACTrainer:
                 if should_stop is not None and done < updates and should_stop():
                     stopped = True
                     break
-        return SegmentResult(0, self.num_updates - start_updates,
-                             time.perf_counter() - start_time, stopped)
+        return SegmentResult(
+            0, self.num_updates - start_updates, time.perf_counter() - start_time, stopped
+        )
 
     # ------------------------------------------------------------------------- evaluation
     def evaluate(self) -> EvaluationEvent:
@@ -389,5 +405,3 @@ class SACTrainer:
         from workers.core.sac.checkpoint import load_checkpoint
 
         return load_checkpoint(Path(directory))
-
-

@@ -74,7 +74,11 @@ def test_cartpole_has_discrete_action():
     assert info.action.n == 2 and info.action.shape == () and info.action.dim == 1
     assert not info.action.is_continuous
     assert info.to_dict()["action_space"] == {
-        "kind": "discrete", "shape": [], "n": 2, "low": None, "high": None
+        "kind": "discrete",
+        "shape": [],
+        "n": 2,
+        "low": None,
+        "high": None,
     }
     assert info.max_episode_steps == 500
 
@@ -84,7 +88,7 @@ def test_cartpole_has_discrete_action():
     [
         ("FrozenLake-v1", {}, 16, 4),
         ("FrozenLake-v1", {"map_name": "8x8"}, 64, 4),
-        ("Taxi-v3", {}, 500, 6),
+        ("Taxi-v4", {}, 500, 6),
     ],
 )
 def test_toy_text_is_discrete(env_id, kwargs, n_obs, n_act):
@@ -117,6 +121,14 @@ def test_unknown_id_is_an_env_id_error():
     assert isinstance(err.value, ValueError)
 
 
+def test_deprecated_version_is_an_env_id_error():
+    # Gymnasium 1.4 deprecates Taxi-v3 in favour of Taxi-v4.
+    with pytest.raises(TaskSpecError) as err:
+        make_env(TaskSpec("Taxi-v3"))
+    assert err.value.field == "env_id"
+    assert "Taxi-v4" in str(err.value)
+
+
 def test_missing_module_is_an_env_id_error():
     with pytest.raises(TaskSpecError) as err:
         make_env(TaskSpec("no_such_module_xyz:Foo-v0"))
@@ -129,8 +141,9 @@ def test_bad_kwargs_are_an_env_kwargs_error():
     assert err.value.field == "env_kwargs"
 
 
-@pytest.mark.parametrize(("env_id", "reward"), [("HalfCheetah-v5", "dense"),
-                                                 ("CartPole-v1", "sparse")])
+@pytest.mark.parametrize(
+    ("env_id", "reward"), [("HalfCheetah-v5", "dense"), ("CartPole-v1", "sparse")]
+)
 def test_reward_the_env_lacks_is_a_reward_error(env_id, reward):
     with pytest.raises(TaskSpecError) as err:
         make_env(TaskSpec(env_id, reward=reward))
@@ -148,7 +161,9 @@ def test_unknown_reward_variant_is_rejected_by_the_spec():
 def test_spec_to_dict():
     spec = TaskSpec("FrozenLake-v1", env_kwargs={"map_name": "8x8"}, reward="default")
     assert spec.to_dict() == {
-        "env_id": "FrozenLake-v1", "env_kwargs": {"map_name": "8x8"}, "reward": "default"
+        "env_id": "FrozenLake-v1",
+        "env_kwargs": {"map_name": "8x8"},
+        "reward": "default",
     }
 
 
@@ -164,7 +179,7 @@ def test_seed_makes_action_samples_reproducible():
     assert not np.array_equal(samples(7), samples(8))
 
 
-@pytest.mark.parametrize("env_id", [m[0] for m in MUJOCO] + ["CartPole-v1", "Taxi-v3"])
+@pytest.mark.parametrize("env_id", [m[0] for m in MUJOCO] + ["CartPole-v1", "Taxi-v4"])
 def test_probe_task_matches_describe_env_and_is_json(env_id):
     spec = TaskSpec(env_id)
     env = make_env(spec)
@@ -185,3 +200,10 @@ def test_probe_task_matches_describe_env_and_is_json(env_id):
 def test_max_episode_steps_kwarg_is_reported():
     info = probe_task(TaskSpec("InvertedPendulum-v5", env_kwargs={"max_episode_steps": 30}))
     assert info.max_episode_steps == 30
+
+
+def test_kwargs_an_env_rejects_with_any_error_are_an_env_kwargs_error():
+    with pytest.raises(TaskSpecError) as err:
+        make_env(TaskSpec("FrozenLake-v1", {"map_name": "9x9"}))
+    assert err.value.field == "env_kwargs"
+    assert "9x9" in str(err.value)

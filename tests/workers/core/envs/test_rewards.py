@@ -50,8 +50,9 @@ def test_dense_wrapper_on_a_real_step():
         assert not terminated
         theta, theta_dot = float(obs[1]), float(obs[3])
         assert theta != 0.0 and theta_dot != 0.0
-        expected = (10 - 0.01 * math.sin(theta) ** 2 - (math.cos(theta) - 1) ** 2
-                    - 0.005 * theta_dot**2)
+        expected = (
+            10 - 0.01 * math.sin(theta) ** 2 - (math.cos(theta) - 1) ** 2 - 0.005 * theta_dot**2
+        )
         assert reward == pytest.approx(expected, abs=1e-12)
         assert info["original_reward"] == 1.0
         assert reward != info["original_reward"]
@@ -155,8 +156,9 @@ class HalfCheetahEnv(gym.Env):
         return np.zeros(1, dtype=np.float32), -5.0, False, False, info
 
 
-@pytest.mark.parametrize(("x_velocity", "expected"), [(0.3, 1.0), (-0.3, 0.0), (0.0, 0.0),
-                                                      (1e-9, 1.0)])
+@pytest.mark.parametrize(
+    ("x_velocity", "expected"), [(0.3, 1.0), (-0.3, 0.0), (0.0, 0.0), (1e-9, 1.0)]
+)
 def test_sparse_forward_on_a_fake_env(x_velocity, expected):
     env = wrap_reward(HalfCheetahEnv(x_velocity), "sparse")
     assert isinstance(env, SparseForwardReward)

@@ -24,8 +24,14 @@ def test_terminated_stops_bootstrap_and_truncated_does_not() -> None:
 def test_buffer_keeps_terminated_and_truncated_apart() -> None:
     buffer = BatchedReplayBuffer(1, 8, obs_dim=2, act_dim=1)
     for term, trunc in [(True, False), (False, True), (False, False)]:
-        buffer.add(np.zeros((1, 2)), np.zeros((1, 1)), np.ones(1), np.ones((1, 2)),
-                   np.array([term]), np.array([trunc]))
+        buffer.add(
+            np.zeros((1, 2)),
+            np.zeros((1, 1)),
+            np.ones(1),
+            np.ones((1, 2)),
+            np.array([term]),
+            np.array([trunc]),
+        )
     batch = buffer.sample(torch.tensor([[0, 1, 2]]))
     assert batch.terminated.tolist() == [[1.0, 0.0, 0.0]]
     rows = buffer.chronological(0)
@@ -74,9 +80,14 @@ def test_update_changes_every_network_and_temperature(seeds: list[int]) -> None:
     buffer = BatchedReplayBuffer(len(seeds), 100, 4, 2)
     rng = np.random.default_rng(0)
     for _ in range(100):
-        buffer.add(rng.normal(size=(len(seeds), 4)), rng.uniform(-1, 1, (len(seeds), 2)),
-                   rng.normal(size=len(seeds)), rng.normal(size=(len(seeds), 4)),
-                   np.zeros(len(seeds), bool), np.zeros(len(seeds), bool))
+        buffer.add(
+            rng.normal(size=(len(seeds), 4)),
+            rng.uniform(-1, 1, (len(seeds), 2)),
+            rng.normal(size=len(seeds)),
+            rng.normal(size=(len(seeds), 4)),
+            np.zeros(len(seeds), bool),
+            np.zeros(len(seeds), bool),
+        )
     before = agent.state_dict()
     randomness = UpdateRandomness(seeds, 64, 2, 4)
     draws = randomness.draw(buffer.size)

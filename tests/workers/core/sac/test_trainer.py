@@ -42,8 +42,7 @@ def test_different_seeds_differ(pendulum: TaskSpec, small_config: SACConfig) -> 
     assert trainer.episodes[0] != trainer.episodes[1]
 
 
-def test_resume_equals_uninterrupted(pendulum: TaskSpec, small_config: SACConfig,
-                                     tmp_path) -> None:
+def test_resume_equals_uninterrupted(pendulum: TaskSpec, small_config: SACConfig, tmp_path) -> None:
     whole = SACTrainer(pendulum, [1, 2], small_config)
     whole.train(260)
 
@@ -72,12 +71,12 @@ def test_batched_seeds_equal_unbatched(pendulum: TaskSpec, small_config: SACConf
     alone.train(200)
     for p, q in zip(_params(batched, 1), _params(alone, 0), strict=True):
         torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-5)
-    np.testing.assert_allclose(batched.curve.mean_returns()[:, 1],
-                               alone.curve.mean_returns()[:, 0], rtol=1e-3)
+    np.testing.assert_allclose(
+        batched.curve.mean_returns()[:, 1], alone.curve.mean_returns()[:, 0], rtol=1e-3
+    )
 
 
-def test_behaviour_policy_steps_land_in_buffer(pendulum: TaskSpec,
-                                               small_config: SACConfig) -> None:
+def test_behaviour_policy_steps_land_in_buffer(pendulum: TaskSpec, small_config: SACConfig) -> None:
     trainer = SACTrainer(pendulum, [0, 1], small_config)
     trainer.train(60)
     calls: list[np.ndarray] = []
@@ -123,8 +122,9 @@ def test_fixed_buffer_optimisation_does_exactly_e_updates_and_adds_no_data(
     assert not torch.equal(actor_before, trainer.agent.actor[0])
 
 
-def test_dataset_round_trips_through_npz(pendulum: TaskSpec, small_config: SACConfig,
-                                         tmp_path) -> None:
+def test_dataset_round_trips_through_npz(
+    pendulum: TaskSpec, small_config: SACConfig, tmp_path
+) -> None:
     trainer = SACTrainer(pendulum, [0], small_config)
     trainer.train(70)
     data = trainer.dataset(0)
@@ -146,8 +146,9 @@ def test_dataset_round_trips_through_npz(pendulum: TaskSpec, small_config: SACCo
     np.testing.assert_array_equal(data.next_obs[:-1][~ended[:-1]], data.obs[1:][~ended[:-1]])
 
 
-def test_policy_export_acts_like_the_agent(pendulum: TaskSpec, small_config: SACConfig,
-                                           tmp_path) -> None:
+def test_policy_export_acts_like_the_agent(
+    pendulum: TaskSpec, small_config: SACConfig, tmp_path
+) -> None:
     from workers.core.sac import GaussianPolicy
 
     trainer = SACTrainer(pendulum, [0, 1], small_config)

@@ -1,0 +1,35 @@
+"""The ``simknot`` command line."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from workers.cli import train
+from workers.cli.errors import CliError, OneLineParser, fail
+
+
+def build_parser() -> OneLineParser:
+    """The ``simknot`` parser with every subcommand."""
+    parser = OneLineParser(
+        prog="simknot",
+        description="SimKnoT: lifelong cross-domain reinforcement learning.",
+    )
+    commands = parser.add_subparsers(
+        dest="command", required=True, metavar="COMMAND", parser_class=OneLineParser
+    )
+    train.add_parser(commands)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``simknot`` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        result: int = args.run(args)
+    except CliError as exc:
+        fail(f"simknot {args.command}: error: {exc}")
+    return result
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

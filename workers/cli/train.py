@@ -1,0 +1,213 @@
+"""``simknot train``: SAC from scratch on one task, in-process, into a run folder."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from workers.cli.errors import CliError
+from workers.core.envs import REWARD_VARIANTS, TaskSpec, TaskSpecError
+from workers.core.run_info import run_metadata
+
+
+def _seed_list(text: str) -> list[int]:
+    try:
+        seeds = [int(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a comma-separated list of ints: {text!r}") from None
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"need distinct seeds, got {text!r}")
+    return seeds
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def _json_object(text: str) -> dict[str, Any]:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f"not JSON: {exc}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError("must be a JSON object")
+    return value
+
+
+def add_parser(commands: Any) -> None:
+    """Register ``simknot train``."""
+    parser = commands.add_parser(
+        "train",
+        help="train SAC from scratch on one task (no server)",
+        description="Train SAC (seed Table A.3 defaults) on one task for several seeds "
+        "stacked in one process. Writes a run folder and prints a JSON summary as the "
+        "last line of stdout.",
+    )
+    parser.add_argument("--env", required=True, help="a registered Gymnasium id")
+    parser.add_argument(
+        "--env-kwargs",
+        type=_json_object,
+        default={},
+        help="JSON object of kwargs for gymnasium.make",
+    )
+    parser.add_argument("--reward", choices=REWARD_VARIANTS, default="default")
+    parser.add_argument("--steps", type=_positive, required=True, help="env steps per seed")
+    parser.add_argument(
+        "--seeds",
+        type=_seed_list,
+        default=[0],
+        help="comma-separated seeds, trained as one batch (default: 0)",
+    )
+    parser.add_argument("--out", type=Path, required=True, help="the run folder to create")
+    parser.add_argument(
+        "--eval-every",
+        type=int,
+        default=None,
+        help="env steps between evaluations (default: config's 1000)",
+    )
+    parser.add_argument("--eval-episodes", type=_positive, default=None)
+    parser.add_argument(
+        "--config",
+        type=_json_object,
+        default={},
+        help="SAC overrides as JSON, e.g. '{\"batch_size\": 256}'",
+    )
+    parser.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=10_000,
+        help="env steps between checkpoints in OUT/checkpoint (0: never)",
+    )
+    parser.add_argument(
+        "--resume", action="store_true", help="continue the run in OUT from its checkpoint"
+    )
+    parser.add_argument("--threads", type=_positive, default=1, help="torch threads")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.set_defaults(run=run)
+
+
+def _sac_config(args: argparse.Namespace) -> Any:
+    from workers.core.sac import SACConfig
+
+    overrides = dict(args.config)
+    if args.eval_every is not None:
+        overrides["eval_every"] = args.eval_every
+    if args.eval_episodes is not None:
+        overrides["eval_episodes"] = args.eval_episodes
+    try:
+        return SACConfig.from_dict(overrides)
+    except (TypeError, ValueError) as exc:
+        raise CliError(f"--config: {exc}") from exc
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``simknot train``."""
+    import torch
+
+    from workers.core.sac import ProgressEvent, SACTrainer, TrainingEvent, UnsupportedTaskError
+    from workers.core.sac.outputs import write_curve, write_seed_artifacts
+
+    torch.set_num_threads(args.threads)
+    out: Path = args.out
+    checkpoint = out / "checkpoint"
+    config = _sac_config(args)
+    try:
+        task = TaskSpec(args.env, args.env_kwargs, args.reward)
+    except ValueError as exc:
+        raise CliError(str(exc)) from exc
+    if args.resume:
+        if not (checkpoint / "state.json").exists():
+            raise CliError(f"--resume: {checkpoint} holds no checkpoint")
+        trainer = SACTrainer.load_checkpoint(checkpoint)
+        if trainer.task != task or trainer.seeds != args.seeds:
+            raise CliError("--resume: the checkpoint is of another task or other seeds")
+    else:
+        if out.exists() and any(out.iterdir()):
+            raise CliError(f"--out: {out} exists and is not empty (use --resume to continue)")
+        try:
+            trainer = SACTrainer(task, args.seeds, config)
+        except (TaskSpecError, UnsupportedTaskError) as exc:
+            raise CliError(str(exc)) from exc
+        out.mkdir(parents=True, exist_ok=True)
+        metadata = run_metadata(
+            kind="train",
+            task=task.to_dict(),
+            seeds=args.seeds,
+            steps=args.steps,
+            config=config.to_dict(),
+            env=trainer.env_info.to_dict(),
+        )
+        (out / "run.json").write_text(json.dumps(metadata, indent=2))
+
+    remaining = max(args.steps - trainer.num_steps, 0)
+    bar = None
+    if not args.no_progress:
+        from tqdm import tqdm
+
+        bar = tqdm(
+            total=args.steps,
+            initial=trainer.num_steps,
+            unit="step",
+            desc=f"{args.env} x{len(args.seeds)} seeds",
+            file=sys.stderr,
+        )
+    last_done = 0
+
+    def on_event(event: TrainingEvent) -> None:
+        nonlocal last_done
+        if bar is not None and isinstance(event, ProgressEvent):
+            bar.update(event.done - last_done)
+            last_done = event.done
+            if trainer.curve.steps:
+                bar.set_postfix(eval_return=f"{trainer.curve.mean_returns()[-1].mean():.1f}")
+
+    started = time.perf_counter()
+    segment = trainer.train(
+        remaining,
+        callback=on_event,
+        checkpoint_dir=checkpoint,
+        checkpoint_every=max(args.checkpoint_every, 0),
+    )
+    seconds = time.perf_counter() - started
+    if bar is not None:
+        bar.close()
+    if trainer.curve.steps[-1:] != [trainer.num_steps]:
+        final = trainer.evaluate()
+        trainer.curve.steps.append(final.step)
+        trainer.curve.returns.append(final.returns)
+    trainer.save_checkpoint(checkpoint)
+    write_curve(trainer, out)
+    artifacts = write_seed_artifacts(trainer, out)
+    final_returns = trainer.curve.mean_returns()[-1]
+    summary = {
+        "run_dir": str(out),
+        "env_id": task.env_id,
+        "reward": task.reward,
+        "seeds": trainer.seeds,
+        "steps": trainer.num_steps,
+        "final_return": {
+            str(s): float(r) for s, r in zip(trainer.seeds, final_returns, strict=True)
+        },
+        "final_return_mean": float(np.mean(final_returns)),
+        "final_return_std": float(np.std(final_returns)),
+        "steps_per_second": round(segment.steps_per_second, 1),
+        "seed_steps_per_second": round(segment.steps_per_second * len(trainer.seeds), 1),
+        "seconds": round(seconds, 2),
+        "artifacts": {str(k): v for k, v in artifacts.items()},
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    trainer.close()
+    print(json.dumps(summary))
+    return 0
