@@ -1,0 +1,92 @@
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from workers.cli.main import main
+from workers.core.dataset import Dataset
+from workers.core.sac import GaussianPolicy
+
+ARGS = [
+    "train",
+    "--env",
+    "InvertedPendulum-v5",
+    "--reward",
+    "dense",
+    "--seeds",
+    "0,1",
+    "--eval-every",
+    "100",
+    "--eval-episodes",
+    "2",
+    "--no-progress",
+]
+
+
+def _summary(capsys: pytest.CaptureFixture[str]) -> dict:
+    lines = capsys.readouterr().out.strip().splitlines()
+    return json.loads(lines[-1])
+
+
+def test_train_writes_a_run_folder_and_a_json_summary(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "run"
+    assert main([*ARGS, "--steps", "250", "--out", str(out)]) == 0
+    summary = _summary(capsys)
+    assert summary["steps"] == 250 and summary["seeds"] == [0, 1]
+    assert set(summary["final_return"]) == {"0", "1"}
+    assert summary["steps_per_second"] > 0
+    run = json.loads((out / "run.json").read_text())
+    assert run["seeds"] == [0, 1] and run["config"]["batch_size"] == 64
+    assert run["task"] == {"env_id": "InvertedPendulum-v5", "env_kwargs": {}, "reward": "dense"}
+    assert {"torch", "gymnasium", "numpy"} <= set(run["packages"])
+    assert "commit" in run["git"]
+    curve = json.loads((out / "curve.json").read_text())
+    assert curve["steps"] == [0, 100, 200, 250]  # the grid plus a final evaluation
+    assert len(Dataset.load(out / "seed_1" / "dataset.npz")) == 250
+    policy = GaussianPolicy.load(out / "seed_0")
+    assert policy.act(np.zeros(4, np.float32)).shape == (1,)
+
+
+def test_resume_continues_the_same_run(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "run"
+    main([*ARGS, "--steps", "150", "--out", str(out), "--checkpoint-every", "50"])
+    capsys.readouterr()
+    assert main([*ARGS, "--steps", "300", "--out", str(out), "--resume"]) == 0
+    assert _summary(capsys)["steps"] == 300
+    assert len(Dataset.load(out / "seed_0" / "dataset.npz")) == 300
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--env", "NoSuchEnv-v0", "--steps", "10"], "env_id"),
+        (["--env", "CartPole-v1", "--steps", "10"], "continuous"),
+        (["--env", "HalfCheetah-v5", "--reward", "dense", "--steps", "10"], "reward"),
+        (["--env", "InvertedPendulum-v5", "--steps", "0"], "--steps"),
+        (["--env", "InvertedPendulum-v5", "--steps", "5", "--seeds", "1,1"], "--seeds"),
+        (["--env", "InvertedPendulum-v5", "--steps", "5", "--config", '{"nope": 1}'], "nope"),
+        (["--env", "InvertedPendulum-v5", "--steps", "5", "--env-kwargs", "[1]"], "JSON"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(
+    tmp_path: Path, capsys, extra: list[str], message: str
+) -> None:
+    out = tmp_path / "run"
+    with pytest.raises(SystemExit) as exit_info:
+        main(["train", "--no-progress", "--out", str(out), *extra])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err, err
+    assert not out.exists()
+
+
+def test_an_existing_run_is_never_overwritten(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "precious.txt").write_text("keep me")
+    with pytest.raises(SystemExit) as exit_info:
+        main([*ARGS, "--steps", "10", "--out", str(out)])
+    assert exit_info.value.code == 2
+    assert (out / "precious.txt").read_text() == "keep me"
+    assert sorted(p.name for p in out.iterdir()) == ["precious.txt"]
