@@ -30,6 +30,7 @@ from workers.core.sac.networks import (
 )
 from workers.core.sac.optim import FusedAdam
 from workers.core.sac.randomness import UpdateDraws
+from workers.core.seeding import Stream, torch_generator
 
 
 class UpdateStats(NamedTuple):
@@ -89,7 +90,7 @@ class SACAgent:
         obs_dim: Observation size.
         act_dim: Action size (actions live in [-1, 1]; the trainer rescales them).
         seeds: One seed per stacked agent; seed i's networks come from ``torch.Generator``
-            seeded with it (actor first, then its two critics).
+            from its ``NETWORK_INIT`` stream (actor first, then its two critics).
         config: Hyperparameters.
     """
 
@@ -100,8 +101,7 @@ class SACAgent:
         actor_members: list[MLPParams] = []
         critic_members: list[MLPParams] = []
         for seed in seeds:
-            generator = torch.Generator()
-            generator.manual_seed(seed)
+            generator = torch_generator(seed, Stream.NETWORK_INIT)
             actor_members.append(init_member([obs_dim, *hidden, 2 * act_dim], generator))
             for _ in range(2):
                 critic_members.append(init_member([obs_dim + act_dim, *hidden, 1], generator))

@@ -13,6 +13,8 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
+from workers.core.seeding import Stream, torch_generator
+
 _INDEX_RANGE = 2**62  # raw draws are reduced modulo the buffer size (bias < 1e-12)
 
 
@@ -31,11 +33,7 @@ class UpdateRandomness:
     """Pools of replay indices and policy noise, refilled per seed from its own generator."""
 
     def __init__(self, seeds: Sequence[int], batch_size: int, act_dim: int, pool: int) -> None:
-        self.generators = []
-        for seed in seeds:
-            generator = torch.Generator()
-            generator.manual_seed(seed)
-            self.generators.append(generator)
+        self.generators = [torch_generator(seed, Stream.UPDATE_NOISE) for seed in seeds]
         self.batch_size, self.act_dim, self.pool = batch_size, act_dim, pool
         n = len(self.generators)
         self._raw_indices = torch.empty(n, pool, batch_size, dtype=torch.int64)

@@ -39,6 +39,7 @@ from workers.core.sac.events import (
 )
 from workers.core.sac.policy import GaussianPolicy, PolicyConfig
 from workers.core.sac.randomness import UpdateRandomness
+from workers.core.seeding import Stream, derive_seed, numpy_generator
 
 PROGRESS_EVERY = 250
 """Env steps (or updates) between progress events and stop checks."""
@@ -112,12 +113,6 @@ def _check_continuous(info: EnvInfo, env_id: str) -> None:
         raise UnsupportedTaskError(f"{env_id}: SAC needs a bounded action space")
 
 
-def _eval_seed(seed: int, evaluation: int, episode: int) -> int:
-    """Reset seed of one evaluation episode: fixed by (seed, evaluation index, episode)."""
-    state = np.random.SeedSequence([seed, 2, evaluation, episode]).generate_state(1)
-    return int(state[0])
-
-
 class SACTrainer:
     """SAC on one task for S seeds, stacked in one process.
 
@@ -154,7 +149,7 @@ class SACTrainer:
         self.update_randomness = UpdateRandomness(
             self.seeds, cfg.batch_size, self.act_dim, cfg.rng_pool_updates
         )
-        self.action_rngs = [np.random.default_rng([seed, 1]) for seed in self.seeds]
+        self.action_rngs = [numpy_generator(s, Stream.ACTION_NOISE) for s in self.seeds]
         self.obs = np.stack(
             [env.reset(seed=seed)[0] for env, seed in zip(self.envs, self.seeds, strict=True)]
         ).astype(np.float32)
@@ -340,7 +335,9 @@ class SACTrainer:
         obs = np.zeros((self.n_seeds, n_eps, self.obs_dim), dtype=np.float32)
         for s, seed in enumerate(self.seeds):
             for e, env in enumerate(self._eval_envs[s]):
-                obs[s, e] = env.reset(seed=_eval_seed(seed, self.num_evaluations, e))[0]
+                obs[s, e] = env.reset(
+                    seed=derive_seed(seed, Stream.EVALUATION, self.num_evaluations, e)
+                )[0]
         returns = np.zeros((self.n_seeds, n_eps))
         lengths = np.zeros((self.n_seeds, n_eps), dtype=np.int64)
         active = np.ones((self.n_seeds, n_eps), dtype=bool)

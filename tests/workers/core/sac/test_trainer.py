@@ -196,3 +196,17 @@ def test_smoke_run_learns_inverted_pendulum(pendulum: TaskSpec) -> None:
         random_returns.append(total)
     final = trainer.curve.mean_returns()[-1, 0]
     assert final > 3 * np.mean(random_returns), (final, random_returns)
+
+
+def test_time_limit_is_recorded_as_truncated_not_terminated(small_config: SACConfig) -> None:
+    # Started at rest and pushed with 0, the pole stays up past 20 steps: every episode ends
+    # by the time limit, never by termination.
+    task = TaskSpec("InvertedPendulum-v5", {"max_episode_steps": 20, "reset_noise_scale": 0.0})
+    trainer = SACTrainer(task, [0], small_config)
+    trainer.train(60, behaviour=lambda obs: np.zeros((len(obs), 1)))
+    data = trainer.dataset(0)
+    assert np.flatnonzero(data.truncated).tolist() == [19, 39, 59]
+    assert not data.terminated.any()
+    batch = trainer.buffer.sample(torch.tensor([[19, 20]]))
+    assert batch.terminated.tolist() == [[0.0, 0.0]]  # a truncated step still bootstraps
+    assert [length for _, _, length in trainer.episodes[0]] == [20, 20, 20]
