@@ -118,9 +118,9 @@ class SACTrainer:
 
     Args:
         task: The environment.
-        seeds: One independent run per seed; seed ``k`` seeds its env (first reset), its
-            action space (warm-up samples), its networks and update noise (torch), and its
-            action noise (numpy).
+        seeds: One independent run per seed; seed ``k`` seeds its env (first reset) and
+            action space (warm-up samples), and through :mod:`workers.core.seeding` its
+            networks, update noise, action noise and evaluation resets.
         config: Hyperparameters (Table A.3 by default).
     """
 
