@@ -1,6 +1,6 @@
 """Soft Actor-Critic for S stacked seeds: networks, optimisers and one gradient update.
 
-The update reads top to bottom as in Haarnoja et al. (2018, "SAC: Algorithms and
+The update reads top to bottom as in Haarnoja et al. (2018b, "SAC: Algorithms and
 Applications"), with Stable-Baselines3's order of operations: temperature, critics, actor,
 target critics. Batched seeds are independent problems: each loss is a *sum over seeds* of the
 per-seed mean, so every seed receives exactly the gradient it would receive alone, and Adam
@@ -161,7 +161,7 @@ class SACAgent:
         alpha_grad = -(pi.log_prob.detach() + self.target_entropy).mean(dim=-1)
         self.alpha_optimizer.step([alpha_grad])
 
-        # Critics: regress both Q_j(s, a) on the soft Bellman target (Eq. 5 of the paper).
+        # Critics: regress both Q_j(s, a) on the soft Bellman target (2018b, Eq. 5).
         with torch.no_grad():
             next_mean, next_log_std = self._policy_head(batch.next_obs)
             nxt = squashed_gaussian(
@@ -176,7 +176,7 @@ class SACAgent:
         critic_loss = 0.5 * (q - target.unsqueeze(1)).square().mean(dim=-1).sum(dim=1)
         self.critic_optimizer.step(torch.autograd.grad(critic_loss.sum(), self.critic))
 
-        # Actor: minimise E[α log π(a|s) - min_j Q_j(s, a)] through the updated critics.
+        # Actor (Eq. 7): minimise E[α log π(a|s) - min_j Q_j(s, a)] through the updated critics.
         q_pi = critic_values(self._critic_fixed, batch.obs, pi.action).amin(dim=1)
         actor_loss = (alpha.unsqueeze(-1) * pi.log_prob - q_pi).mean(dim=-1)
         self.actor_optimizer.step(torch.autograd.grad(actor_loss.sum(), self.actor))
