@@ -49,4 +49,5 @@ def reconstruction_loss(original: Tensor, reconstructed: Tensor) -> Tensor:
 
 def latent_norm(z: Tensor) -> Tensor:
     """The regulariser of Eq. 5.14: mean ``‖z‖₂``."""
-    return torch.linalg.vector_norm(z, dim=-1).mean()
+    norms: Tensor = torch.linalg.vector_norm(z, dim=-1)
+    return norms.mean()

@@ -57,17 +57,23 @@ class NeighbourIndex:
     def load(cls, path: str | Path) -> NeighbourIndex:
         """Read what :meth:`save` wrote."""
         with np.load(path, allow_pickle=False) as data:
-            return cls(data["indices"].astype(np.int64), data["cos_d"].astype(np.float32),
-                       bool(data["exact"]))
+            return cls(
+                data["indices"].astype(np.int64),
+                data["cos_d"].astype(np.float32),
+                bool(data["exact"]),
+            )
 
 
 def cos_d(distance: NDArray[np.floating], dim: int) -> NDArray[np.float32]:
     """Eq. 5.5-5.6: the cosine a pair at Euclidean ``distance`` should keep in latent space."""
-    return (1.0 - 2.0 * np.asarray(distance, np.float64) / np.sqrt(dim)).astype(np.float32)
+    target: NDArray[np.float32] = 1.0 - 2.0 * np.asarray(distance, np.float64) / np.sqrt(dim)
+    return target.astype(np.float32)
 
 
 def build_neighbour_index(
-    points: NDArray[np.floating], k: int = 2, workers: int = 1,
+    points: NDArray[np.floating],
+    k: int = 2,
+    workers: int = 1,
     exact_max_rows: int = EXACT_MAX_ROWS,
 ) -> NeighbourIndex:
     """The k nearest neighbours of every row of ``points`` (``(n, d)``, normalised).
@@ -85,8 +91,9 @@ def build_neighbour_index(
     exact = n <= exact_max_rows
     tree = cKDTree(x)
     # k + 1: the closest hit is normally the point itself (or a duplicate at distance 0).
-    distances, indices = tree.query(x, k=k + 1, eps=0.0 if exact else APPROXIMATE_EPS,
-                                    workers=workers)
+    distances, indices = tree.query(
+        x, k=k + 1, eps=0.0 if exact else APPROXIMATE_EPS, workers=workers
+    )
     indices, distances = _drop_self(indices, distances, k)
     return NeighbourIndex(indices.astype(np.int64), cos_d(distances, dim), exact)
 

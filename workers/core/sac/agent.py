@@ -17,10 +17,7 @@ import torch
 from numpy.typing import NDArray
 from torch import Tensor
 
-from workers.core.sac.buffer import ReplayBatch
-from workers.core.sac.config import SACConfig
-from workers.core.sac.distributions import squashed_gaussian
-from workers.core.sac.networks import (
+from workers.core.nn.mlp import (
     MLPParams,
     init_member,
     mlp_forward,
@@ -28,7 +25,10 @@ from workers.core.sac.networks import (
     numpy_views,
     stack_members,
 )
-from workers.core.sac.optim import FusedAdam
+from workers.core.nn.optim import FusedAdam
+from workers.core.sac.buffer import ReplayBatch
+from workers.core.sac.config import SACConfig
+from workers.core.sac.distributions import squashed_gaussian
 from workers.core.sac.randomness import UpdateDraws
 from workers.core.seeding import Stream, torch_generator
 

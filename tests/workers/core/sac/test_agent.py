@@ -2,10 +2,10 @@ import numpy as np
 import pytest
 import torch
 
+from workers.core.nn.optim import FusedAdam
 from workers.core.sac.agent import SACAgent, critic_values, polyak_update, soft_bellman_target
 from workers.core.sac.buffer import BatchedReplayBuffer
 from workers.core.sac.config import SACConfig
-from workers.core.sac.optim import FusedAdam
 from workers.core.sac.randomness import UpdateRandomness
 
 

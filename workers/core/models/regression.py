@@ -1,0 +1,184 @@
+"""MLP regressors trained with MSE (Table A.1), several at once on the same batches.
+
+A source's reward model ``R̂_X(s, a)`` and transition model ``Φ̂_X(s, a)`` share their
+inputs, so they train as two networks of one :class:`~workers.core.nn.flat.FlatMLPSet` on
+the same batches with the sum of their losses: parameters are disjoint and Adam acts
+element-wise, so each network follows exactly its own MSE gradient, at half the overhead.
+
+Early stopping (documented choice): ``holdout_fraction`` of the rows (a seeded random
+split) is held out; training stops once the held-out loss has not improved for
+``patience`` epochs and the best epoch's parameters are kept. ``patience=None`` trains all
+``epochs`` (the seed's 300) on every row.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+from torch import Tensor
+
+from workers.core.nn.flat import FlatMLPSet
+from workers.core.nn.optim import FusedAdam
+from workers.core.seeding import Stream, numpy_generator, torch_generator
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Reward/transition model settings (Table A.1)."""
+
+    hidden_sizes: tuple[int, ...] = (64, 64, 64, 64)
+    """Hidden layers (4 × 64 ReLU, linear output)."""
+    lr: float = 1e-3
+    """Adam learning rate."""
+    batch_size: int = 512
+    """Rows per update."""
+    epochs: int = 300
+    """Maximum passes over the training rows."""
+    holdout_fraction: float = 0.1
+    """Share of rows held out for early stopping (ignored when ``patience`` is None)."""
+    patience: int | None = 10
+    """Epochs without held-out improvement before stopping; ``None``: no early stopping."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> ModelConfig:
+        """Inverse of :meth:`to_dict`."""
+        values = dict(values)
+        if "hidden_sizes" in values:
+            values["hidden_sizes"] = tuple(values["hidden_sizes"])
+        return cls(**values)
+
+
+@dataclass
+class TrainingHistory:
+    """Mean training (and held-out) MSE per epoch, per network."""
+
+    train: list[dict[str, float]] = field(default_factory=list)
+    holdout: list[dict[str, float]] = field(default_factory=list)
+    best_epoch: int = -1
+
+
+class Regressors:
+    """Named MLP regressors on one shared input, e.g. ``{"reward": 1, "transition": 17}``."""
+
+    def __init__(
+        self, in_dim: int, outputs: Mapping[str, int], config: ModelConfig, seed: int = 0
+    ) -> None:
+        self.in_dim, self.outputs, self.config = in_dim, dict(outputs), config
+        hidden = list(config.hidden_sizes)
+        self.nets = FlatMLPSet(
+            {name: [in_dim, *hidden, out] for name, out in self.outputs.items()},
+            torch_generator(seed, Stream.NETWORK_INIT),
+        )
+
+    def predict(self, name: str, inputs: NDArray[np.floating] | Tensor) -> NDArray[np.float32]:
+        """Network ``name`` on ``inputs`` (``(n, in_dim)``), as numpy."""
+        with torch.no_grad():
+            x = torch.as_tensor(np.asarray(inputs, dtype=np.float32))
+            out: NDArray[np.float32] = self.nets.forward(name, x).numpy()
+            return out
+
+    def predict_tensor(self, name: str, inputs: Tensor) -> Tensor:
+        """Network ``name`` on a tensor, without gradients."""
+        with torch.no_grad():
+            return self.nets.forward(name, inputs)
+
+    def save(self, directory: str | Path, name: str) -> Path:
+        """Write ``<name>.pt`` and ``<name>.json``."""
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        torch.save(self.nets.state_dict(), directory / f"{name}.pt")
+        meta = {"in_dim": self.in_dim, "outputs": self.outputs, "config": self.config.to_dict()}
+        (directory / f"{name}.json").write_text(json.dumps(meta, indent=2))
+        return directory / f"{name}.pt"
+
+    @classmethod
+    def load(cls, directory: str | Path, name: str) -> Regressors:
+        """Rebuild what :meth:`save` wrote."""
+        directory = Path(directory)
+        meta = json.loads((directory / f"{name}.json").read_text())
+        models = cls(meta["in_dim"], meta["outputs"], ModelConfig.from_dict(meta["config"]))
+        models.nets.load_state_dict(torch.load(directory / f"{name}.pt", weights_only=True))
+        return models
+
+
+def _mse_terms(models: Regressors, x: Tensor, targets: Mapping[str, Tensor]) -> Tensor:
+    return torch.stack(
+        [(models.nets.forward(name, x) - y).square().mean() for name, y in targets.items()]
+    )
+
+
+def train_models(
+    inputs: NDArray[np.floating],
+    targets: Mapping[str, NDArray[np.floating]],
+    config: ModelConfig,
+    seed: int = 0,
+    should_stop: Callable[[], bool] | None = None,
+) -> tuple[Regressors, TrainingHistory]:
+    """Fit one MLP per target on ``inputs`` (normalised ``(n, d)``) with MSE and Adam.
+
+    Args:
+        inputs: Shared inputs, e.g. normalised ``(s, a)``.
+        targets: Name → ``(n, out)`` or ``(n,)`` regression targets.
+        config: Hyperparameters.
+        seed: Seeds the init, the split and the batch order.
+        should_stop: Checked after each epoch.
+    """
+    x_all = torch.from_numpy(np.ascontiguousarray(inputs, dtype=np.float32))
+    y_all = {
+        name: torch.from_numpy(
+            np.ascontiguousarray(np.asarray(t, dtype=np.float32).reshape(len(x_all), -1))
+        )
+        for name, t in targets.items()
+    }
+    models = Regressors(x_all.shape[1], {n: y.shape[1] for n, y in y_all.items()}, config, seed)
+    n = len(x_all)
+    order = numpy_generator(seed, Stream.EVALUATION).permutation(n)
+    n_holdout = int(n * config.holdout_fraction) if config.patience is not None else 0
+    n_holdout = min(n_holdout, n - 1)
+    holdout, train = torch.from_numpy(order[:n_holdout]), torch.from_numpy(order[n_holdout:])
+    optimizer = FusedAdam([models.nets.flat], config.lr)
+    generator = torch_generator(seed, Stream.UPDATE_NOISE)
+    history = TrainingHistory()
+    best_loss, best_state, since_best = float("inf"), models.nets.state_dict(), 0
+    names = list(y_all)
+    for epoch in range(config.epochs):
+        shuffled = train[torch.randperm(len(train), generator=generator)]
+        sums, batches = torch.zeros(len(names)), 0
+        for start in range(0, len(shuffled), config.batch_size):
+            rows = shuffled[start : start + config.batch_size]
+            terms = _mse_terms(models, x_all[rows], {k: v[rows] for k, v in y_all.items()})
+            optimizer.step([models.nets.flat_gradient(terms.sum())])
+            sums += terms.detach()
+            batches += 1
+        history.train.append(dict(zip(names, (sums / max(batches, 1)).tolist(), strict=True)))
+        if n_holdout:
+            with torch.no_grad():
+                held = _mse_terms(models, x_all[holdout], {k: v[holdout] for k, v in y_all.items()})
+            history.holdout.append(dict(zip(names, held.tolist(), strict=True)))
+            loss = float(held.sum())
+            if loss < best_loss:
+                best_loss, best_state, since_best = loss, models.nets.state_dict(), 0
+                history.best_epoch = epoch
+            else:
+                since_best += 1
+                if config.patience is not None and since_best >= config.patience:
+                    break
+        if should_stop is not None and should_stop():
+            break
+    if n_holdout:
+        models.nets.load_state_dict(best_state)
+    else:
+        history.best_epoch = len(history.train) - 1
+    return models, history

@@ -1,0 +1,123 @@
+"""Named MLPs whose parameters live in one flat buffer.
+
+Autograd sees one leaf tensor per layer (views into the buffer, so backward builds no slicing
+nodes); the optimiser and Adaptive Gradient Clipping see one flat tensor (one fused Adam call,
+a handful of ops for unit-wise clipping of every layer at once).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Mapping, Sequence
+
+import torch
+from torch import Tensor
+
+
+class FlatMLPSet:
+    """ReLU MLPs with linear outputs, e.g. ``{"f": [17, 64, 64, 18], "g": [...]}``.
+
+    Weights are ``(in, out)`` (``y = x W + b``) and initialised as ``torch.nn.Linear``
+    (U(±1/√fan_in) for weights and biases) from ``generator``, network by network in the
+    mapping's order.
+
+    Attributes:
+        flat: Every parameter, concatenated (weights row-major, then the layer's bias).
+        unit_ids: For each element of ``flat``, its unit for unit-wise norms: the output unit
+            (column) of a weight, or the whole bias vector of a layer.
+        n_units: Number of units.
+    """
+
+    def __init__(self, sizes: Mapping[str, Sequence[int]], generator: torch.Generator) -> None:
+        self.sizes = {name: list(s) for name, s in sizes.items()}
+        total = sum(a * b + b for s in self.sizes.values() for a, b in itertools.pairwise(s))
+        self.flat = torch.empty(total)
+        self.unit_ids = torch.empty(total, dtype=torch.int64)
+        self.layers: dict[str, list[tuple[Tensor, Tensor]]] = {}
+        self.parameters: list[Tensor] = []
+        offset, unit = 0, 0
+        for name, layer_sizes in self.sizes.items():
+            layers = []
+            for fan_in, fan_out in itertools.pairwise(layer_sizes):
+                bound = 1.0 / math.sqrt(fan_in)
+                n_weights = fan_in * fan_out
+                weight = self.flat[offset : offset + n_weights].view(fan_in, fan_out)
+                weight.uniform_(-bound, bound, generator=generator)
+                columns = torch.arange(fan_out).repeat(fan_in)
+                self.unit_ids[offset : offset + n_weights] = unit + columns
+                unit, offset = unit + fan_out, offset + n_weights
+                bias = self.flat[offset : offset + fan_out]
+                bias.uniform_(-bound, bound, generator=generator)
+                self.unit_ids[offset : offset + fan_out] = unit
+                unit, offset = unit + 1, offset + fan_out
+                leaves = (weight.detach().requires_grad_(True), bias.detach().requires_grad_(True))
+                layers.append(leaves)
+                self.parameters += leaves
+            self.layers[name] = layers
+        self.n_units = unit
+
+    def forward(self, name: str, x: Tensor) -> Tensor:
+        """Network ``name`` on ``x`` (``(..., in)``)."""
+        layers = self.layers[name]
+        for i, (weight, bias) in enumerate(layers):
+            x = torch.addmm(bias, x, weight) if x.dim() == 2 else x @ weight + bias
+            if i < len(layers) - 1:
+                x = torch.relu(x)
+        return x
+
+    def flat_gradient(self, loss: Tensor) -> Tensor:
+        """``∂loss/∂flat`` as one tensor (zeros for layers the loss does not use)."""
+        grads = torch.autograd.grad(loss, self.parameters, allow_unused=True)
+        return torch.cat(
+            [
+                (torch.zeros_like(p) if g is None else g).reshape(-1)
+                for p, g in zip(self.parameters, grads, strict=True)
+            ]
+        )
+
+    def state_dict(self) -> dict[str, Tensor]:
+        """The parameters (a copy of the flat buffer)."""
+        return {"flat": self.flat.clone()}
+
+    def load_state_dict(self, state: Mapping[str, Tensor]) -> None:
+        """Restore the parameters in place."""
+        saved = state["flat"]
+        if saved.shape != self.flat.shape:
+            raise ValueError(
+                f"{saved.numel()} saved parameters, these networks have {self.flat.numel()}"
+            )
+        with torch.no_grad():
+            self.flat.copy_(saved)
+
+
+def adaptive_gradient_clip(
+    params: Tensor,
+    grads: Tensor,
+    unit_ids: Tensor,
+    n_units: int,
+    clipping: float,
+    eps: float = 1e-3,
+) -> Tensor:
+    """Unit-wise Adaptive Gradient Clipping (Brock et al. 2021, NFNets, Eq. 3).
+
+    For each unit i: ``G_i ← G_i · λ ‖W_i‖* / ‖G_i‖`` if ``‖G_i‖ > λ ‖W_i‖*``, with
+    ``‖W_i‖* = max(‖W_i‖, ε)``; else unchanged. A weight's unit is an output unit (the
+    column of its fan-in), a bias vector is one unit, as in the reference implementation.
+
+    Args:
+        params: Flat parameters.
+        grads: Flat gradients, same shape.
+        unit_ids: Unit of each element.
+        n_units: Number of units.
+        clipping: λ (Table A.2: 0.01).
+        eps: ε, so that zero-initialised units can still move.
+    """
+
+    def unit_norms(values: Tensor) -> Tensor:
+        sums = torch.zeros(n_units, dtype=values.dtype).index_add_(0, unit_ids, values.square())
+        return sums.sqrt()
+
+    max_norm = unit_norms(params).clamp_min(eps) * clipping
+    scale = (max_norm / unit_norms(grads).clamp_min(1e-6)).clamp(max=1.0)
+    return grads * scale[unit_ids]

@@ -1,0 +1,74 @@
+"""ReBA hyperparameters; the defaults are the seed's Table A.2."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class ReBAConfig:
+    """Reward-Based Alignment settings (seed §5.1, Eq. 5.14, Table A.2)."""
+
+    hidden_sizes: tuple[int, ...] = (64, 64, 64, 64)
+    """Hidden layers of each encoder and decoder (4 × 64 ReLU, linear output)."""
+
+    latent_size: int | None = None
+    """Size of the shared latent space; ``None`` means ``max(|X|, |Y|) + 1``."""
+
+    lambdas: tuple[float, float, float, float, float] = (1.0, 1.0, 1.0, 0.5, 0.05)
+    """Weights of alignment, geometry, reconstruction, cycle and latent norm (Eq. 5.14)."""
+
+    delta: float = 0.25
+    """δ of the reward similarity ``W = exp(-|Δr| / δ²)`` (Eq. 5.3)."""
+
+    k: int = 2
+    """Neighbours per point in the geometry-preserving loss (Eq. 5.11)."""
+
+    lr: float = 0.01
+    """Adam learning rate."""
+
+    batch_size: int = 512
+    """Matched pairs per update."""
+
+    epochs: int = 10
+    """Passes over the matched pairs ``D(Dx, Dy)``."""
+
+    agc_clipping: float = 0.01
+    """Adaptive Gradient Clipping factor λ (Brock et al. 2021)."""
+
+    alignment_loss: bool = True
+    """Use the alignment term (off: Table 5.2's "w/o A")."""
+
+    geometry_loss: bool = True
+    """Use the geometry-preserving term (off: Table 5.2's "w/o GP")."""
+
+    def __post_init__(self) -> None:
+        if self.epochs < 0 or self.batch_size < 1 or self.k < 1:
+            raise ValueError("epochs must be >= 0, batch_size and k >= 1")
+        if self.delta <= 0 or self.lr <= 0 or self.agc_clipping <= 0:
+            raise ValueError("delta, lr and agc_clipping must be positive")
+        if len(self.lambdas) != 5:
+            raise ValueError("lambdas must hold 5 weights (Eq. 5.14)")
+
+    def latent_for(self, x_dim: int, y_dim: int) -> int:
+        """The latent size for spaces of ``x_dim`` and ``y_dim`` variables."""
+        return self.latent_size or max(x_dim, y_dim) + 1
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> ReBAConfig:
+        """Inverse of :meth:`to_dict`; unknown keys are an error."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - names)
+        if unknown:
+            raise ValueError(f"unknown ReBA settings: {', '.join(unknown)}")
+        values = dict(values)
+        for key in ("hidden_sizes", "lambdas"):
+            if key in values:
+                values[key] = tuple(values[key])
+        return cls(**values)
