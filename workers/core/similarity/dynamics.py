@@ -1,0 +1,95 @@
+"""Dynamics-based inter-task similarity, Eq. 5.12, exactly as written.
+
+``Sim(T_X, T_Y) = 1 - Σ_{D_Y} Σ_{(a'_x, a'_y)} |R̂_X(s'_x, a'_x) - R̂_Y(s'_y, a'_y)| / (|D_Y| |A_x|)``
+with ``s'_x = Φ̂_X(f_S⁻¹(g_S(s_y)), f_A⁻¹(g_A(a_y)))``, ``A_y ~ U(A_Y)`` and
+``A_x = f_A⁻¹(g_A(A_y))``. X is the source, Y the target; everything is in normalised units
+(rewards in [0, 1], so a score near 1 means near-identical reward landscapes).
+
+``A_y`` is one set of ``n_actions`` actions drawn uniformly from the target's action box
+(uniform in normalised units) and shared by every row, as the equation writes it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from workers.core.knowledge.prepared import PreparedData
+from workers.core.models.regression import Regressors
+from workers.core.reba.alignment import SpaceAlignment
+from workers.core.seeding import Stream, numpy_generator
+
+ROWS_PER_CHUNK = 8192
+
+
+@dataclass(frozen=True)
+class SimilarityResult:
+    """Eq. 5.12's score and what it was made of."""
+
+    score: float
+    """``1 - mean_reward_gap``."""
+    mean_reward_gap: float
+    """Mean of ``|R̂_X(s'_x, a'_x) - R̂_Y(s'_y, a'_y)|`` over rows and sampled actions."""
+    n_rows: int
+    """``|D_Y|``: target transitions used."""
+    n_actions: int
+    """``|A_y|``: sampled target actions per row."""
+
+    def to_dict(self) -> dict[str, float | int]:
+        """JSON form."""
+        return {
+            "score": self.score,
+            "mean_reward_gap": self.mean_reward_gap,
+            "n_rows": self.n_rows,
+            "n_actions": self.n_actions,
+        }
+
+
+def dynamics_similarity(
+    target: PreparedData,
+    state_alignment: SpaceAlignment,
+    action_alignment: SpaceAlignment,
+    source_models: Regressors,
+    target_models: Regressors,
+    n_actions: int = 10,
+    seed: int = 0,
+) -> SimilarityResult:
+    """Eq. 5.12 between a source (its models) and a target (its data and reward model).
+
+    Args:
+        target: The target's normalised transitions ``D_Y``.
+        state_alignment: States; X = source, Y = target.
+        action_alignment: Actions; X = source, Y = target.
+        source_models: ``R̂_X`` as ``"reward"`` and ``Φ̂_X`` as ``"transition"``.
+        target_models: ``R̂_Y`` as ``"reward"``.
+        n_actions: ``|A_y|``.
+        seed: Seeds the draw of ``A_y``.
+    """
+    if n_actions < 1:
+        raise ValueError(f"n_actions must be at least 1, not {n_actions}")
+    if len(target) == 0:
+        raise ValueError("the target dataset is empty")
+    sampled_y = numpy_generator(seed, Stream.EVALUATION).random(
+        (n_actions, target.act_dim), dtype=np.float32
+    )
+    sampled_x = action_alignment.y_to_x(sampled_y)  # A_x = f_A⁻¹(g_A(A_y))
+    a_x = torch.from_numpy(sampled_x)
+    a_y = torch.from_numpy(sampled_y)
+    gap_sum = 0.0
+    for start in range(0, len(target), ROWS_PER_CHUNK):
+        stop = start + ROWS_PER_CHUNK
+        s_x = torch.from_numpy(state_alignment.y_to_x(target.obs[start:stop]))
+        act_x = torch.from_numpy(action_alignment.y_to_x(target.actions[start:stop]))
+        next_x = source_models.predict_tensor("transition", torch.cat([s_x, act_x], dim=1))
+        next_y = torch.from_numpy(target.next_obs[start:stop])
+        rows = len(next_x)
+        # Every row against every sampled action: (rows · |A|, ·) in one pass per model.
+        inputs_x = torch.cat([next_x.repeat_interleave(n_actions, 0), a_x.repeat(rows, 1)], 1)
+        inputs_y = torch.cat([next_y.repeat_interleave(n_actions, 0), a_y.repeat(rows, 1)], 1)
+        r_x = source_models.predict_tensor("reward", inputs_x)
+        r_y = target_models.predict_tensor("reward", inputs_y)
+        gap_sum += float((r_x - r_y).abs().sum())
+    gap = gap_sum / (len(target) * n_actions)
+    return SimilarityResult(1.0 - gap, gap, len(target), n_actions)

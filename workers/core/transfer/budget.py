@@ -1,0 +1,144 @@
+"""Phase lengths of a transfer run, from a named budget (seed §5.4.1 for ``paper``).
+
+``paper`` is the seed's: 10,000 sampling and 10,000 transfer steps in InvertedPendulum and
+InvertedDoublePendulum; 50,000 sampling and 100,000 transfer steps in HalfCheetah; 50,000 and
+25,000 in the others; E = 4,000 FBO updates; 950,000 target steps in all; ReBA 10 epochs,
+models 300 epochs (no early stopping).
+
+``cpu`` divides the phases by 5 (pendulums: 2,000 / 2,000; HalfCheetah 10,000 / 20,000;
+others 10,000 / 5,000), E = 1,000, and stops at 20,000 steps for the pendulums (where SAC
+learns them on 2 cores) and 60,000 for the others; ReBA 5 epochs; models up to 50 epochs with
+early stopping (patience 5).
+
+``smoke`` runs every phase with tiny numbers: 300 sampling, 200 transfer, 100 FBO updates,
+1,000 steps in all; 1 ReBA epoch, 3 model epochs.
+
+Any field can be overridden (``{"profile": "cpu", "total_steps": 30000}``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+PENDULUMS = frozenset({"InvertedPendulumEnv", "InvertedDoublePendulumEnv"})
+PROFILES = ("smoke", "cpu", "paper")
+
+
+@dataclass(frozen=True)
+class TransferBudget:
+    """How long each phase of Algorithm 1 lasts, and the effort of its learned parts."""
+
+    profile: str
+    sampling_steps: int
+    """``I_preTL``: SAC steps before alignment (Algorithm 1, lines 2-5)."""
+    transfer_steps: int
+    """``I_TL``: steps acting with the transferred policy (Algorithm 2)."""
+    fbo_updates: int
+    """``E``: fixed-buffer updates after the transfer period (Algorithm 1, lines 13-15)."""
+    total_steps: int
+    """Target env steps in all; plain SAC fills the rest."""
+    eval_every: int
+    """Env steps between evaluations of the learning curve."""
+    eval_episodes: int
+    """Deterministic episodes per evaluation."""
+    reba_epochs: int
+    """ReBA epochs per alignment (Table A.2: 10)."""
+    model_epochs: int
+    """Maximum epochs of the reward/transition models (Table A.1: 300)."""
+    model_patience: int | None
+    """Early-stopping patience of the models (``None``: none)."""
+    similarity_actions: int
+    """``|A_y|`` of Eq. 5.12."""
+
+    def __post_init__(self) -> None:
+        if self.sampling_steps < 1:
+            raise ValueError("sampling_steps must be at least 1 (alignment needs data)")
+        for name in (
+            "transfer_steps",
+            "fbo_updates",
+            "total_steps",
+            "eval_every",
+            "reba_epochs",
+            "model_epochs",
+        ):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be non-negative")
+        if self.sampling_steps + self.transfer_steps > self.total_steps:
+            raise ValueError(
+                f"sampling ({self.sampling_steps}) + transfer ({self.transfer_steps}) steps "
+                f"exceed total_steps ({self.total_steps})"
+            )
+        if self.eval_episodes < 1 or self.similarity_actions < 1:
+            raise ValueError("eval_episodes and similarity_actions must be at least 1")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+def _defaults(profile: str, env_family: str) -> dict[str, Any]:
+    pendulum = env_family in PENDULUMS
+    if profile == "paper":
+        sampling, transfer = (
+            (10_000, 10_000)
+            if pendulum
+            else ((50_000, 100_000) if env_family == "HalfCheetahEnv" else (50_000, 25_000))
+        )
+        return dict(
+            sampling_steps=sampling,
+            transfer_steps=transfer,
+            fbo_updates=4000,
+            total_steps=950_000,
+            eval_every=10_000,
+            eval_episodes=10,
+            reba_epochs=10,
+            model_epochs=300,
+            model_patience=None,
+            similarity_actions=10,
+        )
+    if profile == "cpu":
+        sampling, transfer = (
+            (2_000, 2_000)
+            if pendulum
+            else ((10_000, 20_000) if env_family == "HalfCheetahEnv" else (10_000, 5_000))
+        )
+        return dict(
+            sampling_steps=sampling,
+            transfer_steps=transfer,
+            fbo_updates=1000,
+            total_steps=20_000 if pendulum else 60_000,
+            eval_every=1000,
+            eval_episodes=5,
+            reba_epochs=5,
+            model_epochs=50,
+            model_patience=5,
+            similarity_actions=10,
+        )
+    if profile == "smoke":
+        return dict(
+            sampling_steps=300,
+            transfer_steps=200,
+            fbo_updates=100,
+            total_steps=1000,
+            eval_every=250,
+            eval_episodes=2,
+            reba_epochs=1,
+            model_epochs=3,
+            model_patience=None,
+            similarity_actions=4,
+        )
+    raise ValueError(f"unknown budget profile {profile!r}; use one of {', '.join(PROFILES)}")
+
+
+def budget_for(budget: str | dict[str, Any], env_family: str) -> TransferBudget:
+    """The budget named ``budget`` (or an object ``{"profile": ..., <overrides>}``)."""
+    overrides = {"profile": budget} if isinstance(budget, str) else dict(budget)
+    profile = str(overrides.pop("profile", "cpu"))
+    values = _defaults(profile, env_family)
+    unknown = sorted(set(overrides) - set(values))
+    if unknown:
+        raise ValueError(f"unknown budget fields: {', '.join(unknown)}")
+    values.update(overrides)
+    return TransferBudget(profile=profile, **values)

@@ -1,0 +1,52 @@
+"""Acting in the target with a source policy through the learned alignments (Algorithm 2).
+
+``a_src = π_src(f_S⁻¹(g_S(s)))`` and ``a_tgt = g_A⁻¹(f_A(a_src))``, with each space normalised
+by its own dataset's bounds on the way in and out.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from workers.core.dataset import DatasetBounds
+from workers.core.reba.alignment import SpaceAlignment
+from workers.core.sac.policy import GaussianPolicy
+
+
+class TransferredPolicy:
+    """A source policy that acts on target observations with target actions."""
+
+    def __init__(
+        self,
+        policy: GaussianPolicy,
+        state_alignment: SpaceAlignment,
+        action_alignment: SpaceAlignment,
+        source_bounds: DatasetBounds,
+        target_bounds: DatasetBounds,
+    ) -> None:
+        self.policy = policy
+        self.state_alignment, self.action_alignment = state_alignment, action_alignment
+        self.source_bounds, self.target_bounds = source_bounds, target_bounds
+
+    def __call__(self, target_obs: NDArray[np.floating]) -> NDArray[np.float32]:
+        """Target actions (env units) for target observations ``(n, |S_tgt|)``."""
+        s_y = self.target_bounds.obs.normalise(np.atleast_2d(target_obs))
+        s_x = self.source_bounds.obs.denormalise(self.state_alignment.y_to_x(s_y))
+        a_src = self.policy.act(s_x)
+        a_x = self.source_bounds.actions.normalise(a_src)
+        a_y = self.action_alignment.x_to_y(a_x)
+        return self.target_bounds.actions.denormalise(a_y)
+
+
+class PerSeedBehaviour:
+    """Row i of the observations goes to policy i: one transferred policy per seed."""
+
+    def __init__(self, policies: Sequence[TransferredPolicy]) -> None:
+        self.policies = list(policies)
+
+    def __call__(self, obs: NDArray[np.floating]) -> NDArray[np.float32]:
+        """Actions ``(S, |A_tgt|)`` for observations ``(S, |S_tgt|)``."""
+        return np.concatenate([p(obs[i : i + 1]) for i, p in enumerate(self.policies)])

@@ -1,0 +1,225 @@
+"""SimKnoT, Algorithms 1 and 2, and its baselines, for S stacked target seeds.
+
+For each method the target SAC runs the same phases at the same steps:
+
+1. ``sampling``: SAC for ``I_preTL`` steps (data D).
+2. ``simknot`` / ``simknot-lss`` only: for each seed, align its D with every entry
+   (``aligning``) and score them (``similarity``), then pick the most (``simknot``) or least
+   (``simknot-lss``) similar entry. ``sac`` and ``sac-fbo`` skip this.
+3. ``transfer``: ``I_TL`` steps acting with the chosen entry's policy through the mappings
+   (Algorithm 2) while the target SAC learns; the baselines run plain SAC over those steps.
+4. ``fbo``: E fixed-buffer updates (``simknot``, ``simknot-lss``, ``sac-fbo``; not ``sac``).
+5. ``training``: plain SAC to ``total_steps``.
+
+Each seed aligns its own data (seeds are independent runs of the algorithm, so each picks its
+own source). With an empty knowledge base the SimKnoT methods have nothing to transfer and run
+as ``sac`` (the first task of a lifelong sequence learns from scratch); ``TransferResult``
+says so in ``transferred``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal, get_args
+
+from workers.core.envs import TaskSpec
+from workers.core.envs.rewards import env_family
+from workers.core.knowledge.base import KnowledgeEntry
+from workers.core.knowledge.prepared import prepare
+from workers.core.models.regression import ModelConfig
+from workers.core.reba.config import ReBAConfig
+from workers.core.sac import Callback, ProgressEvent, SACConfig, SACTrainer
+from workers.core.transfer.budget import TransferBudget, budget_for
+from workers.core.transfer.mapping import PerSeedBehaviour, TransferredPolicy
+from workers.core.transfer.pairwise import PairResult, align_and_score, train_target_models
+
+Method = Literal["simknot", "simknot-lss", "sac", "sac-fbo"]
+METHODS: tuple[str, ...] = get_args(Method)
+
+
+@dataclass(frozen=True)
+class Phase:
+    """One phase of a run: env steps ``[start_step, end_step)`` and updates taken."""
+
+    name: str
+    start_step: int
+    end_step: int
+    updates: int
+    seconds: float
+
+
+@dataclass
+class TransferResult:
+    """A finished (or stopped) transfer run."""
+
+    method: str
+    budget: TransferBudget
+    trainer: SACTrainer
+    phases: list[Phase] = field(default_factory=list)
+    similarity: list[dict[str, PairResult]] = field(default_factory=list)
+    """Per seed: entry id → its alignment and Eq. 5.12 result (empty for the baselines)."""
+    chosen: list[str | None] = field(default_factory=list)
+    """Per seed: the entry whose policy was transferred (``None``: none)."""
+    stopped: bool = False
+
+    @property
+    def transferred(self) -> bool:
+        """Whether any seed acted with a transferred policy."""
+        return any(c is not None for c in self.chosen)
+
+    def summary(self) -> dict[str, Any]:
+        """JSON summary: phases, similarity rows, choices, the learning curve."""
+        curve = self.trainer.curve
+        return {
+            "method": self.method,
+            "budget": self.budget.to_dict(),
+            "seeds": self.trainer.seeds,
+            "phases": [vars(p) for p in self.phases],
+            "similarity": [
+                {eid: r.similarity.to_dict() for eid, r in row.items()} for row in self.similarity
+            ],
+            "chosen_entry": self.chosen,
+            "transferred": self.transferred,
+            "curve": {"steps": curve.steps, "mean_returns": curve.mean_returns().tolist()},
+            "stopped": self.stopped,
+        }
+
+
+def choose_entry(scores: dict[str, float], method: str) -> str:
+    """The most similar entry (``simknot``) or the least similar (``simknot-lss``)."""
+    if not scores:
+        raise ValueError("no entry to choose from")
+    pick = max if method == "simknot" else min
+    return pick(scores, key=lambda entry_id: scores[entry_id])
+
+
+def run_transfer(
+    task: TaskSpec,
+    entries: Sequence[KnowledgeEntry],
+    method: str,
+    budget: str | dict[str, Any] | TransferBudget,
+    seeds: Sequence[int],
+    sac_config: SACConfig | None = None,
+    reba_config: ReBAConfig | None = None,
+    callback: Callback | None = None,
+    should_stop: Callable[[], bool] | None = None,
+) -> TransferResult:
+    """Learn ``task`` with ``method`` against the knowledge-base ``entries``.
+
+    Args:
+        task: The target task.
+        entries: The knowledge base's entries (ids and data only: task names are never used).
+        method: ``simknot``, ``simknot-lss``, ``sac`` or ``sac-fbo``.
+        budget: A profile name, an override object, or a ready budget.
+        seeds: Target seeds, stacked in one SAC.
+        sac_config: SAC settings; evaluation cadence comes from the budget.
+        reba_config: ReBA settings; epochs come from the budget.
+        callback: Receives training events and ``ProgressEvent`` for every phase.
+        should_stop: Cooperative cancel, checked inside every phase.
+    """
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
+    trainer = SACTrainer(task, seeds, sac_config)
+    if not isinstance(budget, TransferBudget):
+        budget = budget_for(budget, env_family(trainer.envs[0]))
+    trainer.config = replace(
+        trainer.config, eval_every=budget.eval_every, eval_episodes=budget.eval_episodes
+    )
+    reba = replace(reba_config or ReBAConfig(), epochs=budget.reba_epochs)
+    models = ModelConfig(epochs=budget.model_epochs, patience=budget.model_patience)
+    result = TransferResult(method, budget, trainer)
+    stop = should_stop or (lambda: False)
+
+    def phase(name: str, run: Callable[[], Any]) -> None:
+        start_step, start_updates, started = (
+            trainer.num_steps,
+            trainer.num_updates,
+            time.perf_counter(),
+        )
+        outcome = run()
+        result.stopped = result.stopped or bool(getattr(outcome, "stopped", False))
+        result.phases.append(
+            Phase(
+                name,
+                start_step,
+                trainer.num_steps,
+                trainer.num_updates - start_updates,
+                time.perf_counter() - started,
+            )
+        )
+
+    def report(name: str, done: int, total: int) -> None:
+        if callback is not None:
+            callback(ProgressEvent(name, done, total))
+
+    phase(
+        "sampling",
+        lambda: trainer.train(
+            budget.sampling_steps, callback=callback, should_stop=stop, phase="sampling"
+        ),
+    )
+    behaviour = None
+    wants_transfer = method in ("simknot", "simknot-lss") and len(entries) > 0
+    if wants_transfer and not result.stopped:
+        policies = []
+        for index, seed in enumerate(trainer.seeds):
+            target = prepare(trainer.dataset(index).head(budget.sampling_steps), reba.k)
+            target_models = train_target_models(target, models, seed)
+            row: dict[str, PairResult] = {}
+            for done, entry in enumerate(entries):
+                report("aligning", index * len(entries) + done, len(seeds) * len(entries))
+                row[entry.id] = align_and_score(
+                    entry.id,
+                    entry.prepared(),
+                    entry.source_models(),
+                    target,
+                    target_models,
+                    reba,
+                    budget.similarity_actions,
+                    seed,
+                    stop,
+                )
+            report("similarity", index + 1, len(seeds))
+            result.similarity.append(row)
+            chosen = choose_entry({k: r.similarity.score for k, r in row.items()}, method)
+            result.chosen.append(chosen)
+            entry = next(e for e in entries if e.id == chosen)
+            pair = row[chosen].alignment
+            source_bounds = entry.dataset().bounds
+            assert source_bounds is not None and target.bounds is not None
+            policies.append(
+                TransferredPolicy(
+                    entry.policy(), pair.states, pair.actions, source_bounds, target.bounds
+                )
+            )
+        behaviour = PerSeedBehaviour(policies)
+    else:
+        result.chosen = [None] * len(trainer.seeds)
+    if not result.stopped:
+        phase(
+            "transfer" if behaviour is not None else "training",
+            lambda: trainer.train(
+                budget.transfer_steps,
+                behaviour=behaviour,
+                callback=callback,
+                should_stop=stop,
+                phase="transfer" if behaviour else "training",
+            ),
+        )
+    does_fbo = method == "sac-fbo" or (method != "sac" and behaviour is not None)
+    if does_fbo and not result.stopped:
+        phase(
+            "fbo",
+            lambda: trainer.optimize_fixed_buffer(
+                budget.fbo_updates, callback=callback, should_stop=stop
+            ),
+        )
+    if not result.stopped:
+        remaining = budget.total_steps - trainer.num_steps
+        phase(
+            "training",
+            lambda: trainer.train(remaining, callback=callback, should_stop=stop, phase="training"),
+        )
+    return result
