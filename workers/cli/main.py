@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from workers.cli import train
+from workers.cli import align, kb, train, transfer
 from workers.cli.errors import CliError, OneLineParser, fail
 
 
@@ -18,6 +18,9 @@ def build_parser() -> OneLineParser:
         dest="command", required=True, metavar="COMMAND", parser_class=OneLineParser
     )
     train.add_parser(commands)
+    align.add_parsers(commands)
+    transfer.add_parser(commands)
+    kb.add_parser(commands)
     return parser
 
 
@@ -25,7 +28,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``simknot`` console script."""
     args = build_parser().parse_args(argv)
     try:
-        result: int = args.run(args)
+        result: int = args.handler(args)
     except CliError as exc:
         fail(f"simknot {args.command}: error: {exc}")
     return result

@@ -11,39 +11,10 @@ from typing import Any
 
 import numpy as np
 
+from workers.cli.arguments import json_object, positive, seed_list
 from workers.cli.errors import CliError
 from workers.core.envs import REWARD_VARIANTS, TaskSpec, TaskSpecError
 from workers.core.run_info import run_metadata
-
-
-def _seed_list(text: str) -> list[int]:
-    try:
-        seeds = [int(s) for s in text.split(",") if s.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a comma-separated list of ints: {text!r}") from None
-    if not seeds or len(set(seeds)) != len(seeds):
-        raise argparse.ArgumentTypeError(f"need distinct seeds, got {text!r}")
-    return seeds
-
-
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
-def _json_object(text: str) -> dict[str, Any]:
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise argparse.ArgumentTypeError(f"not JSON: {exc}") from None
-    if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError("must be a JSON object")
-    return value
 
 
 def add_parser(commands: Any) -> None:
@@ -58,15 +29,15 @@ def add_parser(commands: Any) -> None:
     parser.add_argument("--env", required=True, help="a registered Gymnasium id")
     parser.add_argument(
         "--env-kwargs",
-        type=_json_object,
+        type=json_object,
         default={},
         help="JSON object of kwargs for gymnasium.make",
     )
     parser.add_argument("--reward", choices=REWARD_VARIANTS, default="default")
-    parser.add_argument("--steps", type=_positive, required=True, help="env steps per seed")
+    parser.add_argument("--steps", type=positive, required=True, help="env steps per seed")
     parser.add_argument(
         "--seeds",
-        type=_seed_list,
+        type=seed_list,
         default=[0],
         help="comma-separated seeds, trained as one batch (default: 0)",
     )
@@ -77,10 +48,10 @@ def add_parser(commands: Any) -> None:
         default=None,
         help="env steps between evaluations (default: config's 1000)",
     )
-    parser.add_argument("--eval-episodes", type=_positive, default=None)
+    parser.add_argument("--eval-episodes", type=positive, default=None)
     parser.add_argument(
         "--config",
-        type=_json_object,
+        type=json_object,
         default={},
         help="SAC overrides as JSON, e.g. '{\"batch_size\": 256}'",
     )
@@ -93,9 +64,9 @@ def add_parser(commands: Any) -> None:
     parser.add_argument(
         "--resume", action="store_true", help="continue the run in OUT from its checkpoint"
     )
-    parser.add_argument("--threads", type=_positive, default=1, help="torch threads")
+    parser.add_argument("--threads", type=positive, default=1, help="torch threads")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    parser.set_defaults(run=run)
+    parser.set_defaults(handler=run)
 
 
 def _sac_config(args: argparse.Namespace) -> Any:

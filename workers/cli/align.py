@@ -1,0 +1,175 @@
+"""``simknot align`` and ``simknot similarity``: ReBA and Eq. 5.12 on two dataset files."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from workers.cli.arguments import existing_dir, existing_file, new_run_folder, positive
+from workers.cli.errors import CliError
+
+
+def add_parsers(commands: Any) -> None:
+    """Register ``simknot align`` and ``simknot similarity``."""
+    align = commands.add_parser(
+        "align",
+        help="align two datasets' state and action spaces with ReBA (no server)",
+        description="Train the ReBA state and action alignments (Eq. 5.14, Table A.2) between "
+        "a source and a target dataset (.npz with bounds, as `simknot train` writes). Prints "
+        "a JSON summary as the last line.",
+    )
+    _common(align)
+    align.set_defaults(handler=run_align)
+
+    similarity = commands.add_parser(
+        "similarity",
+        help="dynamics similarity (Eq. 5.12) of two datasets (no server)",
+        description="Fit the reward/transition models (Table A.1) and compute Eq. 5.12 "
+        "between a source and a target dataset, aligning them first unless --alignment "
+        "gives a folder written by `simknot align`. Prints the score as JSON last.",
+    )
+    _common(similarity)
+    similarity.add_argument(
+        "--alignment", type=existing_dir, help="reuse the alignment in this folder"
+    )
+    similarity.add_argument(
+        "--actions", type=positive, default=10, help="sampled target actions |A_y| (default 10)"
+    )
+    similarity.add_argument(
+        "--model-epochs",
+        type=positive,
+        default=300,
+        help="epochs of the reward/transition models (default 300)",
+    )
+    similarity.set_defaults(handler=run_similarity)
+
+
+def _common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--source", type=existing_file, required=True, help="source .npz")
+    parser.add_argument("--target", type=existing_file, required=True, help="target .npz")
+    parser.add_argument("--epochs", type=positive, default=None, help="ReBA epochs (10)")
+    parser.add_argument(
+        "--no-alignment-loss",
+        action="store_true",
+        help="drop the alignment term (Table 5.2, w/o A)",
+    )
+    parser.add_argument(
+        "--no-geometry-loss",
+        action="store_true",
+        help="drop the geometry-preserving term (Table 5.2, w/o GP)",
+    )
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, required=True, help="the folder to create")
+
+
+def _load(args: argparse.Namespace) -> tuple[Any, Any, Any]:
+    import torch
+
+    from workers.core.dataset import Dataset
+    from workers.core.knowledge import prepare
+    from workers.core.reba.config import ReBAConfig
+
+    torch.set_num_threads(1)
+    config = ReBAConfig(
+        alignment_loss=not args.no_alignment_loss, geometry_loss=not args.no_geometry_loss
+    )
+    if args.epochs is not None:
+        config = replace(config, epochs=args.epochs)
+    prepared = []
+    for name in ("source", "target"):
+        try:
+            prepared.append(prepare(Dataset.load(getattr(args, name)), config.k, workers=2))
+        except (ValueError, OSError, KeyError) as exc:
+            raise CliError(f"--{name}: {exc}") from exc
+    return prepared[0], prepared[1], config
+
+
+def run_align(args: argparse.Namespace) -> int:
+    """Execute ``simknot align``."""
+    from workers.core.run_info import run_metadata
+    from workers.core.transfer import align
+
+    source, target, config = _load(args)
+    out = new_run_folder(args.out)
+    (out / "run.json").write_text(
+        json.dumps(
+            run_metadata(
+                kind="align",
+                source=str(args.source),
+                target=str(args.target),
+                seed=args.seed,
+                config=config.to_dict(),
+            ),
+            indent=2,
+        )
+    )
+    alignment = align(source, target, config, args.seed)
+    alignment.save(out)
+    summary = {"out": str(out), **alignment.summary()}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    print(json.dumps(summary))
+    return 0
+
+
+def run_similarity(args: argparse.Namespace) -> int:
+    """Execute ``simknot similarity``."""
+    from workers.core.knowledge import train_source_models
+    from workers.core.models import ModelConfig
+    from workers.core.run_info import run_metadata
+    from workers.core.similarity import dynamics_similarity
+    from workers.core.transfer import PairAlignment, align
+    from workers.core.transfer.pairwise import train_target_models
+
+    source, target, config = _load(args)
+    if args.alignment is not None:
+        try:
+            alignment = PairAlignment.load(args.alignment)
+        except (OSError, KeyError, ValueError) as exc:
+            raise CliError(f"--alignment: {exc}") from exc
+        dims = (
+            alignment.states.x_dim,
+            alignment.states.y_dim,
+            alignment.actions.x_dim,
+            alignment.actions.y_dim,
+        )
+        if dims != (source.obs_dim, target.obs_dim, source.act_dim, target.act_dim):
+            raise CliError("--alignment: it aligns spaces of other sizes than these datasets")
+    out = new_run_folder(args.out)
+    models_config = ModelConfig(epochs=args.model_epochs)
+    (out / "run.json").write_text(
+        json.dumps(
+            run_metadata(
+                kind="similarity",
+                source=str(args.source),
+                target=str(args.target),
+                seed=args.seed,
+                config=config.to_dict(),
+                models=models_config.to_dict(),
+                actions=args.actions,
+            ),
+            indent=2,
+        )
+    )
+    if args.alignment is None:
+        alignment = align(source, target, config, args.seed)
+        alignment.save(out / "alignment")
+    source_models = train_source_models(source, models_config, args.seed)
+    target_models = train_target_models(target, models_config, args.seed)
+    source_models.save(out, "source_models")
+    target_models.save(out, "target_models")
+    result = dynamics_similarity(
+        target,
+        alignment.states,
+        alignment.actions,
+        source_models,
+        target_models,
+        args.actions,
+        args.seed,
+    )
+    summary = {"out": str(out), **result.to_dict()}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    print(json.dumps(summary))
+    return 0
