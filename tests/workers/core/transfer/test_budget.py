@@ -1,0 +1,40 @@
+import pytest
+
+from workers.core.transfer import budget_for
+
+
+@pytest.mark.parametrize(
+    ("family", "sampling", "transfer"),
+    [
+        ("InvertedPendulumEnv", 10_000, 10_000),
+        ("InvertedDoublePendulumEnv", 10_000, 10_000),
+        ("HalfCheetahEnv", 50_000, 100_000),
+        ("HopperEnv", 50_000, 25_000),
+        ("SwimmerEnv", 50_000, 25_000),
+        ("Walker2dEnv", 50_000, 25_000),
+    ],
+)
+def test_paper_budget_is_the_seeds(family: str, sampling: int, transfer: int) -> None:
+    budget = budget_for("paper", family)
+    assert (budget.sampling_steps, budget.transfer_steps) == (sampling, transfer)
+    assert budget.fbo_updates == 4000 and budget.total_steps == 950_000
+    assert budget.reba_epochs == 10 and budget.model_epochs == 300
+    assert budget.model_patience is None
+
+
+def test_cpu_and_smoke_scale_down() -> None:
+    cpu = budget_for("cpu", "InvertedPendulumEnv")
+    assert (cpu.sampling_steps, cpu.transfer_steps, cpu.total_steps) == (2000, 2000, 20_000)
+    smoke = budget_for("smoke", "HalfCheetahEnv")
+    assert smoke.sampling_steps + smoke.transfer_steps < smoke.total_steps <= 1000
+
+
+def test_overrides_and_errors() -> None:
+    budget = budget_for({"profile": "cpu", "total_steps": 30_000}, "HopperEnv")
+    assert budget.total_steps == 30_000 and budget.sampling_steps == 10_000
+    with pytest.raises(ValueError, match="unknown budget fields: nope"):
+        budget_for({"profile": "cpu", "nope": 1}, "HopperEnv")
+    with pytest.raises(ValueError, match="unknown budget profile"):
+        budget_for("huge", "HopperEnv")
+    with pytest.raises(ValueError, match="exceed total_steps"):
+        budget_for({"profile": "smoke", "total_steps": 100}, "HopperEnv")

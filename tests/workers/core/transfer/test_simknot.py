@@ -1,0 +1,114 @@
+import numpy as np
+import pytest
+
+from workers.core.envs import TaskSpec
+from workers.core.knowledge import KnowledgeBase
+from workers.core.sac import ProgressEvent, TrainingEvent
+from workers.core.transfer import TransferredPolicy, run_transfer
+from workers.core.transfer.simknot import choose_entry
+
+TARGET = TaskSpec("InvertedPendulum-v5", reward="dense")
+
+
+def test_smoke_transfer_goes_through_every_phase_in_order(pendulum_kb: KnowledgeBase) -> None:
+    events: list[TrainingEvent] = []
+    result = run_transfer(
+        TARGET, pendulum_kb.entries(), "simknot", "smoke", [0, 1], callback=events.append
+    )
+    phases = [(p.name, p.start_step, p.end_step) for p in result.phases]
+    assert phases == [
+        ("sampling", 0, 300),
+        ("transfer", 300, 500),
+        ("fbo", 500, 500),
+        ("training", 500, 1000),
+    ]
+    assert result.phases[2].updates == 100  # E fixed-buffer updates, no env step
+    assert result.transferred
+    ids = [e.id for e in pendulum_kb.entries()]
+    for row, chosen in zip(result.similarity, result.chosen, strict=True):
+        assert sorted(row) == sorted(ids)
+        scores = {k: r.similarity.score for k, r in row.items()}
+        assert chosen == max(scores, key=scores.__getitem__)
+        assert all(r.similarity.n_rows == 300 for r in row.values())
+    progress = [e.phase for e in events if isinstance(e, ProgressEvent)]
+    order = [p for i, p in enumerate(progress) if i == 0 or progress[i - 1] != p]
+    assert order == [
+        "sampling",
+        "aligning",
+        "similarity",
+        "aligning",
+        "similarity",
+        "transfer",
+        "fbo",
+        "training",
+    ]
+    assert result.trainer.curve.steps[-1] == 1000
+
+
+def test_lss_picks_the_least_similar_entry(pendulum_kb: KnowledgeBase) -> None:
+    result = run_transfer(TARGET, pendulum_kb.entries(), "simknot-lss", "smoke", [3])
+    scores = {k: r.similarity.score for k, r in result.similarity[0].items()}
+    assert result.chosen == [min(scores, key=scores.__getitem__)]
+
+
+@pytest.mark.parametrize(
+    ("method", "names"),
+    [
+        ("sac", ["sampling", "training", "training"]),
+        ("sac-fbo", ["sampling", "training", "fbo", "training"]),
+    ],
+)
+def test_baselines_run_the_same_steps_without_transfer(
+    pendulum_kb: KnowledgeBase, method: str, names: list[str]
+) -> None:
+    result = run_transfer(TARGET, pendulum_kb.entries(), method, "smoke", [0])
+    assert [p.name for p in result.phases] == names
+    assert result.phases[-1].end_step == 1000
+    assert result.similarity == [] and result.chosen == [None]
+
+
+def test_the_scratch_baseline_equals_plain_sac(pendulum_kb: KnowledgeBase) -> None:
+    from workers.core.sac import SACConfig, SACTrainer
+
+    result = run_transfer(TARGET, pendulum_kb.entries(), "sac", "smoke", [4])
+    plain = SACTrainer(TARGET, [4], SACConfig(eval_every=250, eval_episodes=2))
+    plain.train(1000)
+    np.testing.assert_array_equal(result.trainer.curve.mean_returns(), plain.curve.mean_returns())
+
+
+def test_an_empty_knowledge_base_learns_from_scratch() -> None:
+    result = run_transfer(TARGET, [], "simknot", "smoke", [0])
+    assert not result.transferred and result.phases[0].name == "sampling"
+    assert "fbo" not in [p.name for p in result.phases]
+
+
+def test_choose_entry_and_unknown_method() -> None:
+    assert choose_entry({"a": 0.2, "b": 0.9}, "simknot") == "b"
+    assert choose_entry({"a": 0.2, "b": 0.9}, "simknot-lss") == "a"
+    with pytest.raises(ValueError, match="unknown method"):
+        run_transfer(TARGET, [], "magic", "smoke", [0])
+
+
+def test_cancel_stops_the_run(pendulum_kb: KnowledgeBase) -> None:
+    result = run_transfer(
+        TARGET, pendulum_kb.entries(), "simknot", "smoke", [0], should_stop=lambda: True
+    )
+    assert result.stopped
+    assert [p.name for p in result.phases] == ["sampling"]
+    assert result.phases[0].end_step < 300
+
+
+def test_transferred_policy_maps_shapes_and_bounds(pendulum_kb: KnowledgeBase) -> None:
+    result = run_transfer(TARGET, pendulum_kb.entries(), "simknot", "smoke", [0])
+    entry = pendulum_kb.entries()[1]  # InvertedDoublePendulum: 9 obs, 1 action
+    pair = result.similarity[0][entry.id].alignment
+    assert (pair.states.x_dim, pair.states.y_dim) == (9, 4)
+    source_bounds = entry.dataset().bounds
+    target_bounds = result.trainer.dataset(0).bounds
+    assert source_bounds is not None and target_bounds is not None
+    policy = TransferredPolicy(
+        entry.policy(), pair.states, pair.actions, source_bounds, target_bounds
+    )
+    obs = result.trainer.dataset(0).obs[:20]
+    actions = policy(obs)
+    assert actions.shape == (20, 1) and np.isfinite(actions).all()
