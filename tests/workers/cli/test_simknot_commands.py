@@ -1,0 +1,202 @@
+import json
+from pathlib import Path
+
+import pytest
+
+from workers.cli.main import main
+
+
+def _last_json(capsys: pytest.CaptureFixture[str]) -> dict:
+    return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("runs")
+    for name, env, reward in [
+        ("ip", "InvertedPendulum-v5", "dense"),
+        ("idp", "InvertedDoublePendulum-v5", "default"),
+    ]:
+        main(
+            [
+                "train",
+                "--env",
+                env,
+                "--reward",
+                reward,
+                "--steps",
+                "400",
+                "--seeds",
+                "5",
+                "--eval-every",
+                "400",
+                "--eval-episodes",
+                "1",
+                "--no-progress",
+                "--out",
+                str(root / name),
+            ]
+        )
+    return root
+
+
+def test_kb_align_similarity_and_transfer_chain(runs: Path, tmp_path: Path, capsys) -> None:
+    kb = tmp_path / "kb"
+    for name in ("ip", "idp"):
+        assert (
+            main(["kb", "add", "--kb", str(kb), "--run", str(runs / name), "--model-epochs", "3"])
+            == 0
+        )
+    capsys.readouterr()
+    main(["kb", "list", "--kb", str(kb)])
+    listing = _last_json(capsys)
+    assert [e["task"]["env_id"] for e in listing["entries"]] == [
+        "InvertedPendulum-v5",
+        "InvertedDoublePendulum-v5",
+    ]
+
+    source = runs / "idp" / "seed_5" / "dataset.npz"
+    target = runs / "ip" / "seed_5" / "dataset.npz"
+    assert (
+        main(
+            [
+                "align",
+                "--source",
+                str(source),
+                "--target",
+                str(target),
+                "--epochs",
+                "2",
+                "--out",
+                str(tmp_path / "al"),
+            ]
+        )
+        == 0
+    )
+    aligned = _last_json(capsys)
+    assert len(aligned["states"]["seconds_per_epoch"]) == 2
+    assert set(aligned["states"]["final_losses"]) >= {"alignment", "geometry", "total"}
+    assert (tmp_path / "al" / "states.pt").exists()
+
+    assert (
+        main(
+            [
+                "similarity",
+                "--source",
+                str(source),
+                "--target",
+                str(target),
+                "--alignment",
+                str(tmp_path / "al"),
+                "--model-epochs",
+                "3",
+                "--out",
+                str(tmp_path / "sim"),
+            ]
+        )
+        == 0
+    )
+    score = _last_json(capsys)
+    assert score["n_rows"] == 400 and score["score"] == pytest.approx(1 - score["mean_reward_gap"])
+
+    assert (
+        main(
+            [
+                "transfer",
+                "--target-env",
+                "InvertedPendulum-v5",
+                "--reward",
+                "dense",
+                "--kb",
+                str(kb),
+                "--method",
+                "simknot",
+                "--budget",
+                "smoke",
+                "--seeds",
+                "0",
+                "--no-progress",
+                "--out",
+                str(tmp_path / "tr"),
+            ]
+        )
+        == 0
+    )
+    transfer = _last_json(capsys)
+    assert [p["name"] for p in transfer["phases"]] == ["sampling", "transfer", "fbo", "training"]
+    assert transfer["chosen_entry"][0] in {e["id"] for e in listing["entries"]}
+    similarity = json.loads((tmp_path / "tr" / "similarity.json").read_text())
+    assert set(similarity["0"]) == {e["id"] for e in listing["entries"]}
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["align", "--source", "missing.npz", "--target", "x.npz", "--out", "o"], "no such"),
+        (
+            ["transfer", "--target-env", "Nope-v0", "--kb", ".", "--budget", "smoke", "--out", "o"],
+            "env_id",
+        ),
+        (
+            [
+                "transfer",
+                "--target-env",
+                "InvertedPendulum-v5",
+                "--kb",
+                ".",
+                "--budget",
+                '{"profile": "smoke", "bogus": 1}',
+                "--out",
+                "o",
+            ],
+            "bogus",
+        ),
+        (["kb", "add", "--kb", "k", "--run", "."], "--run"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(
+    argv: list[str], message: str, tmp_path: Path, capsys, monkeypatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err, err
+    assert not (tmp_path / "o").exists() and not (tmp_path / "k").exists()
+
+
+def test_similarity_rejects_an_alignment_of_other_spaces(
+    runs: Path, tmp_path: Path, capsys
+) -> None:
+    ip = runs / "ip" / "seed_5" / "dataset.npz"
+    idp = runs / "idp" / "seed_5" / "dataset.npz"
+    main(
+        [
+            "align",
+            "--source",
+            str(idp),
+            "--target",
+            str(ip),
+            "--epochs",
+            "1",
+            "--out",
+            str(tmp_path / "al"),
+        ]
+    )
+    with pytest.raises(SystemExit):
+        main(
+            [
+                "similarity",
+                "--source",
+                str(ip),
+                "--target",
+                str(idp),
+                "--alignment",
+                str(tmp_path / "al"),
+                "--out",
+                str(tmp_path / "sim"),
+            ]
+        )
+    assert "other sizes" in capsys.readouterr().err
+    assert not (tmp_path / "sim").exists()

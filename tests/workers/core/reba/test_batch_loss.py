@@ -1,0 +1,123 @@
+"""``reba_batch_loss`` (Eq. 5.14 on one batch) against the terms recomputed by hand."""
+
+import dataclasses
+
+import pytest
+import torch
+from torch import Tensor
+
+from workers.core.reba.alignment import LOSS_TERMS, SpaceAlignment, reba_batch_loss
+from workers.core.reba.config import ReBAConfig
+
+B, K, X_DIM, Y_DIM = 4, 2, 3, 2
+CUSTOM_LAMBDAS = (1.5, 2.0, 3.0, 0.5, 0.25)
+
+
+def _cos(a: Tensor, b: Tensor) -> Tensor:
+    return (a * b).sum(-1) / (a.norm(dim=-1) * b.norm(dim=-1))
+
+
+def _mse(a: Tensor, b: Tensor) -> Tensor:
+    return ((a - b) ** 2).sum() / a.numel()
+
+
+class Batch:
+    def __init__(self) -> None:
+        gen = torch.Generator().manual_seed(3)
+        self.x, self.y = torch.rand(B, X_DIM, generator=gen), torch.rand(B, Y_DIM, generator=gen)
+        self.rx, self.ry = torch.rand(B, generator=gen), torch.rand(B, generator=gen)
+        self.xn = torch.rand(B, K, X_DIM, generator=gen)
+        self.yn = torch.rand(B, K, Y_DIM, generator=gen)
+        self.cx = torch.rand(B, K, generator=gen) * 2 - 1
+        self.cy = torch.rand(B, K, generator=gen) * 2 - 1
+
+    def loss(self, alignment: SpaceAlignment, geometry: bool = True) -> Tensor:
+        extra = (self.xn, self.yn, self.cx, self.cy) if geometry else (None, None, None, None)
+        return reba_batch_loss(alignment, self.x, self.y, self.rx, self.ry, *extra)
+
+    def by_hand(self, alignment: SpaceAlignment) -> dict[str, float]:
+        """Every term with the networks called one by one (alignment and geometry included)."""
+        cfg = alignment.config
+
+        def net(name: str, t: Tensor) -> Tensor:
+            return alignment.nets.forward(name, t)
+
+        with torch.no_grad():
+            zx, zy = net("f", self.x), net("g", self.y)
+            weight = torch.exp(-(self.rx - self.ry).abs() / cfg.delta**2)
+            zxn = net("f", self.xn.reshape(-1, X_DIM)).reshape(B, K, -1)
+            zyn = net("g", self.yn.reshape(-1, Y_DIM)).reshape(B, K, -1)
+            geometry = ((self.cx - _cos(zx[:, None], zxn)) ** 2).mean() + (
+                (self.cy - _cos(zy[:, None], zyn)) ** 2
+            ).mean()
+            cycle_x = net("f_inv", net("g", net("g_inv", net("f", self.x))))
+            cycle_y = net("g_inv", net("f", net("f_inv", net("g", self.y))))
+            terms = {
+                "alignment": (-_cos(zx, zy) * weight).mean(),
+                "geometry": geometry,
+                "reconstruction": _mse(self.x, net("f_inv", zx)) + _mse(self.y, net("g_inv", zy)),
+                "cycle": _mse(self.x, cycle_x) + _mse(self.y, cycle_y),
+                "latent_norm": zx.norm(dim=-1).mean() + zy.norm(dim=-1).mean(),
+            }
+        return {k: float(v) for k, v in terms.items()}
+
+
+def _alignment(**changes: object) -> SpaceAlignment:
+    config = dataclasses.replace(ReBAConfig(hidden_sizes=(8,)), **changes)
+    return SpaceAlignment(X_DIM, Y_DIM, config, seed=5)
+
+
+def _weighted(terms: dict[str, float], lambdas: tuple[float, ...]) -> float:
+    return sum(lam * terms[name] for lam, name in zip(lambdas, LOSS_TERMS[:5], strict=True))
+
+
+@pytest.mark.parametrize("lambdas", [ReBAConfig().lambdas, CUSTOM_LAMBDAS])
+def test_every_term_and_the_weighted_total(lambdas: tuple[float, ...]) -> None:
+    alignment, batch = _alignment(lambdas=lambdas), Batch()
+    got = batch.loss(alignment)
+    assert got.shape == (6,)
+    want = batch.by_hand(alignment)
+    for i, name in enumerate(LOSS_TERMS[:5]):
+        assert got[i].item() == pytest.approx(want[name], rel=1e-5, abs=1e-6), name
+    assert got[5].item() == pytest.approx(_weighted(want, lambdas), rel=1e-5)
+    assert all(v != 0.0 for v in want.values())  # no term is trivially zero here
+
+
+def test_without_alignment_term_the_total_excludes_it() -> None:
+    alignment, batch = _alignment(alignment_loss=False, lambdas=CUSTOM_LAMBDAS), Batch()
+    got = batch.loss(alignment)
+    want = batch.by_hand(alignment)
+    assert got[0].item() == 0.0
+    want["alignment"] = 0.0
+    for i, name in enumerate(LOSS_TERMS[1:5], start=1):
+        assert got[i].item() == pytest.approx(want[name], rel=1e-5), name
+    assert got[5].item() == pytest.approx(_weighted(want, CUSTOM_LAMBDAS), rel=1e-5)
+
+
+@pytest.mark.parametrize("given_neighbours", [False, True])
+def test_without_geometry_term_it_is_zero(given_neighbours: bool) -> None:
+    alignment, batch = _alignment(geometry_loss=False, lambdas=CUSTOM_LAMBDAS), Batch()
+    got = batch.loss(alignment, geometry=given_neighbours)
+    want = batch.by_hand(alignment)
+    assert got[1].item() == 0.0
+    want["geometry"] = 0.0
+    for i, name in enumerate(LOSS_TERMS[:5]):
+        assert got[i].item() == pytest.approx(want[name], rel=1e-5), name
+    assert got[5].item() == pytest.approx(_weighted(want, CUSTOM_LAMBDAS), rel=1e-5)
+
+
+def test_geometry_on_but_no_neighbours_given_skips_the_term() -> None:
+    alignment, batch = _alignment(), Batch()
+    assert batch.loss(alignment, geometry=False)[1].item() == 0.0
+    assert batch.loss(alignment, geometry=True)[1].item() > 0.0
+
+
+def test_the_total_reaches_all_four_networks() -> None:
+    alignment, batch = _alignment(), Batch()
+    grad = alignment.nets.flat_gradient(batch.loss(alignment)[-1])
+    offset = 0
+    for name, sizes in alignment.nets.sizes.items():
+        n = sum(a * b + b for a, b in zip(sizes, sizes[1:], strict=False))
+        assert grad[offset : offset + n].abs().sum() > 0, name
+        offset += n
+    assert offset == grad.numel()
