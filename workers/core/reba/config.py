@@ -49,12 +49,14 @@ class ReBAConfig:
             raise ValueError("epochs must be >= 0, batch_size and k >= 1")
         if self.delta <= 0 or self.lr <= 0 or self.agc_clipping <= 0:
             raise ValueError("delta, lr and agc_clipping must be positive")
+        if self.latent_size is not None and self.latent_size < 1:
+            raise ValueError("latent_size must be at least 1 (or None for max(|X|, |Y|) + 1)")
         if len(self.lambdas) != 5:
             raise ValueError("lambdas must hold 5 weights (Eq. 5.14)")
 
     def latent_for(self, x_dim: int, y_dim: int) -> int:
         """The latent size for spaces of ``x_dim`` and ``y_dim`` variables."""
-        return self.latent_size or max(x_dim, y_dim) + 1
+        return max(x_dim, y_dim) + 1 if self.latent_size is None else self.latent_size
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form."""

@@ -16,7 +16,9 @@ IndexArray = NDArray[np.int64]
 
 
 def nearest_reward(queries: NDArray[np.floating], rewards: NDArray[np.floating]) -> IndexArray:
-    """For each query reward, the index of the closest value in ``rewards`` (ties: lower one).
+    """For each query reward, the index of the closest value in ``rewards``.
+
+    On an exact midpoint the smaller reward wins; among equal rewards any of their indices.
 
     Args:
         queries: Rewards to match, ``(m,)``.

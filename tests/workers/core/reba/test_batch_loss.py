@@ -1,6 +1,7 @@
 """``reba_batch_loss`` (Eq. 5.14 on one batch) against the terms recomputed by hand."""
 
 import dataclasses
+import itertools
 
 import pytest
 import torch
@@ -117,7 +118,7 @@ def test_the_total_reaches_all_four_networks() -> None:
     grad = alignment.nets.flat_gradient(batch.loss(alignment)[-1])
     offset = 0
     for name, sizes in alignment.nets.sizes.items():
-        n = sum(a * b + b for a, b in zip(sizes, sizes[1:], strict=False))
+        n = sum(a * b + b for a, b in itertools.pairwise(sizes))
         assert grad[offset : offset + n].abs().sum() > 0, name
         offset += n
     assert offset == grad.numel()

@@ -60,7 +60,8 @@ def test_reward_weight_is_eq_5_3(rng: np.random.Generator) -> None:
         np.testing.assert_allclose(got.numpy(), ref_weight(list(rx), list(ry), delta), rtol=1e-12)
         assert got[0] == 1.0
     # Table A.2's δ = 0.25: a gap of 0.0625 = δ² gives e^-1.
-    one = reward_weight(torch.tensor([0.5], dtype=torch.float64), torch.tensor([0.5625]), 0.25)
+    pair = torch.tensor([0.5, 0.5625], dtype=torch.float64)
+    one = reward_weight(pair[:1], pair[1:], 0.25)
     assert one.item() == pytest.approx(math.exp(-1.0), rel=1e-12)
 
 

@@ -101,7 +101,8 @@ def test_large_inputs_are_matched_correctly() -> None:
     assert len(np.unique(ix)) == len(rx) and len(np.unique(iy)) == len(ry)
     assert len(ix) <= len(rx) + len(ry)
     rx64, ry64 = rx.astype(np.float64), ry.astype(np.float64)
-    for i, j in zip(*(a[rng.choice(len(ix), 100, replace=False)] for a in (ix, iy)), strict=True):
+    sample = rng.choice(len(ix), 100, replace=False)
+    for i, j in zip(ix[sample], iy[sample], strict=True):
         gap = abs(rx64[i] - ry64[j])
         assert gap == np.abs(ry64 - rx64[i]).min() or gap == np.abs(rx64 - ry64[j]).min()
     _check_nearest(rx[rng.choice(len(rx), 200, replace=False)], ry)
