@@ -156,7 +156,12 @@ def markdown(report: dict[str, Any]) -> str:
         "",
         f"Produced by `python bench/simknot_experiments.py --budget {report['budget']}` "
         f"in {report['seconds']:.0f} s on the 2-core CPU machine. Sources were trained "
-        f"separately (their own seeds) for {report['source_steps']}.",
+        "separately (their own seeds): "
+        + ", ".join(
+            f"{label} {steps:,} steps (final return {report['source_final_returns'][label]:.1f})"
+            for label, steps in report["source_steps"].items()
+        )
+        + ".",
         "",
         "## Similarity matrix (Eq. 5.12; rows: targets, columns: sources)",
         "",

@@ -13,8 +13,6 @@ split) is held out; training stops once the held-out loss has not improved for
 
 from __future__ import annotations
 
-import dataclasses
-import json
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +23,8 @@ import torch
 from numpy.typing import NDArray
 from torch import Tensor
 
+from workers.core.configs import config_from_dict, config_to_dict
+from workers.core.nn.files import load_network, save_network
 from workers.core.nn.flat import FlatMLPSet
 from workers.core.nn.optim import FusedAdam
 from workers.core.seeding import Stream, numpy_generator, torch_generator
@@ -49,15 +49,12 @@ class ModelConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        return config_to_dict(self)
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> ModelConfig:
-        """Inverse of :meth:`to_dict`."""
-        values = dict(values)
-        if "hidden_sizes" in values:
-            values["hidden_sizes"] = tuple(values["hidden_sizes"])
-        return cls(**values)
+        """Inverse of :meth:`to_dict`; unknown keys are an error."""
+        return config_from_dict(cls, values, "model")
 
 
 @dataclass
@@ -96,20 +93,15 @@ class Regressors:
 
     def save(self, directory: str | Path, name: str) -> Path:
         """Write ``<name>.pt`` and ``<name>.json``."""
-        directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
-        torch.save(self.nets.state_dict(), directory / f"{name}.pt")
         meta = {"in_dim": self.in_dim, "outputs": self.outputs, "config": self.config.to_dict()}
-        (directory / f"{name}.json").write_text(json.dumps(meta, indent=2))
-        return directory / f"{name}.pt"
+        return save_network(directory, name, self.nets.state_dict(), meta)
 
     @classmethod
     def load(cls, directory: str | Path, name: str) -> Regressors:
         """Rebuild what :meth:`save` wrote."""
-        directory = Path(directory)
-        meta = json.loads((directory / f"{name}.json").read_text())
+        state, meta = load_network(directory, name)
         models = cls(meta["in_dim"], meta["outputs"], ModelConfig.from_dict(meta["config"]))
-        models.nets.load_state_dict(torch.load(directory / f"{name}.pt", weights_only=True))
+        models.nets.load_state_dict(state)
         return models
 
 

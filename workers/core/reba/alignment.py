@@ -8,7 +8,6 @@ actions are aligned separately (§5.1.1), each with its own :class:`SpaceAlignme
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -20,6 +19,7 @@ import torch
 from numpy.typing import NDArray
 from torch import Tensor
 
+from workers.core.nn.files import load_network, save_network
 from workers.core.nn.flat import FlatMLPSet, adaptive_gradient_clip
 from workers.core.nn.optim import FusedAdam
 from workers.core.reba.config import ReBAConfig
@@ -98,20 +98,15 @@ class SpaceAlignment:
 
     def save(self, directory: str | Path, name: str) -> Path:
         """Write ``<name>.pt`` (parameters) and ``<name>.json`` (dims and config)."""
-        directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
-        torch.save(self.nets.state_dict(), directory / f"{name}.pt")
         meta = {"x_dim": self.x_dim, "y_dim": self.y_dim, "config": self.config.to_dict()}
-        (directory / f"{name}.json").write_text(json.dumps(meta, indent=2))
-        return directory / f"{name}.pt"
+        return save_network(directory, name, self.nets.state_dict(), meta)
 
     @classmethod
     def load(cls, directory: str | Path, name: str) -> SpaceAlignment:
         """Rebuild what :meth:`save` wrote."""
-        directory = Path(directory)
-        meta = json.loads((directory / f"{name}.json").read_text())
+        state, meta = load_network(directory, name)
         alignment = cls(meta["x_dim"], meta["y_dim"], ReBAConfig.from_dict(meta["config"]))
-        alignment.nets.load_state_dict(torch.load(directory / f"{name}.pt", weights_only=True))
+        alignment.nets.load_state_dict(state)
         return alignment
 
 

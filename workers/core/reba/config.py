@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Any
+
+from workers.core.configs import config_from_dict, config_to_dict
 
 
 @dataclass(frozen=True)
@@ -60,17 +61,9 @@ class ReBAConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        return config_to_dict(self)
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> ReBAConfig:
         """Inverse of :meth:`to_dict`; unknown keys are an error."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - names)
-        if unknown:
-            raise ValueError(f"unknown ReBA settings: {', '.join(unknown)}")
-        values = dict(values)
-        for key in ("hidden_sizes", "lambdas"):
-            if key in values:
-                values[key] = tuple(values[key])
-        return cls(**values)
+        return config_from_dict(cls, values, "ReBA")

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Any
+
+from workers.core.configs import config_from_dict, config_to_dict
 
 
 @dataclass(frozen=True)
@@ -88,16 +89,9 @@ class SACConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form, as recorded with every run."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        return config_to_dict(self)
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> SACConfig:
         """Inverse of :meth:`to_dict`; unknown keys are an error."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - names)
-        if unknown:
-            raise ValueError(f"unknown SAC settings: {', '.join(unknown)}")
-        values = dict(values)
-        if "hidden_sizes" in values:
-            values["hidden_sizes"] = tuple(values["hidden_sizes"])
-        return cls(**values)
+        return config_from_dict(cls, values, "SAC")

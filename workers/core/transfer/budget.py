@@ -78,58 +78,70 @@ class TransferBudget:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
 
+PHASES: dict[str, dict[str, tuple[int, int, int]]] = {
+    # profile -> task group -> (sampling_steps, transfer_steps, total_steps)
+    "paper": {
+        "pendulum": (10_000, 10_000, 950_000),
+        "HalfCheetahEnv": (50_000, 100_000, 950_000),
+        "other": (50_000, 25_000, 950_000),
+    },
+    "cpu": {
+        "pendulum": (2_000, 2_000, 20_000),
+        "HalfCheetahEnv": (10_000, 20_000, 60_000),
+        "other": (10_000, 5_000, 60_000),
+    },
+    "smoke": {
+        "pendulum": (300, 200, 1000),
+        "HalfCheetahEnv": (300, 200, 1000),
+        "other": (300, 200, 1000),
+    },
+}
+EFFORT: dict[str, dict[str, Any]] = {
+    "paper": {
+        "fbo_updates": 4000,
+        "eval_every": 10_000,
+        "eval_episodes": 10,
+        "reba_epochs": 10,
+        "model_epochs": 300,
+        "model_patience": None,
+        "similarity_actions": 10,
+    },
+    "cpu": {
+        "fbo_updates": 1000,
+        "eval_every": 1000,
+        "eval_episodes": 5,
+        "reba_epochs": 5,
+        "model_epochs": 50,
+        "model_patience": 5,
+        "similarity_actions": 10,
+    },
+    "smoke": {
+        "fbo_updates": 100,
+        "eval_every": 250,
+        "eval_episodes": 2,
+        "reba_epochs": 1,
+        "model_epochs": 3,
+        "model_patience": None,
+        "similarity_actions": 4,
+    },
+}
+
+
 def _defaults(profile: str, env_family: str) -> dict[str, Any]:
-    pendulum = env_family in PENDULUMS
-    if profile == "paper":
-        sampling, transfer = (
-            (10_000, 10_000)
-            if pendulum
-            else ((50_000, 100_000) if env_family == "HalfCheetahEnv" else (50_000, 25_000))
-        )
-        return dict(
-            sampling_steps=sampling,
-            transfer_steps=transfer,
-            fbo_updates=4000,
-            total_steps=950_000,
-            eval_every=10_000,
-            eval_episodes=10,
-            reba_epochs=10,
-            model_epochs=300,
-            model_patience=None,
-            similarity_actions=10,
-        )
-    if profile == "cpu":
-        sampling, transfer = (
-            (2_000, 2_000)
-            if pendulum
-            else ((10_000, 20_000) if env_family == "HalfCheetahEnv" else (10_000, 5_000))
-        )
-        return dict(
-            sampling_steps=sampling,
-            transfer_steps=transfer,
-            fbo_updates=1000,
-            total_steps=20_000 if pendulum else 60_000,
-            eval_every=1000,
-            eval_episodes=5,
-            reba_epochs=5,
-            model_epochs=50,
-            model_patience=5,
-            similarity_actions=10,
-        )
-    if profile == "smoke":
-        return dict(
-            sampling_steps=300,
-            transfer_steps=200,
-            fbo_updates=100,
-            total_steps=1000,
-            eval_every=250,
-            eval_episodes=2,
-            reba_epochs=1,
-            model_epochs=3,
-            model_patience=None,
-            similarity_actions=4,
-        )
-    raise ValueError(f"unknown budget profile {profile!r}; use one of {', '.join(PROFILES)}")
+    if profile not in PHASES:
+        raise ValueError(f"unknown budget profile {profile!r}; use one of {', '.join(PROFILES)}")
+    group = (
+        "pendulum"
+        if env_family in PENDULUMS
+        else (env_family if env_family in PHASES[profile] else "other")
+    )
+    sampling, transfer, total = PHASES[profile][group]
+    return {
+        "sampling_steps": sampling,
+        "transfer_steps": transfer,
+        "total_steps": total,
+        **EFFORT[profile],
+    }
 
 
 def budget_for(budget: str | dict[str, Any], env_family: str) -> TransferBudget:
