@@ -28,8 +28,6 @@ import torch
 from workers.core.envs import TaskSpec
 from workers.core.envs.rewards import env_family
 from workers.core.knowledge import KnowledgeBase, KnowledgeEntry, prepare
-from workers.core.models import ModelConfig
-from workers.core.reba.config import ReBAConfig
 from workers.core.sac import SACConfig, SACTrainer
 from workers.core.transfer import align_and_score, budget_for, run_transfer
 from workers.core.transfer.pairwise import train_target_models
@@ -49,10 +47,7 @@ def build_sources(kb_dir: Path, profile: str) -> dict[str, KnowledgeEntry]:
     kb = KnowledgeBase(kb_dir)
     if kb.entries():
         return {e.meta["label"]: e for e in kb.entries()}
-    models = ModelConfig(
-        epochs=budget_for(profile, "HopperEnv").model_epochs,
-        patience=budget_for(profile, "HopperEnv").model_patience,
-    )
+    models = budget_for(profile, "HopperEnv").model_config()
     entries = {}
     for i, (label, task) in enumerate(SOURCES.items()):
         steps = SOURCE_STEPS[profile] * (2 if label in ("HalfCheetah", "Swimmer") else 1)
@@ -76,9 +71,7 @@ def target_data(task: TaskSpec, profile: str, seed: int) -> tuple[Any, Any, Any]
     budget = budget_for(profile, env_family(trainer.envs[0]))
     trainer.train(budget.sampling_steps)
     data = prepare(trainer.dataset(0))
-    models = train_target_models(
-        data, ModelConfig(epochs=budget.model_epochs, patience=budget.model_patience), seed
-    )
+    models = train_target_models(data, budget.model_config(), seed)
     return data, models, budget
 
 
@@ -86,7 +79,7 @@ def similarity_matrix(entries: dict[str, KnowledgeEntry], profile: str) -> dict[
     rows = {}
     for label in TARGETS:
         data, models, budget = target_data(SOURCES[label], profile, seed=0)
-        reba = replace(ReBAConfig(), epochs=budget.reba_epochs)
+        reba = budget.reba_config()
         rows[label] = {
             src: align_and_score(
                 e.id, e.prepared(), e.source_models(), data, models, reba, budget.similarity_actions
@@ -114,7 +107,7 @@ def ablation(entry: KnowledgeEntry, profile: str) -> dict[str, float]:
             entry.source_models(),
             data,
             models,
-            replace(ReBAConfig(), epochs=budget.reba_epochs, **flags),
+            replace(budget.reba_config(), **flags),
             budget.similarity_actions,
         ).similarity.score
         for name, flags in variants.items()

@@ -46,6 +46,9 @@ class ModelConfig:
     """Share of rows held out for early stopping (ignored when ``patience`` is None)."""
     patience: int | None = 10
     """Epochs without held-out improvement before stopping; ``None``: no early stopping."""
+    min_updates: int = 0
+    """Train at least this many updates (more epochs on small data; early stopping waits
+    for them too). 0 keeps exactly ``epochs``."""
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form."""
@@ -145,7 +148,9 @@ def train_models(
     history = TrainingHistory()
     best_loss, best_state, since_best = float("inf"), models.nets.state_dict(), 0
     names = list(y_all)
-    for epoch in range(config.epochs):
+    n_batches = -(-len(train) // config.batch_size)
+    epochs = max(config.epochs, -(-config.min_updates // max(n_batches, 1)))
+    for epoch in range(epochs):
         shuffled = train[torch.randperm(len(train), generator=generator)]
         sums, batches = torch.zeros(len(names)), 0
         for start in range(0, len(shuffled), config.batch_size):
@@ -165,7 +170,12 @@ def train_models(
                 history.best_epoch = epoch
             else:
                 since_best += 1
-                if config.patience is not None and since_best >= config.patience:
+                done_updates = (epoch + 1) * n_batches
+                if (
+                    config.patience is not None
+                    and since_best >= config.patience
+                    and done_updates >= config.min_updates
+                ):
                     break
         if should_stop is not None and should_stop():
             break

@@ -230,7 +230,8 @@ def train_alignment(
     optimizer = FusedAdam([alignment.nets.flat], config.lr)
     generator = torch_generator(seed, Stream.UPDATE_NOISE)
     history = AlignmentHistory(n_pairs=n_pairs)
-    for epoch in range(config.epochs):
+    n_batches = -(-n_pairs // config.batch_size)
+    for epoch in range(config.epochs_for(n_batches)):
         started = time.perf_counter()
         order = torch.randperm(n_pairs, generator=generator)
         sums = torch.zeros(len(LOSS_TERMS))

@@ -36,6 +36,12 @@ class ReBAConfig:
     epochs: int = 10
     """Passes over the matched pairs ``D(Dx, Dy)``."""
 
+    min_updates: int = 0
+    """Train for more epochs if ``epochs`` would take fewer updates than this. The seed's
+    10 epochs over 1M rows are ~20,000 updates; over a few thousand rows they are a few
+    hundred, too few for the networks to learn anything (decoders then output the mean).
+    0 (the default) keeps exactly ``epochs``."""
+
     agc_clipping: float = 0.01
     """Adaptive Gradient Clipping factor λ (Brock et al. 2021)."""
 
@@ -46,14 +52,20 @@ class ReBAConfig:
     """Use the geometry-preserving term (off: Table 5.2's "w/o GP")."""
 
     def __post_init__(self) -> None:
-        if self.epochs < 0 or self.batch_size < 1 or self.k < 1:
-            raise ValueError("epochs must be >= 0, batch_size and k >= 1")
+        if self.epochs < 0 or self.min_updates < 0 or self.batch_size < 1 or self.k < 1:
+            raise ValueError("epochs and min_updates must be >= 0, batch_size and k >= 1")
         if self.delta <= 0 or self.lr <= 0 or self.agc_clipping <= 0:
             raise ValueError("delta, lr and agc_clipping must be positive")
         if self.latent_size is not None and self.latent_size < 1:
             raise ValueError("latent_size must be at least 1 (or None for max(|X|, |Y|) + 1)")
         if len(self.lambdas) != 5:
             raise ValueError("lambdas must hold 5 weights (Eq. 5.14)")
+
+    def epochs_for(self, n_batches: int) -> int:
+        """Epochs to run when one epoch is ``n_batches`` updates (see ``min_updates``)."""
+        if n_batches < 1:
+            return self.epochs
+        return max(self.epochs, -(-self.min_updates // n_batches))
 
     def latent_for(self, x_dim: int, y_dim: int) -> int:
         """The latent size for spaces of ``x_dim`` and ``y_dim`` variables."""

@@ -7,8 +7,10 @@ models 300 epochs (no early stopping).
 
 ``cpu`` divides the phases by 5 (pendulums: 2,000 / 2,000; HalfCheetah 10,000 / 20,000;
 others 10,000 / 5,000), E = 1,000, and stops at 20,000 steps for the pendulums (where SAC
-learns them on 2 cores) and 60,000 for the others; ReBA 5 epochs; models up to 50 epochs with
-early stopping (patience 5).
+learns them on 2 cores) and 60,000 for the others; ReBA 5 epochs but at least 3,000 updates;
+models up to 50 epochs with early stopping (patience 5) but at least 3,000 updates. (With a
+few thousand rows, the seed's epoch counts are a few hundred updates: too few to learn the
+mappings at all, measured in docs/results.md.)
 
 ``smoke`` runs every phase with tiny numbers: 300 sampling, 200 transfer, 100 FBO updates,
 1,000 steps in all; 1 ReBA epoch, 3 model epochs.
@@ -21,6 +23,9 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from typing import Any
+
+from workers.core.models.regression import ModelConfig
+from workers.core.reba.config import ReBAConfig
 
 PENDULUMS = frozenset({"InvertedPendulumEnv", "InvertedDoublePendulumEnv"})
 PROFILES = ("smoke", "cpu", "paper")
@@ -45,10 +50,14 @@ class TransferBudget:
     """Deterministic episodes per evaluation."""
     reba_epochs: int
     """ReBA epochs per alignment (Table A.2: 10)."""
+    reba_min_updates: int
+    """At least this many ReBA updates per alignment (more epochs on small data)."""
     model_epochs: int
     """Maximum epochs of the reward/transition models (Table A.1: 300)."""
     model_patience: int | None
     """Early-stopping patience of the models (``None``: none)."""
+    model_min_updates: int
+    """At least this many updates per model (more epochs on small data)."""
     similarity_actions: int
     """``|A_y|`` of Eq. 5.12."""
 
@@ -77,6 +86,20 @@ class TransferBudget:
         """Plain-JSON form."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
+    def reba_config(self, base: ReBAConfig | None = None) -> ReBAConfig:
+        """``base`` (Table A.2 by default) with this budget's training length."""
+        return dataclasses.replace(
+            base or ReBAConfig(), epochs=self.reba_epochs, min_updates=self.reba_min_updates
+        )
+
+    def model_config(self) -> ModelConfig:
+        """Table A.1 with this budget's training length."""
+        return ModelConfig(
+            epochs=self.model_epochs,
+            patience=self.model_patience,
+            min_updates=self.model_min_updates,
+        )
+
 
 PHASES: dict[str, dict[str, tuple[int, int, int]]] = {
     # profile -> task group -> (sampling_steps, transfer_steps, total_steps)
@@ -102,8 +125,10 @@ EFFORT: dict[str, dict[str, Any]] = {
         "eval_every": 10_000,
         "eval_episodes": 10,
         "reba_epochs": 10,
+        "reba_min_updates": 0,
         "model_epochs": 300,
         "model_patience": None,
+        "model_min_updates": 0,
         "similarity_actions": 10,
     },
     "cpu": {
@@ -111,8 +136,10 @@ EFFORT: dict[str, dict[str, Any]] = {
         "eval_every": 1000,
         "eval_episodes": 5,
         "reba_epochs": 5,
+        "reba_min_updates": 3000,
         "model_epochs": 50,
         "model_patience": 5,
+        "model_min_updates": 3000,
         "similarity_actions": 10,
     },
     "smoke": {
@@ -120,8 +147,10 @@ EFFORT: dict[str, dict[str, Any]] = {
         "eval_every": 250,
         "eval_episodes": 2,
         "reba_epochs": 1,
+        "reba_min_updates": 0,
         "model_epochs": 3,
         "model_patience": None,
+        "model_min_updates": 0,
         "similarity_actions": 4,
     },
 }

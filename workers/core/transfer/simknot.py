@@ -28,7 +28,6 @@ from workers.core.envs import TaskSpec
 from workers.core.envs.rewards import env_family
 from workers.core.knowledge.base import KnowledgeEntry
 from workers.core.knowledge.prepared import prepare
-from workers.core.models.regression import ModelConfig
 from workers.core.reba.config import ReBAConfig
 from workers.core.sac import Callback, ProgressEvent, SACConfig, SACTrainer
 from workers.core.transfer.budget import TransferBudget, budget_for
@@ -127,8 +126,8 @@ def run_transfer(
     trainer.config = replace(
         trainer.config, eval_every=budget.eval_every, eval_episodes=budget.eval_episodes
     )
-    reba = replace(reba_config or ReBAConfig(), epochs=budget.reba_epochs)
-    models = ModelConfig(epochs=budget.model_epochs, patience=budget.model_patience)
+    reba = budget.reba_config(reba_config)
+    models = budget.model_config()
     result = TransferResult(method, budget, trainer)
     stop = should_stop or (lambda: False)
 

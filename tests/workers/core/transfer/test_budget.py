@@ -38,3 +38,15 @@ def test_overrides_and_errors() -> None:
         budget_for("huge", "HopperEnv")
     with pytest.raises(ValueError, match="exceed total_steps"):
         budget_for({"profile": "smoke", "total_steps": 100}, "HopperEnv")
+
+
+def test_cpu_budget_guarantees_enough_updates_for_small_data() -> None:
+    from workers.core.reba.config import ReBAConfig
+
+    budget = budget_for("cpu", "InvertedPendulumEnv")
+    reba = budget.reba_config(ReBAConfig(k=3))
+    assert reba.k == 3 and reba.epochs == 5 and reba.min_updates == 3000
+    assert reba.epochs_for(n_batches=10) == 300  # 10 batches per epoch: 300 epochs
+    assert reba.epochs_for(n_batches=2000) == 5  # the seed's sizes: its epoch count
+    assert budget.model_config().min_updates == 3000
+    assert budget_for("paper", "HopperEnv").reba_config().min_updates == 0

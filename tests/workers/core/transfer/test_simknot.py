@@ -112,3 +112,15 @@ def test_transferred_policy_maps_shapes_and_bounds(pendulum_kb: KnowledgeBase) -
     obs = result.trainer.dataset(0).obs[:20]
     actions = policy(obs)
     assert actions.shape == (20, 1) and np.isfinite(actions).all()
+
+
+def test_min_updates_extend_training_on_small_data(pendulum_kb: KnowledgeBase) -> None:
+    from workers.core.knowledge import prepare
+    from workers.core.reba.config import ReBAConfig
+    from workers.core.transfer import align
+
+    source = pendulum_kb.entries()[0].prepared()
+    target = prepare(pendulum_kb.entries()[1].dataset())
+    n_batches = -(-(len(source) + len(target)) // 512)
+    pair = align(source, target, ReBAConfig(epochs=1, min_updates=3 * n_batches))
+    assert len(pair.state_history.epochs) >= 3
