@@ -115,10 +115,10 @@ def ablation(entry: KnowledgeEntry, profile: str) -> dict[str, float]:
 
 
 def compare_methods(
-    entries: dict[str, KnowledgeEntry], profile: str, seeds: list[int]
+    entries: dict[str, KnowledgeEntry], profile: str, seeds: list[int], methods: list[str]
 ) -> dict[str, Any]:
     out: dict[str, Any] = {}
-    for method in METHODS:
+    for method in methods:
         started = time.perf_counter()
         result = run_transfer(SOURCES["IP-dense"], list(entries.values()), method, profile, seeds)
         curve = result.trainer.curve
@@ -203,22 +203,59 @@ def main() -> None:
     parser.add_argument("--work", type=Path, default=Path("runs/experiments"))
     parser.add_argument("--seeds", default="0,1,2,3,4")
     parser.add_argument("--markdown", type=Path, default=None)
+    parser.add_argument(
+        "--parts",
+        default="matrix,ablation,methods",
+        help="which experiments (run parts in parallel processes, then --merge)",
+    )
+    parser.add_argument("--methods", default=",".join(METHODS))
+    parser.add_argument(
+        "--merge",
+        type=Path,
+        nargs="+",
+        default=None,
+        help="merge the JSON reports of separate runs instead of running",
+    )
     args = parser.parse_args()
+    report = (
+        merge([json.loads(p.read_text()) for p in args.merge]) if args.merge else run_parts(args)
+    )
+    if args.markdown is not None:
+        args.markdown.write_text(markdown(report))
+    print(json.dumps(report, indent=2))
+
+
+def run_parts(args: argparse.Namespace) -> dict[str, Any]:
     torch.set_num_threads(1)
     started = time.perf_counter()
+    parts = set(args.parts.split(","))
     entries = build_sources(args.work / f"kb-{args.budget}", args.budget)
     report: dict[str, Any] = {
         "budget": args.budget,
         "source_steps": {label: e.meta["steps"] for label, e in entries.items()},
         "source_final_returns": {label: e.meta["final_return"] for label, e in entries.items()},
-        "similarity_matrix": similarity_matrix(entries, args.budget),
-        "ablation": ablation(entries["IDP"], args.budget),
-        "methods": compare_methods(entries, args.budget, [int(s) for s in args.seeds.split(",")]),
     }
+    if "matrix" in parts:
+        report["similarity_matrix"] = similarity_matrix(entries, args.budget)
+    if "ablation" in parts:
+        report["ablation"] = ablation(entries["IDP"], args.budget)
+    if "methods" in parts:
+        seeds = [int(s) for s in args.seeds.split(",")]
+        report["methods"] = compare_methods(entries, args.budget, seeds, args.methods.split(","))
     report["seconds"] = time.perf_counter() - started
-    if args.markdown is not None:
-        args.markdown.write_text(markdown(report))
-    print(json.dumps(report, indent=2))
+    return report
+
+
+def merge(reports: list[dict[str, Any]]) -> dict[str, Any]:
+    """One report from parts run separately (seconds: the longest part, run in parallel)."""
+    merged: dict[str, Any] = {"methods": {}}
+    for report in reports:
+        merged["methods"].update(report.pop("methods", {}))
+        seconds = max(merged.get("seconds", 0.0), report.pop("seconds"))
+        merged.update(report)
+        merged["seconds"] = seconds
+    merged["methods"] = {m: merged["methods"][m] for m in METHODS if m in merged["methods"]}
+    return merged
 
 
 if __name__ == "__main__":

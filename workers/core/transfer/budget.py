@@ -7,8 +7,8 @@ models 300 epochs (no early stopping).
 
 ``cpu`` divides the phases by 5 (pendulums: 2,000 / 2,000; HalfCheetah 10,000 / 20,000;
 others 10,000 / 5,000), E = 1,000, and stops at 20,000 steps for the pendulums (where SAC
-learns them on 2 cores) and 60,000 for the others; ReBA 5 epochs but at least 3,000 updates;
-models up to 50 epochs with early stopping (patience 5) but at least 3,000 updates. (With a
+learns them on 2 cores) and 60,000 for the others; ReBA 5 epochs but at least 2,000 updates;
+models up to 50 epochs with early stopping (patience 5) but at least 2,000 updates. (With a
 few thousand rows, the seed's epoch counts are a few hundred updates: too few to learn the
 mappings at all, measured in docs/results.md.)
 
@@ -136,10 +136,10 @@ EFFORT: dict[str, dict[str, Any]] = {
         "eval_every": 1000,
         "eval_episodes": 5,
         "reba_epochs": 5,
-        "reba_min_updates": 3000,
+        "reba_min_updates": 2000,
         "model_epochs": 50,
         "model_patience": 5,
-        "model_min_updates": 3000,
+        "model_min_updates": 2000,
         "similarity_actions": 10,
     },
     "smoke": {

@@ -45,8 +45,8 @@ def test_cpu_budget_guarantees_enough_updates_for_small_data() -> None:
 
     budget = budget_for("cpu", "InvertedPendulumEnv")
     reba = budget.reba_config(ReBAConfig(k=3))
-    assert reba.k == 3 and reba.epochs == 5 and reba.min_updates == 3000
-    assert reba.epochs_for(n_batches=10) == 300  # 10 batches per epoch: 300 epochs
+    assert reba.k == 3 and reba.epochs == 5 and reba.min_updates == 2000
+    assert reba.epochs_for(n_batches=10) == 200  # 10 batches per epoch: 200 epochs
     assert reba.epochs_for(n_batches=2000) == 5  # the seed's sizes: its epoch count
-    assert budget.model_config().min_updates == 3000
+    assert budget.model_config().min_updates == 2000
     assert budget_for("paper", "HopperEnv").reba_config().min_updates == 0
