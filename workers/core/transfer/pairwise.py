@@ -8,9 +8,12 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
 
 from workers.core.knowledge.prepared import PreparedData
 from workers.core.models.regression import ModelConfig, Regressors, train_models
@@ -34,6 +37,8 @@ class PairAlignment:
     state_history: AlignmentHistory
     action_history: AlignmentHistory
     seconds: float
+    diagnostics: dict[str, float] = field(default_factory=dict)
+    """How much the mappings keep (see :func:`mapping_diagnostics`)."""
 
     def save(self, directory: str | Path) -> Path:
         """Write ``states.{pt,json}`` and ``actions.{pt,json}``."""
@@ -65,7 +70,28 @@ class PairAlignment:
                 "seconds_per_epoch": self.action_history.seconds_per_epoch,
                 "final_losses": self.action_history.final(),
             },
+            "diagnostics": self.diagnostics,
         }
+
+
+def mapping_diagnostics(
+    alignment: SpaceAlignment, source: NDArray[np.float32], target: NDArray[np.float32]
+) -> dict[str, float]:
+    """Whether an alignment carries information, on the target's own points.
+
+    * ``reconstruction_ratio``: MSE of ``g⁻¹(g(y))`` over the target's variance (1 means
+      the decoder outputs the mean: nothing is kept);
+    * ``mapped_spread``: std of ``f⁻¹(g(y))`` over the source's std (0 means every target
+      point maps to the same source point).
+    """
+    variance = float(target.var(axis=0).mean()) or 1.0
+    spread = float(source.std(axis=0).mean()) or 1.0
+    reconstructed = alignment.decode_y(alignment.encode_y(target))
+    mapped = alignment.y_to_x(target)
+    return {
+        "reconstruction_ratio": float(np.square(reconstructed - target).mean()) / variance,
+        "mapped_spread": float(mapped.std(axis=0).mean()) / spread,
+    }
 
 
 def align(
@@ -98,8 +124,16 @@ def align(
 
         alignments.append(train_alignment(x, y, pairs, config, seed, report, should_stop))
     (states, state_history), (actions, action_history) = alignments
+    diagnostics = {
+        f"{space}_{key}": value
+        for space, alignment, x, y in (
+            ("states", states, source.obs, target.obs),
+            ("actions", actions, source.actions, target.actions),
+        )
+        for key, value in mapping_diagnostics(alignment, x, y).items()
+    }
     return PairAlignment(
-        states, actions, state_history, action_history, time.perf_counter() - started
+        states, actions, state_history, action_history, time.perf_counter() - started, diagnostics
     )
 
 

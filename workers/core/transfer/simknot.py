@@ -79,6 +79,9 @@ class TransferResult:
             "similarity": [
                 {eid: r.similarity.to_dict() for eid, r in row.items()} for row in self.similarity
             ],
+            "alignment_diagnostics": [
+                {eid: r.alignment.diagnostics for eid, r in row.items()} for row in self.similarity
+            ],
             "chosen_entry": self.chosen,
             "transferred": self.transferred,
             "curve": {"steps": curve.steps, "mean_returns": curve.mean_returns().tolist()},

@@ -124,3 +124,17 @@ def test_min_updates_extend_training_on_small_data(pendulum_kb: KnowledgeBase) -
     n_batches = -(-(len(source) + len(target)) // 512)
     pair = align(source, target, ReBAConfig(epochs=1, min_updates=3 * n_batches))
     assert len(pair.state_history.epochs) >= 3
+
+
+def test_summary_reports_alignment_diagnostics(pendulum_kb: KnowledgeBase) -> None:
+    result = run_transfer(TARGET, pendulum_kb.entries(), "simknot", "smoke", [0])
+    diagnostics = result.summary()["alignment_diagnostics"][0]
+    assert sorted(diagnostics) == sorted(e.id for e in pendulum_kb.entries())
+    for values in diagnostics.values():
+        assert set(values) == {
+            "states_reconstruction_ratio",
+            "states_mapped_spread",
+            "actions_reconstruction_ratio",
+            "actions_mapped_spread",
+        }
+        assert all(np.isfinite(v) and v >= 0 for v in values.values())
