@@ -92,7 +92,7 @@ def similarity_matrix(entries: dict[str, KnowledgeEntry], profile: str) -> dict[
     return {"rows": rows, "twin_rank": ranks}
 
 
-def ablation(entry: KnowledgeEntry, profile: str) -> dict[str, float]:
+def ablation(entry: KnowledgeEntry, profile: str) -> dict[str, dict[str, float]]:
     data, models, budget = target_data(SOURCES["IDP"], profile, seed=0)
     variants = {
         "ReBA": {},
@@ -100,8 +100,9 @@ def ablation(entry: KnowledgeEntry, profile: str) -> dict[str, float]:
         "w/o GP": {"geometry_loss": False},
         "w/o A and GP": {"alignment_loss": False, "geometry_loss": False},
     }
-    return {
-        name: align_and_score(
+    out = {}
+    for name, flags in variants.items():
+        result = align_and_score(
             entry.id,
             entry.prepared(),
             entry.source_models(),
@@ -109,9 +110,9 @@ def ablation(entry: KnowledgeEntry, profile: str) -> dict[str, float]:
             models,
             replace(budget.reba_config(), **flags),
             budget.similarity_actions,
-        ).similarity.score
-        for name, flags in variants.items()
-    }
+        )
+        out[name] = {"score": result.similarity.score, **result.alignment.diagnostics}
+    return out
 
 
 def compare_methods(
@@ -174,12 +175,16 @@ def markdown(report: dict[str, Any]) -> str:
         "",
         "## Table 5.2 ablation, IDP → IDP",
         "",
-        "| variant | ours | seed (1M source / 50K target rows) |",
-        "|---|---|---|",
+        "| variant | ours | seed (1M source / 50K target rows) | state reconstruction ratio "
+        "| state mapped spread |",
+        "|---|---|---|---|---|",
     ]
     seed_values = {"ReBA": 0.9401, "w/o A": 0.9024, "w/o GP": 0.9305, "w/o A and GP": -0.2037}
     for name, value in report["ablation"].items():
-        lines.append(f"| {name} | {value:.4f} | {seed_values[name]} |")
+        lines.append(
+            f"| {name} | {value['score']:.4f} | {seed_values[name]} "
+            f"| {value['states_reconstruction_ratio']:.2f} | {value['states_mapped_spread']:.2f} |"
+        )
     lines += [
         "",
         "## InvertedPendulum (dense), 5 seeds",
