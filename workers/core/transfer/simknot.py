@@ -165,35 +165,51 @@ def run_transfer(
     behaviour = None
     wants_transfer = method in ("simknot", "simknot-lss") and len(entries) > 0
     if wants_transfer and not result.stopped:
-        policies = []
-        for index, seed in enumerate(trainer.seeds):
-            target = prepare(trainer.dataset(index).head(budget.sampling_steps), reba.k)
-            target_models = train_target_models(target, models, seed)
-            row: dict[str, PairResult] = {}
-            for done, entry in enumerate(entries):
-                report("aligning", index * len(entries) + done, len(seeds) * len(entries))
-                row[entry.id] = align_and_score(
+        targets = [
+            prepare(trainer.dataset(i).head(budget.sampling_steps), reba.k)
+            for i in range(len(trainer.seeds))
+        ]
+        target_models = [
+            train_target_models(t, models, seed)
+            for t, seed in zip(targets, trainer.seeds, strict=True)
+        ]
+        rows: list[dict[str, PairResult]] = [{} for _ in trainer.seeds]
+        source_bounds = {}
+        for e_index, entry in enumerate(entries):
+            source, source_models = entry.prepared(), entry.source_models()  # once per run
+            source_bounds[entry.id] = source.bounds
+            for index, seed in enumerate(trainer.seeds):
+                report(
+                    "aligning",
+                    e_index * len(trainer.seeds) + index,
+                    len(trainer.seeds) * len(entries),
+                )
+                rows[index][entry.id] = align_and_score(
                     entry.id,
-                    entry.prepared(),
-                    entry.source_models(),
-                    target,
-                    target_models,
+                    source,
+                    source_models,
+                    targets[index],
+                    target_models[index],
                     reba,
                     budget.similarity_actions,
                     seed,
                     stop,
                 )
-            report("similarity", index + 1, len(seeds))
+        report("similarity", len(trainer.seeds), len(trainer.seeds))
+        policies = []
+        by_id = {entry.id: entry for entry in entries}
+        for row, target in zip(rows, targets, strict=True):
             result.similarity.append(row)
             chosen = choose_entry({k: r.similarity.score for k, r in row.items()}, method)
             result.chosen.append(chosen)
-            entry = next(e for e in entries if e.id == chosen)
             pair = row[chosen].alignment
-            source_bounds = entry.dataset().bounds
-            assert source_bounds is not None and target.bounds is not None
             policies.append(
                 TransferredPolicy(
-                    entry.policy(), pair.states, pair.actions, source_bounds, target.bounds
+                    by_id[chosen].policy(),
+                    pair.states,
+                    pair.actions,
+                    source_bounds[chosen],
+                    target.bounds,
                 )
             )
         behaviour = PerSeedBehaviour(policies)

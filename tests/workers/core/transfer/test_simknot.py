@@ -32,16 +32,9 @@ def test_smoke_transfer_goes_through_every_phase_in_order(pendulum_kb: Knowledge
         assert all(r.similarity.n_rows == 300 for r in row.values())
     progress = [e.phase for e in events if isinstance(e, ProgressEvent)]
     order = [p for i, p in enumerate(progress) if i == 0 or progress[i - 1] != p]
-    assert order == [
-        "sampling",
-        "aligning",
-        "similarity",
-        "aligning",
-        "similarity",
-        "transfer",
-        "fbo",
-        "training",
-    ]
+    assert order == ["sampling", "aligning", "similarity", "transfer", "fbo", "training"]
+    aligning = [e.done for e in events if isinstance(e, ProgressEvent) and e.phase == "aligning"]
+    assert aligning == [0, 1, 2, 3]  # 2 entries x 2 seeds, each source loaded once
     assert result.trainer.curve.steps[-1] == 1000
 
 
