@@ -89,22 +89,18 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, Any]:
 
 def run_align(args: argparse.Namespace) -> int:
     """Execute ``simknot align``."""
-    from workers.core.run_info import run_metadata
+    from workers.core.run_info import write_run_record
     from workers.core.transfer import align
 
     source, target, config = _load(args)
     out = new_run_folder(args.out)
-    (out / "run.json").write_text(
-        json.dumps(
-            run_metadata(
-                kind="align",
-                source=str(args.source),
-                target=str(args.target),
-                seed=args.seed,
-                config=config.to_dict(),
-            ),
-            indent=2,
-        )
+    write_run_record(
+        out,
+        kind="align",
+        source=str(args.source),
+        target=str(args.target),
+        seed=args.seed,
+        config=config.to_dict(),
     )
     alignment = align(source, target, config, args.seed)
     alignment.save(out)
@@ -118,7 +114,7 @@ def run_similarity(args: argparse.Namespace) -> int:
     """Execute ``simknot similarity``."""
     from workers.core.knowledge import train_source_models
     from workers.core.models import ModelConfig
-    from workers.core.run_info import run_metadata
+    from workers.core.run_info import write_run_record
     from workers.core.similarity import dynamics_similarity
     from workers.core.transfer import PairAlignment, align
     from workers.core.transfer.pairwise import train_target_models
@@ -139,19 +135,15 @@ def run_similarity(args: argparse.Namespace) -> int:
             raise CliError("--alignment: it aligns spaces of other sizes than these datasets")
     out = new_run_folder(args.out)
     models_config = ModelConfig(epochs=args.model_epochs)
-    (out / "run.json").write_text(
-        json.dumps(
-            run_metadata(
-                kind="similarity",
-                source=str(args.source),
-                target=str(args.target),
-                seed=args.seed,
-                config=config.to_dict(),
-                models=models_config.to_dict(),
-                actions=args.actions,
-            ),
-            indent=2,
-        )
+    write_run_record(
+        out,
+        kind="similarity",
+        source=str(args.source),
+        target=str(args.target),
+        seed=args.seed,
+        config=config.to_dict(),
+        models=models_config.to_dict(),
+        actions=args.actions,
     )
     if args.alignment is None:
         alignment = align(source, target, config, args.seed)

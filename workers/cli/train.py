@@ -14,7 +14,7 @@ import numpy as np
 from workers.cli.arguments import json_object, positive, seed_list
 from workers.cli.errors import CliError
 from workers.core.envs import REWARD_VARIANTS, TaskSpec, TaskSpecError
-from workers.core.run_info import run_metadata
+from workers.core.run_info import write_run_record
 
 
 def add_parser(commands: Any) -> None:
@@ -112,7 +112,8 @@ def run(args: argparse.Namespace) -> int:
         except (TaskSpecError, UnsupportedTaskError) as exc:
             raise CliError(str(exc)) from exc
         out.mkdir(parents=True, exist_ok=True)
-        metadata = run_metadata(
+        write_run_record(
+            out,
             kind="train",
             task=task.to_dict(),
             seeds=args.seeds,
@@ -120,7 +121,6 @@ def run(args: argparse.Namespace) -> int:
             config=config.to_dict(),
             env=trainer.env_info.to_dict(),
         )
-        (out / "run.json").write_text(json.dumps(metadata, indent=2))
 
     remaining = max(args.steps - trainer.num_steps, 0)
     bar = None

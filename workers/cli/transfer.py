@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     from workers.core.envs import TaskSpecError, make_env
     from workers.core.envs.rewards import env_family
     from workers.core.knowledge import KnowledgeBase
-    from workers.core.run_info import run_metadata
+    from workers.core.run_info import write_run_record
     from workers.core.sac.outputs import write_curve, write_seed_artifacts
     from workers.core.transfer import budget_for, run_transfer
 
@@ -109,19 +109,15 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(str(exc)) from exc
     entries = KnowledgeBase(args.kb).entries()
     out = new_run_folder(args.out)
-    (out / "run.json").write_text(
-        json.dumps(
-            run_metadata(
-                kind="transfer",
-                task=task.to_dict(),
-                method=args.method,
-                budget=budget.to_dict(),
-                seeds=args.seeds,
-                kb=str(args.kb),
-                entries=[e.id for e in entries],
-            ),
-            indent=2,
-        )
+    write_run_record(
+        out,
+        kind="transfer",
+        task=task.to_dict(),
+        method=args.method,
+        budget=budget.to_dict(),
+        seeds=args.seeds,
+        kb=str(args.kb),
+        entries=[e.id for e in entries],
     )
 
     bar = None if args.no_progress else PhaseProgressBar(args.method, budget.total_steps)

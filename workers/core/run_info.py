@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import platform
 import subprocess
 import sys
@@ -58,3 +59,10 @@ def run_metadata(**fields: Any) -> dict[str, Any]:
         "git": git_revision(),
         "command": sys.argv,
     }
+
+
+def write_run_record(directory: Path, **fields: Any) -> dict[str, Any]:
+    """Write ``run.json`` (:func:`run_metadata` of ``fields``) into ``directory``."""
+    record = run_metadata(**fields)
+    (directory / "run.json").write_text(json.dumps(record, indent=2))
+    return record
