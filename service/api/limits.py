@@ -1,0 +1,73 @@
+"""Request body limits (413 problem+json beyond them), applied before any handler runs."""
+
+from __future__ import annotations
+
+import json
+import re
+
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from service.api.problems import PROBLEM_JSON
+from service.errors import PayloadTooLarge
+
+ARTIFACT_UPLOAD = re.compile(r"^/api/v1/worker/artifacts/\d+/content$")
+
+
+class BodyLimitMiddleware:
+    """Rejects bodies over ``max_body`` bytes (``max_upload`` for artifact uploads).
+
+    A declared ``Content-Length`` over the limit is refused before reading; a chunked body is
+    counted as it arrives and refused when it crosses the limit.
+    """
+
+    def __init__(self, app: ASGIApp, max_body: int, max_upload: int) -> None:
+        self.app = app
+        self.max_body = max_body
+        self.max_upload = max_upload
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        """Check the declared length, then count the bytes."""
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        limit = self.max_upload if ARTIFACT_UPLOAD.match(scope["path"]) else self.max_body
+        declared = dict(scope["headers"]).get(b"content-length")
+        if declared is not None and declared.isdigit() and int(declared) > limit:
+            await _refuse(send, scope["path"], int(declared), limit)
+            return
+        received = 0
+
+        async def counting_receive() -> Message:
+            nonlocal received
+            message = await receive()
+            if message["type"] == "http.request":
+                received += len(message.get("body", b""))
+                if received > limit:
+                    raise PayloadTooLarge(f"request body over the {limit}-byte limit")
+            return message
+
+        await self.app(scope, counting_receive, send)
+
+
+async def _refuse(send: Send, path: str, size: int, limit: int) -> None:
+    body = json.dumps(
+        {
+            "type": "about:blank",
+            "title": "Content Too Large",
+            "status": 413,
+            "detail": f"request body of {size} bytes is over the {limit}-byte limit",
+            "instance": path,
+        }
+    ).encode()
+    await send(
+        {
+            "type": "http.response.start",
+            "status": 413,
+            "headers": [
+                (b"content-type", PROBLEM_JSON.encode()),
+                (b"content-length", str(len(body)).encode()),
+                (b"connection", b"close"),
+            ],
+        }
+    )
+    await send({"type": "http.response.body", "body": body})

@@ -1,0 +1,71 @@
+"""``/api/v1/jobs``."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from fastapi import APIRouter, Response, status
+
+from service.api.deps import (
+    DEFAULT_PAGE,
+    Cursor,
+    Limit,
+    OptionalKey,
+    PrincipalDep,
+    StoresDep,
+    UserDep,
+)
+from service.api.responses import created
+from service.schemas.common import Page
+from service.schemas.jobs import JobCreate, JobOut
+
+router = APIRouter(prefix="/jobs", tags=["jobs"])
+
+Status = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+Kind = Literal["probe", "train", "align", "transfer", "sequence"]
+
+
+@router.post("", status_code=status.HTTP_202_ACCEPTED, response_model=JobOut)
+def submit_job(
+    body: JobCreate, stores: StoresDep, _: UserDep, key: OptionalKey, response: Response
+) -> JobOut:
+    """Queue a single job (sequences go through ``POST /sequences``).
+
+    Kinds: ``probe``, ``train`` (optionally into a knowledge base), ``align`` (one target
+    against one entry) or ``transfer`` (one target against a knowledge base).
+    """
+    job, replayed = stores.jobs.submit(body, key)
+    return created(response, f"/api/v1/jobs/{job.id}", replayed, job)
+
+
+@router.get("", response_model=Page[JobOut])
+def list_jobs(
+    stores: StoresDep,
+    _: PrincipalDep,
+    limit: Limit = DEFAULT_PAGE,
+    cursor: Cursor = None,
+    sequence_id: int | None = None,
+    parent_id: int | None = None,
+    status: Status | None = None,
+    kind: Kind | None = None,
+) -> Page[JobOut]:
+    """Jobs in creation order, filtered by sequence, parent, status or kind."""
+    return stores.jobs.page(
+        limit, cursor, sequence_id=sequence_id, parent_id=parent_id, status=status, kind=kind
+    )
+
+
+@router.get("/{job_id}", response_model=JobOut)
+def get_job(job_id: int, stores: StoresDep, _: PrincipalDep) -> JobOut:
+    """A job's status, progress, phase, error and timestamps."""
+    return stores.jobs.get(job_id)
+
+
+@router.post("/{job_id}/cancel", status_code=status.HTTP_202_ACCEPTED, response_model=JobOut)
+def cancel_job(job_id: int, stores: StoresDep, _: UserDep) -> JobOut:
+    """Cancel a job and its children.
+
+    They are ``cancelled`` at once; a running worker stops at its next heartbeat. 409 for a
+    job that already succeeded or failed.
+    """
+    return stores.jobs.cancel(job_id)

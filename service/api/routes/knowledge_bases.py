@@ -1,0 +1,79 @@
+"""``/api/v1/knowledge-bases`` and their entries."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Response, status
+
+from service.api.deps import (
+    DEFAULT_PAGE,
+    Cursor,
+    Limit,
+    OptionalKey,
+    PrincipalDep,
+    StoresDep,
+    UserDep,
+)
+from service.api.responses import created
+from service.schemas.common import Page
+from service.schemas.knowledge import EntryOut, KnowledgeBaseCreate, KnowledgeBaseOut
+
+router = APIRouter(prefix="/knowledge-bases", tags=["knowledge bases"])
+
+
+@router.post("", status_code=status.HTTP_201_CREATED, response_model=KnowledgeBaseOut)
+def create_knowledge_base(
+    body: KnowledgeBaseCreate, stores: StoresDep, _: UserDep, key: OptionalKey, response: Response
+) -> KnowledgeBaseOut:
+    """A new, empty knowledge base (fill it with ``train`` jobs or a sequence)."""
+    kb, replayed = stores.knowledge.create(body, key)
+    return created(response, f"/api/v1/knowledge-bases/{kb.id}", replayed, kb)
+
+
+@router.get("", response_model=Page[KnowledgeBaseOut])
+def list_knowledge_bases(
+    stores: StoresDep, _: PrincipalDep, limit: Limit = DEFAULT_PAGE, cursor: Cursor = None
+) -> Page[KnowledgeBaseOut]:
+    """Knowledge bases in creation order."""
+    return stores.knowledge.page(limit, cursor)
+
+
+@router.get("/{knowledge_base_id}", response_model=KnowledgeBaseOut)
+def get_knowledge_base(
+    knowledge_base_id: int, stores: StoresDep, _: PrincipalDep
+) -> KnowledgeBaseOut:
+    """One knowledge base."""
+    return stores.knowledge.get(knowledge_base_id)
+
+
+@router.delete("/{knowledge_base_id}", status_code=status.HTTP_204_NO_CONTENT)
+def delete_knowledge_base(knowledge_base_id: int, stores: StoresDep, _: UserDep) -> Response:
+    """Delete a knowledge base and its entries (409 while sequences refer to it)."""
+    stores.knowledge.delete(knowledge_base_id)
+    return Response(status_code=status.HTTP_204_NO_CONTENT)
+
+
+@router.get("/{knowledge_base_id}/entries", response_model=Page[EntryOut])
+def list_entries(
+    knowledge_base_id: int,
+    stores: StoresDep,
+    _: PrincipalDep,
+    limit: Limit = DEFAULT_PAGE,
+    cursor: Cursor = None,
+) -> Page[EntryOut]:
+    """Entries in the order they were consolidated."""
+    return stores.knowledge.entries(knowledge_base_id, limit, cursor)
+
+
+@router.get("/{knowledge_base_id}/entries/{entry_id}", response_model=EntryOut)
+def get_entry(
+    knowledge_base_id: int, entry_id: int, stores: StoresDep, _: PrincipalDep
+) -> EntryOut:
+    """One entry."""
+    return stores.knowledge.entry(knowledge_base_id, entry_id)
+
+
+@router.delete("/{knowledge_base_id}/entries/{entry_id}", status_code=status.HTTP_204_NO_CONTENT)
+def delete_entry(knowledge_base_id: int, entry_id: int, stores: StoresDep, _: UserDep) -> Response:
+    """Delete one entry (409 while a sequence runs on this knowledge base)."""
+    stores.knowledge.delete_entry(knowledge_base_id, entry_id)
+    return Response(status_code=status.HTTP_204_NO_CONTENT)

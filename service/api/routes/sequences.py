@@ -1,0 +1,73 @@
+"""``/api/v1/sequences``."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from fastapi import APIRouter, Response, status
+
+from service.api.deps import (
+    DEFAULT_PAGE,
+    Cursor,
+    Limit,
+    OptionalKey,
+    PrincipalDep,
+    StoresDep,
+    UserDep,
+)
+from service.api.responses import created
+from service.schemas.common import Page
+from service.schemas.sequences import SequenceCreate, SequenceCreated, SequenceOut, SequenceSummary
+
+router = APIRouter(prefix="/sequences", tags=["sequences"])
+
+Status = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+
+
+@router.post("", status_code=status.HTTP_202_ACCEPTED, response_model=SequenceCreated)
+def create_sequence(
+    body: SequenceCreate, stores: StoresDep, _: UserDep, key: OptionalKey, response: Response
+) -> SequenceCreated:
+    """Submit a lifelong sequence; follow it at ``Location``.
+
+    Its tasks are learned in order, each transferring from the most similar entry of the
+    (growing) knowledge base.
+    """
+    sequence, replayed = stores.sequences.create(body, key)
+    return created(response, f"/api/v1/sequences/{sequence.id}", replayed, sequence)
+
+
+@router.get("", response_model=Page[SequenceSummary])
+def list_sequences(
+    stores: StoresDep,
+    _: PrincipalDep,
+    limit: Limit = DEFAULT_PAGE,
+    cursor: Cursor = None,
+    status: Status | None = None,
+) -> Page[SequenceSummary]:
+    """Sequences in submission order."""
+    return stores.sequences.page(limit, cursor, status)
+
+
+@router.get("/{sequence_id}", response_model=SequenceOut)
+def get_sequence(sequence_id: int, stores: StoresDep, _: PrincipalDep) -> SequenceOut:
+    """A sequence: status, and per step the chosen entry, similarity row and results."""
+    return stores.sequences.get(sequence_id)
+
+
+@router.post(
+    "/{sequence_id}/cancel", status_code=status.HTTP_202_ACCEPTED, response_model=SequenceOut
+)
+def cancel_sequence(sequence_id: int, stores: StoresDep, _: UserDep) -> SequenceOut:
+    """Stop the running step's jobs.
+
+    Unfinished steps become ``cancelled``; finished ones and their entries stay.
+    """
+    return stores.sequences.cancel(sequence_id)
+
+
+@router.delete("/{sequence_id}", status_code=status.HTTP_204_NO_CONTENT)
+def delete_sequence(sequence_id: int, stores: StoresDep, _: UserDep) -> Response:
+    """Delete a finished sequence with its jobs, runs and matrix (its entries stay)."""
+    stores.sequences.delete(sequence_id)
+    return Response(status_code=status.HTTP_204_NO_CONTENT)

@@ -1,0 +1,139 @@
+"""``/api/v1/worker/...``: results workers post (runs, metrics, artifacts, entries, rows)."""
+
+from __future__ import annotations
+
+import tempfile
+from typing import Annotated
+
+from fastapi import APIRouter, Path, Request, Response, status
+from starlette.concurrency import run_in_threadpool
+
+from service.api.deps import RequiredKey, StoresDep, WorkerDep
+from service.api.responses import created
+from service.schemas.artifacts import ArtifactOut
+from service.schemas.knowledge import EntryOut
+from service.schemas.runs import RunOut
+from service.schemas.sequences import StepOut
+from service.schemas.similarity import SimilarityMatrixOut
+from service.schemas.worker import (
+    ArtifactCreate,
+    EntryCreate,
+    MetricBatch,
+    MetricBatchAck,
+    RunCreate,
+    SimilarityMatrixCreate,
+    SimilarityRowPut,
+    StepUpdate,
+)
+
+router = APIRouter(prefix="/worker", tags=["worker"])
+
+SPOOL_BYTES = 8 * 1024 * 1024
+
+
+@router.post("/runs", status_code=status.HTTP_201_CREATED, response_model=RunOut)
+def create_run(body: RunCreate, stores: StoresDep, _: WorkerDep, response: Response) -> RunOut:
+    """Get or create the run ``(job_id, name, seed)`` (200 if it existed)."""
+    run, existed = stores.runs.create(body)
+    if existed:
+        response.status_code = status.HTTP_200_OK
+    response.headers["Location"] = f"/api/v1/runs/{run.id}"
+    return run
+
+
+@router.post("/runs/{run_id}/metrics", response_model=MetricBatchAck)
+def post_metrics(run_id: int, body: MetricBatch, stores: StoresDep, _: WorkerDep) -> MetricBatchAck:
+    """A batch of points (up to ``SIMKNOT_MAX_METRIC_POINTS``, 100,000 by default).
+
+    NaN and infinities are 422s; a step posted again replaces its value, so a redelivered job
+    stores each point once.
+    """
+    return stores.runs.add_metrics(run_id, body)
+
+
+@router.post("/artifacts", status_code=status.HTTP_201_CREATED, response_model=ArtifactOut)
+def register_artifact(
+    body: ArtifactCreate, stores: StoresDep, _: WorkerDep, key: RequiredKey, response: Response
+) -> ArtifactOut:
+    """Register an artifact (needs ``Idempotency-Key``).
+
+    Upload its bytes next, unless ``uri`` already points into the store.
+    """
+    artifact, replayed = stores.artifacts.register(body, key)
+    return created(response, f"/api/v1/artifacts/{artifact.id}", replayed, artifact)
+
+
+@router.put(
+    "/artifacts/{artifact_id}/content",
+    response_model=ArtifactOut,
+    openapi_extra={"requestBody": {"content": {"application/octet-stream": {}}, "required": True}},
+)
+async def upload_artifact(
+    artifact_id: int, request: Request, stores: StoresDep, _: WorkerDep
+) -> ArtifactOut:
+    """The artifact's bytes as the raw body (up to ``SIMKNOT_MAX_ARTIFACT_BYTES``)."""
+    with tempfile.SpooledTemporaryFile(max_size=SPOOL_BYTES) as spool:
+        async for chunk in request.stream():
+            spool.write(chunk)
+        spool.seek(0)
+        return await run_in_threadpool(stores.artifacts.upload, artifact_id, spool)
+
+
+@router.post(
+    "/knowledge-bases/{knowledge_base_id}/entries",
+    status_code=status.HTTP_201_CREATED,
+    response_model=EntryOut,
+)
+def add_entry(
+    knowledge_base_id: int,
+    body: EntryCreate,
+    stores: StoresDep,
+    _: WorkerDep,
+    key: RequiredKey,
+    response: Response,
+) -> EntryOut:
+    """Consolidate a learned task (needs ``Idempotency-Key``, so a replay adds nothing)."""
+    entry, replayed = stores.knowledge.add_entry(knowledge_base_id, body, key)
+    location = f"/api/v1/knowledge-bases/{knowledge_base_id}/entries/{entry.id}"
+    return created(response, location, replayed, entry)
+
+
+@router.post(
+    "/similarity-matrices",
+    status_code=status.HTTP_201_CREATED,
+    response_model=SimilarityMatrixOut,
+)
+def create_matrix(
+    body: SimilarityMatrixCreate,
+    stores: StoresDep,
+    _: WorkerDep,
+    key: RequiredKey,
+    response: Response,
+) -> SimilarityMatrixOut:
+    """A similarity matrix outside a sequence (needs ``Idempotency-Key``)."""
+    matrix, replayed = stores.similarity.create(body, key)
+    return created(response, f"/api/v1/similarity-matrices/{matrix.id}", replayed, matrix)
+
+
+@router.put("/similarity-matrices/{matrix_id}/rows/{index}", response_model=SimilarityMatrixOut)
+def put_matrix_row(
+    matrix_id: int,
+    index: Annotated[int, Path(ge=0, le=100_000)],
+    body: SimilarityRowPut,
+    stores: StoresDep,
+    _: WorkerDep,
+) -> SimilarityMatrixOut:
+    """Create or replace one row (its index is its natural key)."""
+    return stores.similarity.put_row(matrix_id, index, body)
+
+
+@router.patch("/sequences/{sequence_id}/steps/{position}", response_model=StepOut)
+def update_step(
+    sequence_id: int,
+    position: Annotated[int, Path(ge=0)],
+    body: StepUpdate,
+    stores: StoresDep,
+    _: WorkerDep,
+) -> StepOut:
+    """What a worker knows about a step; ``similarity`` also fills the matrix row."""
+    return stores.sequences.update_step(sequence_id, position, body)

@@ -1,0 +1,28 @@
+"""ORM models, one module per resource; importing this package registers every table."""
+
+from service.db.models.artifacts import Artifact
+from service.db.models.auth import ApiToken, IdempotencyRecord
+from service.db.models.jobs import Job
+from service.db.models.knowledge import KnowledgeBase, KnowledgeBaseEntry
+from service.db.models.runs import MetricPoint, MetricSeries, Run
+from service.db.models.sequences import Sequence, SequenceStep
+from service.db.models.similarity import SimilarityCell, SimilarityMatrix, SimilarityRow
+from service.db.models.tasks import Task
+
+__all__ = [
+    "ApiToken",
+    "Artifact",
+    "IdempotencyRecord",
+    "Job",
+    "KnowledgeBase",
+    "KnowledgeBaseEntry",
+    "MetricPoint",
+    "MetricSeries",
+    "Run",
+    "Sequence",
+    "SequenceStep",
+    "SimilarityCell",
+    "SimilarityMatrix",
+    "SimilarityRow",
+    "Task",
+]

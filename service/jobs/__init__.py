@@ -1,0 +1,1 @@
+"""Job kinds, their Celery task names and queues, and how jobs reach the broker."""

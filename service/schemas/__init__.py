@@ -1,0 +1,4 @@
+"""Pydantic request and response bodies, one module per resource.
+
+ORM models live apart, in ``service.db.models``.
+"""

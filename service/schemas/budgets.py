@@ -1,0 +1,62 @@
+"""Budgets: a named profile, or a profile with some of its numbers overridden."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Final, Literal
+
+from pydantic import BeforeValidator, Field
+
+Profile = Literal["smoke", "cpu", "paper"]
+
+BUDGET_FIELDS: Final[frozenset[str]] = frozenset(
+    {
+        "sampling_steps",
+        "transfer_steps",
+        "fbo_updates",
+        "total_steps",
+        "eval_every",
+        "eval_episodes",
+        "reba_epochs",
+        "reba_min_updates",
+        "model_epochs",
+        "model_patience",
+        "model_min_updates",
+        "similarity_actions",
+    }
+)
+"""The numbers a budget object may override (the fields of the workers' ``TransferBudget``;
+``tests/service/test_contract_with_workers.py`` keeps the two in step)."""
+NULLABLE_FIELDS: Final[frozenset[str]] = frozenset({"model_patience"})
+PROFILES: Final[tuple[str, ...]] = ("smoke", "cpu", "paper")
+
+
+def _check_budget(value: Any) -> Any:
+    if isinstance(value, str):
+        if value not in PROFILES:
+            raise ValueError(f"unknown budget {value!r}; use one of {', '.join(PROFILES)}")
+        return value
+    if not isinstance(value, dict):
+        raise ValueError("a budget is a profile name or an object {profile, <field>: number}")
+    profile = value.get("profile", "cpu")
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}; use one of {', '.join(PROFILES)}")
+    for key, number in value.items():
+        if key == "profile":
+            continue
+        if key not in BUDGET_FIELDS:
+            raise ValueError(
+                f"unknown budget field {key!r}; known: {', '.join(sorted(BUDGET_FIELDS))}"
+            )
+        if number is None and key in NULLABLE_FIELDS:
+            continue
+        if isinstance(number, bool) or not isinstance(number, int) or number < 0:
+            raise ValueError(f"budget field {key!r} must be a non-negative integer")
+    return {"profile": profile, **{k: v for k, v in value.items() if k != "profile"}}
+
+
+Budget = Annotated[
+    Profile | dict[str, Any],
+    BeforeValidator(_check_budget),
+    Field(examples=["smoke", {"profile": "cpu", "total_steps": 30000}]),
+]
+"""``"smoke"`` | ``"cpu"`` | ``"paper"`` | ``{"profile": ..., "<field>": int, ...}``."""

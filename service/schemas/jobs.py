@@ -1,0 +1,88 @@
+"""Job bodies: what users read and submit."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any, Literal
+
+from pydantic import Field
+
+from service.schemas.budgets import Budget
+from service.schemas.common import Input, Output, ResourceId, Seed
+from service.schemas.sequences import Method
+
+
+class JobOut(Output):
+    """A job's durable state. ``progress`` is in [0, 1]; ``phase`` names what it is doing."""
+
+    id: int
+    kind: str
+    status: str
+    progress: float
+    phase: str | None
+    error: str | None
+    queue: str
+    parent_id: int | None
+    sequence_id: int | None
+    task_id: int | None
+    attempts: int
+    worker: str | None
+    cancel_requested: bool
+    spec: dict[str, Any]
+    result: dict[str, Any] | None
+    created_at: datetime
+    dispatched_at: datetime | None
+    started_at: datetime | None
+    heartbeat_at: datetime | None
+    finished_at: datetime | None
+
+
+Seeds = Annotated[list[Seed], Field(default_factory=lambda: [0], min_length=1, max_length=64)]
+
+
+class ProbeJob(Input):
+    """Read a task's observation and action spaces again."""
+
+    kind: Literal["probe"]
+    task_id: ResourceId
+
+
+class TrainJob(Input):
+    """SAC from scratch.
+
+    With ``knowledge_base_id``, the result is consolidated there as an entry (pre-filling a
+    knowledge base, Table 6.1).
+    """
+
+    kind: Literal["train"]
+    task_id: ResourceId
+    knowledge_base_id: ResourceId | None = None
+    budget: Budget = "cpu"
+    steps: Annotated[int, Field(ge=1)] | None = None
+    seeds: Seeds
+
+
+class AlignJob(Input):
+    """ReBA alignment and Eq. 5.12 similarity of one target task against one entry."""
+
+    kind: Literal["align"]
+    task_id: ResourceId
+    entry_id: ResourceId
+    budget: Budget = "cpu"
+    seeds: Seeds
+
+
+class TransferJob(Input):
+    """SimKnoT (or a baseline) for one target task against a knowledge base."""
+
+    kind: Literal["transfer"]
+    task_id: ResourceId
+    knowledge_base_id: ResourceId
+    method: Method = "simknot"
+    budget: Budget = "cpu"
+    seeds: Seeds
+
+
+UserJob = ProbeJob | TrainJob | AlignJob | TransferJob
+JobCreate = Annotated[UserJob, Field(discriminator="kind")]
+"""A job a user submits directly (sequences are submitted through ``POST /sequences``)."""

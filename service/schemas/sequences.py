@@ -1,0 +1,100 @@
+"""Sequence bodies."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any, Literal
+
+from pydantic import Field, field_validator
+
+from service.schemas.budgets import Budget
+from service.schemas.common import Input, Name, Output, ResourceId, Seed
+from service.schemas.tasks import TaskCreate
+
+Method = Literal["simknot", "simknot-lss", "sac", "sac-fbo"]
+
+
+class SequenceCreate(Input):
+    """A lifelong task sequence: tasks learned in this order against a knowledge base.
+
+    ``tasks`` holds task ids or inline task bodies (registered on the way in).
+    ``knowledge_base_id`` ``null`` makes a new, empty knowledge base named after the sequence.
+    """
+
+    name: Name
+    knowledge_base_id: ResourceId | None = None
+    tasks: list[ResourceId | TaskCreate] = Field(min_length=1, max_length=1000)
+    method: Method = "simknot"
+    budget: Budget = "cpu"
+    seeds: list[Seed] = Field(default_factory=lambda: [0], min_length=1, max_length=64)
+    baseline: bool = True
+    """Also train each task from scratch with ``sac`` on the same seeds (Eq. 6.1 needs it)."""
+    guard: bool = False
+    """Learn from scratch when no entry is similar enough (guard against negative transfer)."""
+
+    @field_validator("seeds")
+    @classmethod
+    def _distinct_seeds(cls, seeds: list[int]) -> list[int]:
+        if len(set(seeds)) != len(seeds):
+            raise ValueError("seeds must be distinct")
+        return seeds
+
+
+class SequenceCreated(Output):
+    """What ``POST /sequences`` answers (202, ``Location`` header to the sequence)."""
+
+    id: int
+    status: str
+    knowledge_base_id: int
+    job_id: int
+    similarity_matrix_id: int
+
+
+class StepOut(Output):
+    """One task of a sequence. ``similarity`` maps entry ids (as strings) to scores."""
+
+    position: int
+    task_id: int
+    status: str
+    phase: str | None
+    job_id: int | None
+    source_entry_id: int | None
+    entry_id: int | None
+    similarity: dict[str, float]
+    total_reward_ratio: float | None
+    metrics: dict[str, Any]
+    error: str | None
+    started_at: datetime | None
+    finished_at: datetime | None
+
+
+class SequenceOut(Output):
+    """A sequence, its steps and the id of its similarity matrix."""
+
+    id: int
+    name: str
+    knowledge_base_id: int
+    method: str
+    budget: Any
+    seeds: list[int]
+    options: dict[str, Any]
+    status: str
+    error: str | None
+    job_id: int | None
+    similarity_matrix_id: int | None
+    steps: list[StepOut]
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+
+
+class SequenceSummary(Output):
+    """A sequence in a list (no steps)."""
+
+    id: int
+    name: str
+    knowledge_base_id: int
+    method: str
+    status: str
+    created_at: datetime
+    finished_at: datetime | None

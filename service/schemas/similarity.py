@@ -1,0 +1,52 @@
+"""Similarity-matrix bodies."""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from pydantic import BaseModel
+
+from service.schemas.common import Output
+
+
+class MatrixRowOut(BaseModel):
+    """A target of the matrix."""
+
+    label: str
+    task_id: int | None
+
+
+class MatrixColumnOut(BaseModel):
+    """A knowledge-base entry of the matrix."""
+
+    label: str
+    entry_id: int
+
+
+class SimilarityMatrixOut(BaseModel):
+    """Targets × knowledge-base entries.
+
+    ``values[i][j]`` is ``None`` where row i was not compared with column j (in a sequence:
+    entries consolidated after step i).
+    """
+
+    id: int
+    name: str
+    sequence_id: int | None
+    job_id: int | None
+    rows: list[MatrixRowOut]
+    columns: list[MatrixColumnOut]
+    values: list[list[float | None]]
+    created_at: datetime
+    updated_at: datetime
+
+
+class SimilarityMatrixSummary(Output):
+    """A matrix in a list."""
+
+    id: int
+    name: str
+    sequence_id: int | None
+    job_id: int | None
+    created_at: datetime
+    updated_at: datetime

@@ -1,0 +1,191 @@
+"""Runs and their metric series: batch ingestion (upserts on the step) and downsampled reads."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sqlalchemy import func, select
+from sqlalchemy.dialects import postgresql, sqlite
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from service.db.models import Job, MetricPoint, MetricSeries, Run
+from service.downsample import lttb
+from service.errors import Conflict, InvalidInput, NotFound, PayloadTooLarge
+from service.schemas.common import Page
+from service.schemas.runs import MetricPointOut, MetricSeriesOut, RunOut
+from service.schemas.worker import MetricBatch, MetricBatchAck, RunCreate
+from service.store.context import StoreContext
+from service.store.pagination import paginate
+
+UPSERT_CHUNK = 5000  # rows per statement: 3 parameters each, under PostgreSQL's 65,535
+
+
+def _run_out(session: Session, run: Run) -> RunOut:
+    out = RunOut.model_validate(run)
+    out.metric_keys = list(
+        session.scalars(
+            select(MetricSeries.key).where(MetricSeries.run_id == run.id).order_by(MetricSeries.key)
+        )
+    )
+    return out
+
+
+def _upsert_points(session: Session, rows: list[dict[str, Any]]) -> None:
+    dialect = session.get_bind().dialect.name
+    insert = postgresql.insert if dialect == "postgresql" else sqlite.insert
+    statement = insert(MetricPoint)
+    statement = statement.on_conflict_do_update(
+        index_elements=[MetricPoint.series_id, MetricPoint.step],
+        set_={"value": statement.excluded.value},
+    )
+    for start in range(0, len(rows), UPSERT_CHUNK):
+        session.execute(statement, rows[start : start + UPSERT_CHUNK])
+
+
+class RunStore:
+    """Runs (one seed of one training) and their learning curves."""
+
+    def __init__(self, ctx: StoreContext) -> None:
+        self.ctx = ctx
+
+    def create(self, body: RunCreate) -> tuple[RunOut, bool]:
+        """Get or create the run ``(job_id, name, seed)``; ``True`` if it existed."""
+        for _ in range(2):  # a concurrent create of the same natural key wins once
+            try:
+                with self.ctx.writing() as session:
+                    run = session.scalar(
+                        select(Run).where(
+                            Run.job_id == body.job_id, Run.name == body.name, Run.seed == body.seed
+                        )
+                    )
+                    if run is not None:
+                        return _run_out(session, run), True
+                    job = session.get(Job, body.job_id)
+                    if job is None:
+                        raise InvalidInput("job_id", f"job {body.job_id} does not exist")
+                    if job.status != "running":
+                        raise Conflict(f"job {job.id} is {job.status}; it cannot add runs")
+                    run = Run(
+                        job_id=body.job_id,
+                        name=body.name,
+                        seed=body.seed,
+                        config=body.config,
+                        info=body.info,
+                    )
+                    session.add(run)
+                    session.flush()
+                    return _run_out(session, run), False
+            except IntegrityError:
+                continue
+        raise Conflict(f"run {body.name!r} seed {body.seed} of job {body.job_id} is being created")
+
+    def get(self, run_id: int) -> RunOut:
+        """One run."""
+        with self.ctx.reading() as session:
+            return _run_out(session, self._get(session, run_id))
+
+    def page(
+        self,
+        limit: int,
+        cursor: str | None,
+        job_id: int | None,
+        sequence_id: int | None,
+    ) -> Page[RunOut]:
+        """Runs in creation order, by job or by sequence."""
+        statement = select(Run)
+        if job_id is not None:
+            statement = statement.where(Run.job_id == job_id)
+        if sequence_id is not None:
+            statement = statement.join(Job, Job.id == Run.job_id).where(
+                Job.sequence_id == sequence_id
+            )
+        with self.ctx.reading() as session:
+            rows, next_cursor = paginate(session, statement, Run.id, limit, cursor)
+            return Page(items=[_run_out(session, r) for r in rows], next_cursor=next_cursor)
+
+    def add_metrics(self, run_id: int, batch: MetricBatch) -> MetricBatchAck:
+        """Store a batch; a step posted again replaces its value (so redelivery stores once)."""
+        total = sum(len(series.steps) for series in batch.series)
+        limit = self.ctx.settings.max_metric_points
+        if total > limit:
+            raise PayloadTooLarge(f"{total} points in one batch; the limit is {limit}")
+        for _ in range(2):
+            try:
+                with self.ctx.writing() as session:
+                    run = self._get(session, run_id)
+                    job = session.get(Job, run.job_id)
+                    if job is None or job.status != "running":
+                        status = job.status if job else "gone"
+                        raise Conflict(f"job of run {run_id} is {status}; metrics are closed")
+                    rows: list[dict[str, Any]] = []
+                    for series in batch.series:
+                        series_id = self._series_id(session, run_id, series.key)
+                        rows.extend(
+                            {"series_id": series_id, "step": step, "value": value}
+                            for step, value in zip(series.steps, series.values, strict=True)
+                        )
+                    _upsert_points(session, rows)
+                    return MetricBatchAck(run_id=run_id, points=total)
+            except IntegrityError:
+                continue  # a concurrent batch created the same series first
+        raise Conflict(f"metric series of run {run_id} are being created concurrently; retry")
+
+    def metrics(self, run_id: int, key: str, max_points: int | None) -> MetricSeriesOut:
+        """One key's points in step order, LTTB-downsampled to ``max_points`` if given."""
+        with self.ctx.reading() as session:
+            self._get(session, run_id)
+            series_id = session.scalar(
+                select(MetricSeries.id).where(
+                    MetricSeries.run_id == run_id, MetricSeries.key == key
+                )
+            )
+            if series_id is None:
+                raise NotFound(f"metric key of run {run_id}", repr(key))
+            points = session.execute(
+                select(MetricPoint.step, MetricPoint.value)
+                .where(MetricPoint.series_id == series_id)
+                .order_by(MetricPoint.step)
+            ).all()
+        steps = [p[0] for p in points]
+        values = [p[1] for p in points]
+        keep = lttb(steps, values, max_points) if max_points is not None else range(len(steps))
+        return MetricSeriesOut(
+            run_id=run_id,
+            key=key,
+            total_points=len(steps),
+            downsampled=max_points is not None and len(steps) > max_points,
+            points=[MetricPointOut(step=steps[i], value=values[i]) for i in keep],
+        )
+
+    def count_points(self, run_id: int) -> int:
+        """All points of a run (for tests and benchmarks)."""
+        with self.ctx.reading() as session:
+            return (
+                session.scalar(
+                    select(func.count())
+                    .select_from(MetricPoint)
+                    .join(MetricSeries, MetricSeries.id == MetricPoint.series_id)
+                    .where(MetricSeries.run_id == run_id)
+                )
+                or 0
+            )
+
+    @staticmethod
+    def _series_id(session: Session, run_id: int, key: str) -> int:
+        series_id = session.scalar(
+            select(MetricSeries.id).where(MetricSeries.run_id == run_id, MetricSeries.key == key)
+        )
+        if series_id is None:
+            series = MetricSeries(run_id=run_id, key=key)
+            session.add(series)
+            session.flush()
+            series_id = series.id
+        return series_id
+
+    @staticmethod
+    def _get(session: Session, run_id: int) -> Run:
+        run = session.get(Run, run_id)
+        if run is None:
+            raise NotFound("run", run_id)
+        return run

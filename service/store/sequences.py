@@ -1,0 +1,303 @@
+"""Lifelong sequences: submission, reads, cancel, and the steps workers fill in.
+
+A submission registers its inline tasks and makes its knowledge base, steps, similarity matrix
+and sequence job in one transaction.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from service.db.base import utcnow
+from service.db.models import (
+    Job,
+    KnowledgeBase,
+    KnowledgeBaseEntry,
+    Sequence,
+    SequenceStep,
+    SimilarityMatrix,
+    SimilarityRow,
+    Task,
+)
+from service.errors import Conflict, InvalidInput, NotFound
+from service.jobs.kinds import TERMINAL_STATUSES
+from service.schemas.common import Page
+from service.schemas.sequences import (
+    SequenceCreate,
+    SequenceCreated,
+    SequenceOut,
+    SequenceSummary,
+    StepOut,
+)
+from service.schemas.worker import StepUpdate
+from service.store.context import StoreContext
+from service.store.idempotency import IdempotencyKey, find_replay, remember, request_hash
+from service.store.jobs import cancel_jobs, dispatch_new_jobs, finish_sequence, new_job
+from service.store.knowledge import get_knowledge_base
+from service.store.pagination import paginate
+from service.store.probe import task_spec
+from service.store.similarity import write_row
+from service.store.tasks import add_task
+
+
+def _sequence_job(session: Session, sequence_id: int) -> Job | None:
+    return session.scalar(
+        select(Job)
+        .where(Job.sequence_id == sequence_id, Job.kind == "sequence", Job.parent_id.is_(None))
+        .order_by(Job.id)
+        .limit(1)
+    )
+
+
+def _matrix_id(session: Session, sequence_id: int) -> int | None:
+    return session.scalar(
+        select(SimilarityMatrix.id).where(SimilarityMatrix.sequence_id == sequence_id)
+    )
+
+
+def _steps(session: Session, sequence_id: int) -> list[SequenceStep]:
+    return list(
+        session.scalars(
+            select(SequenceStep)
+            .where(SequenceStep.sequence_id == sequence_id)
+            .order_by(SequenceStep.position)
+        )
+    )
+
+
+def sequence_out(session: Session, sequence: Sequence) -> SequenceOut:
+    """The full body of a sequence."""
+    job = _sequence_job(session, sequence.id)
+    return SequenceOut(
+        id=sequence.id,
+        name=sequence.name,
+        knowledge_base_id=sequence.knowledge_base_id,
+        method=sequence.method,
+        budget=sequence.budget,
+        seeds=sequence.seeds,
+        options=sequence.options,
+        status=sequence.status,
+        error=sequence.error,
+        job_id=job.id if job else None,
+        similarity_matrix_id=_matrix_id(session, sequence.id),
+        steps=[StepOut.model_validate(step) for step in _steps(session, sequence.id)],
+        created_at=sequence.created_at,
+        started_at=sequence.started_at,
+        finished_at=sequence.finished_at,
+    )
+
+
+class SequenceStore:
+    """Sequences and their steps."""
+
+    def __init__(self, ctx: StoreContext) -> None:
+        self.ctx = ctx
+
+    def create(
+        self, body: SequenceCreate, key: IdempotencyKey | None
+    ) -> tuple[SequenceCreated, bool]:
+        """Submit a sequence (all or nothing), then send its job.
+
+        Registers inline tasks, and makes the knowledge base if asked, the steps, the matrix
+        and the sequence job.
+        """
+        fingerprint = request_hash(body.model_dump(mode="json"))
+        with self.ctx.writing() as session:
+            replayed = find_replay(session, key, "sequence", fingerprint)
+            if replayed is not None:
+                return self._created(session, self._get(session, replayed)), True
+            tasks, probes = self._resolve_tasks(session, body)
+            if body.knowledge_base_id is None:
+                kb = KnowledgeBase(name=body.name, description=f"made for sequence {body.name!r}")
+                session.add(kb)
+                session.flush()
+            else:
+                try:
+                    kb = get_knowledge_base(session, body.knowledge_base_id)
+                except NotFound as exc:
+                    raise InvalidInput("knowledge_base_id", exc.detail) from exc
+            options = {"baseline": body.baseline, "guard": body.guard}
+            sequence = Sequence(
+                name=body.name,
+                knowledge_base_id=kb.id,
+                method=body.method,
+                budget=body.budget,
+                seeds=body.seeds,
+                options=options,
+                status="queued",
+            )
+            session.add(sequence)
+            session.flush()
+            matrix = SimilarityMatrix(
+                name=f"sequence {sequence.id}: {body.name}", sequence_id=sequence.id
+            )
+            session.add(matrix)
+            session.flush()
+            for position, task in enumerate(tasks):
+                session.add(
+                    SequenceStep(sequence_id=sequence.id, position=position, task_id=task.id)
+                )
+                session.add(
+                    SimilarityRow(
+                        matrix_id=matrix.id,
+                        index=position,
+                        label=f"{position}: {task.name}",
+                        task_id=task.id,
+                    )
+                )
+            job = new_job(
+                session,
+                "sequence",
+                spec={
+                    "sequence_id": sequence.id,
+                    "knowledge_base_id": kb.id,
+                    "similarity_matrix_id": matrix.id,
+                    "method": body.method,
+                    "budget": body.budget,
+                    "seeds": body.seeds,
+                    **options,
+                    "tasks": [task_spec(task) for task in tasks],
+                },
+                sequence_id=sequence.id,
+            )
+            session.flush()
+            remember(session, key, "sequence", fingerprint, sequence.id)
+            created = self._created(session, sequence)
+        dispatch_new_jobs(self.ctx, [*probes, job])
+        return created, False
+
+    def get(self, sequence_id: int) -> SequenceOut:
+        """A sequence with its steps."""
+        with self.ctx.reading() as session:
+            return sequence_out(session, self._get(session, sequence_id))
+
+    def page(self, limit: int, cursor: str | None, status: str | None) -> Page[SequenceSummary]:
+        """Sequences in creation order."""
+        statement = select(Sequence)
+        if status is not None:
+            statement = statement.where(Sequence.status == status)
+        with self.ctx.reading() as session:
+            rows, next_cursor = paginate(session, statement, Sequence.id, limit, cursor)
+            return Page(
+                items=[SequenceSummary.model_validate(s) for s in rows], next_cursor=next_cursor
+            )
+
+    def cancel(self, sequence_id: int) -> SequenceOut:
+        """Stop the running step's jobs.
+
+        The sequence and its unfinished steps become ``cancelled``; finished steps and their
+        entries stay.
+        """
+        now = utcnow()
+        with self.ctx.writing() as session:
+            sequence = self._get(session, sequence_id)
+            if sequence.status in ("succeeded", "failed"):
+                raise Conflict(f"sequence {sequence_id} already {sequence.status}")
+            revoke: list[int] = []
+            job = _sequence_job(session, sequence_id)
+            if job is not None:
+                revoke = cancel_jobs(session, job, now)
+            finish_sequence(session, sequence_id, "cancelled", None, now)
+            out = sequence_out(session, sequence)
+        for job_id in revoke:
+            self.ctx.dispatcher.revoke(job_id)
+        return out
+
+    def delete(self, sequence_id: int) -> None:
+        """Delete a finished sequence with its steps, jobs, runs and matrix (entries stay)."""
+        with self.ctx.writing() as session:
+            sequence = self._get(session, sequence_id)
+            if sequence.status not in TERMINAL_STATUSES:
+                raise Conflict(f"sequence {sequence_id} is {sequence.status}; cancel it first")
+            session.delete(sequence)
+
+    def update_step(self, sequence_id: int, position: int, body: StepUpdate) -> StepOut:
+        """A worker's news about one step (fields it omits stay as they are)."""
+        now = utcnow()
+        with self.ctx.writing() as session:
+            sequence = self._get(session, sequence_id)
+            if sequence.status != "running":
+                raise Conflict(f"sequence {sequence_id} is {sequence.status}, not running")
+            step = session.scalar(
+                select(SequenceStep).where(
+                    SequenceStep.sequence_id == sequence_id, SequenceStep.position == position
+                )
+            )
+            if step is None:
+                raise NotFound(f"step of sequence {sequence_id}", position)
+            changes = body.provided()
+            for field in ("source_entry_id", "entry_id"):
+                if changes.get(field) is not None:
+                    self._check_entry(session, sequence.knowledge_base_id, field, changes[field])
+            if changes.get("job_id") is not None and session.get(Job, changes["job_id"]) is None:
+                raise InvalidInput("job_id", f"job {changes['job_id']} does not exist")
+            similarity = changes.pop("similarity", None)
+            if similarity is not None:
+                matrix_id = _matrix_id(session, sequence_id)
+                assert matrix_id is not None
+                scores = write_row(session, matrix_id, position, similarity, "similarity")
+                step.similarity = {str(k): v for k, v in scores.items()}
+            self._apply(step, changes, now)
+            return StepOut.model_validate(step)
+
+    # ---- helpers -----------------------------------------------------------------------
+
+    @staticmethod
+    def _apply(step: SequenceStep, changes: dict[str, Any], now: Any) -> None:
+        for field, value in changes.items():
+            setattr(step, field, value)
+        if changes.get("status") == "running" and step.started_at is None:
+            step.started_at = now
+        if changes.get("status") in TERMINAL_STATUSES:
+            step.finished_at = now
+
+    @staticmethod
+    def _check_entry(session: Session, knowledge_base_id: int, field: str, entry_id: int) -> None:
+        entry = session.get(KnowledgeBaseEntry, entry_id)
+        if entry is None or entry.knowledge_base_id != knowledge_base_id:
+            raise InvalidInput(
+                field, f"entry {entry_id} is not in knowledge base {knowledge_base_id}"
+            )
+
+    @staticmethod
+    def _resolve_tasks(session: Session, body: SequenceCreate) -> tuple[list[Task], list[Job]]:
+        tasks: list[Task] = []
+        probes: list[Job] = []
+        for index, item in enumerate(body.tasks):
+            if isinstance(item, int):
+                task = session.get(Task, item)
+                if task is None:
+                    raise InvalidInput(f"tasks[{index}]", f"task {item} does not exist")
+                if task.status == "invalid":
+                    raise InvalidInput(f"tasks[{index}]", f"task {item} is invalid: {task.error}")
+            else:
+                try:
+                    task, probe = add_task(session, item)
+                except InvalidInput as exc:
+                    raise InvalidInput(f"tasks[{index}].{exc.field}", exc.message) from exc
+                probes.append(probe)
+            tasks.append(task)
+        return tasks, probes
+
+    @staticmethod
+    def _created(session: Session, sequence: Sequence) -> SequenceCreated:
+        job = _sequence_job(session, sequence.id)
+        matrix_id = _matrix_id(session, sequence.id)
+        assert job is not None and matrix_id is not None
+        return SequenceCreated(
+            id=sequence.id,
+            status=sequence.status,
+            knowledge_base_id=sequence.knowledge_base_id,
+            job_id=job.id,
+            similarity_matrix_id=matrix_id,
+        )
+
+    @staticmethod
+    def _get(session: Session, sequence_id: int) -> Sequence:
+        sequence = session.get(Sequence, sequence_id)
+        if sequence is None:
+            raise NotFound("sequence", sequence_id)
+        return sequence
