@@ -7,8 +7,6 @@ Under ``CI=true`` an unreachable PostgreSQL or Redis fails the test instead of s
 
 from __future__ import annotations
 
-import os
-import uuid
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,45 +20,13 @@ from service.app import create_app
 from service.db.base import Base
 from service.db.migrate import upgrade
 from service.settings import Settings
-
-POSTGRES_ADMIN_URL = os.environ.get(
-    "SIMKNOT_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
+from tests.service.databases import (
+    REDIS_URL,
+    drop_postgres_database,
+    new_postgres_database,
+    unavailable,
+    worker_index,
 )
-REDIS_URL = os.environ.get("SIMKNOT_TEST_REDIS_URL", "redis://127.0.0.1:6379")
-
-
-def _unavailable(what: str, exc: Exception) -> None:
-    message = f"{what} is unreachable: {exc}"
-    if os.environ.get("CI", "").lower() == "true":
-        pytest.fail(message)
-    pytest.skip(message)
-
-
-def _worker_index(request: pytest.FixtureRequest) -> int:
-    worker = getattr(request.config, "workerinput", {}).get("workerid", "gw0")
-    return int(worker.removeprefix("gw") or 0)
-
-
-def new_postgres_database(prefix: str) -> str:
-    """Create an empty PostgreSQL database; its URL (skips/fails if PostgreSQL is down)."""
-    name = f"{prefix}_{uuid.uuid4().hex[:10]}"
-    try:
-        admin = create_engine(POSTGRES_ADMIN_URL, isolation_level="AUTOCOMMIT")
-        with admin.connect() as connection:
-            connection.execute(text(f'CREATE DATABASE "{name}"'))
-        admin.dispose()
-    except Exception as exc:  # psycopg raises OperationalError subclasses
-        _unavailable("PostgreSQL at " + POSTGRES_ADMIN_URL, exc)
-    return POSTGRES_ADMIN_URL.rsplit("/", 1)[0] + f"/{name}"
-
-
-def drop_postgres_database(url: str) -> None:
-    """Drop a database made by ``new_postgres_database``."""
-    name = url.rsplit("/", 1)[1]
-    admin = create_engine(POSTGRES_ADMIN_URL, isolation_level="AUTOCOMMIT")
-    with admin.connect() as connection:
-        connection.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
-    admin.dispose()
 
 
 @pytest.fixture(scope="session")
@@ -77,13 +43,13 @@ def redis_broker_url(request: pytest.FixtureRequest) -> str:
     """A Redis database of its own per xdist worker, emptied for each test."""
     import redis
 
-    url = f"{REDIS_URL}/{1 + _worker_index(request)}"
+    url = f"{REDIS_URL}/{1 + worker_index(request)}"
     try:
         client = redis.Redis.from_url(url, socket_connect_timeout=2)
         client.flushdb()
         client.close()
     except Exception as exc:  # redis.ConnectionError and friends
-        _unavailable("Redis at " + REDIS_URL, exc)
+        unavailable("Redis at " + REDIS_URL, exc)
     return url
 
 

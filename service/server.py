@@ -1,0 +1,56 @@
+"""Running the service: migrations, tokens, then uvicorn (``simknot api`` and ``serve``)."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+from service.auth import Role, TokenStore, bootstrap_tokens
+from service.db.engine import SessionFactories, make_engine
+from service.db.migrate import current_revision, head_revision, upgrade
+from service.jobs.dispatch import CeleryDispatcher
+from service.settings import Settings
+from service.store.context import StoreContext
+
+
+def migrate(settings: Settings) -> tuple[str | None, str | None]:
+    """``alembic upgrade head`` on the configured database; the revisions before and after."""
+    url = settings.resolved_database_url()
+    before = current_revision(url)
+    upgrade(url)
+    return before, head_revision()
+
+
+def prepare(settings: Settings) -> dict[Role, Path | None]:
+    """Apply migrations and make sure the user and worker tokens exist (first start).
+
+    Returns:
+        Where each token's secret is (``None``: it came from the environment).
+    """
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    migrate(settings)
+    engine = make_engine(settings.resolved_database_url())
+    dispatcher = CeleryDispatcher(settings.resolved_broker_url())
+    try:
+        ctx = StoreContext(SessionFactories(engine), dispatcher, settings)
+        return bootstrap_tokens(TokenStore(ctx), settings.data_dir)
+    finally:
+        dispatcher.close()
+        engine.dispose()
+
+
+def run(settings: Settings, host: str, port: int, log_level: str = "info") -> None:
+    """Serve the API with uvicorn until interrupted (migrations applied, tokens created)."""
+    import uvicorn
+
+    from service.app import create_app
+
+    logging.basicConfig(level=log_level.upper(), format="%(levelname)s %(name)s: %(message)s")
+    uvicorn.run(
+        create_app(settings),
+        host=host,
+        port=port,
+        log_level=log_level,
+        proxy_headers=True,
+        timeout_graceful_shutdown=10,
+    )

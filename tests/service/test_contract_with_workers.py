@@ -1,0 +1,31 @@
+"""Names the service duplicates so it never imports ``workers``: kept in step here."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import get_args
+
+from service.jobs.kinds import JOB_KINDS, TASK_NAMES
+from service.schemas.budgets import BUDGET_FIELDS, PROFILES
+from service.schemas.sequences import Method
+from service.schemas.tasks import Reward
+from workers.core.envs import REWARD_VARIANTS
+from workers.core.transfer.budget import PROFILES as WORKER_PROFILES
+from workers.core.transfer.budget import TransferBudget
+from workers.core.transfer.simknot import METHODS
+
+
+def test_budget_fields_match_the_transfer_budget() -> None:
+    fields = {f.name for f in dataclasses.fields(TransferBudget)} - {"profile"}
+    assert fields == BUDGET_FIELDS
+    assert tuple(PROFILES) == tuple(WORKER_PROFILES)
+
+
+def test_methods_and_rewards_match_the_core() -> None:
+    assert set(get_args(Method)) == set(METHODS)
+    assert set(get_args(Reward)) == set(REWARD_VARIANTS)
+
+
+def test_every_job_kind_has_a_task_name() -> None:
+    assert set(TASK_NAMES) == set(JOB_KINDS)
+    assert all(name == f"simknot.{kind}" for kind, name in TASK_NAMES.items())

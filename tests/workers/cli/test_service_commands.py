@@ -1,0 +1,141 @@
+"""``simknot api`` and ``simknot migrate``, as a user runs them (real processes, real HTTP)."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import stat
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+
+SIMKNOT = [sys.executable, "-m", "workers.cli.main"]
+ROOT = Path(__file__).resolve().parents[3]
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port: int = probe.getsockname()[1]
+        return port
+
+
+def _clean_env() -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("SIMKNOT_")}
+    return env
+
+
+def _start_api(data_dir: Path, port: int) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [*SIMKNOT, "api", "--data-dir", str(data_dir), "--port", str(port)],
+        cwd=ROOT,
+        env=_clean_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+
+
+def _wait_live(port: int, process: subprocess.Popen[str]) -> None:
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if process.poll() is not None:
+            raise AssertionError(
+                f"simknot api exited: {process.stdout.read() if process.stdout else ''}"
+            )
+        try:
+            if httpx.get(f"http://127.0.0.1:{port}/readyz", timeout=1).status_code == 200:
+                return
+        except httpx.HTTPError:
+            pass
+        time.sleep(0.2)
+    raise AssertionError("simknot api did not become ready in 60 s")
+
+
+def _stop(process: subprocess.Popen[str]) -> str:
+    process.terminate()
+    out, _ = process.communicate(timeout=30)
+    return out
+
+
+def test_api_creates_tokens_once_and_serves(tmp_path: Path) -> None:
+    data_dir = tmp_path / "data"
+    port = _free_port()
+    process = _start_api(data_dir, port)
+    try:
+        _wait_live(port, process)
+        token = (data_dir / "api-token").read_text().strip()
+        for name in ("api-token", "worker-token"):
+            assert stat.S_IMODE((data_dir / name).stat().st_mode) == 0o600
+        base = f"http://127.0.0.1:{port}"
+        assert httpx.get(f"{base}/api/v1/tasks").status_code == 401
+        made = httpx.post(
+            f"{base}/api/v1/tasks",
+            headers={"Authorization": f"Bearer {token}"},
+            json={"name": "cartpole", "env_id": "CartPole-v1"},
+        )
+        assert made.status_code == 201, made.text
+        assert httpx.get(f"{base}/openapi.json").json()["info"]["title"] == "SimKnoT"
+    finally:
+        output = _stop(process)
+    assert f"user token in {data_dir / 'api-token'}" in output
+    assert (data_dir / "simknot.sqlite").exists()
+
+    # A second start keeps the token and the data.
+    process = _start_api(data_dir, port)
+    try:
+        _wait_live(port, process)
+        assert (data_dir / "api-token").read_text().strip() == token
+        listed = httpx.get(
+            f"http://127.0.0.1:{port}/api/v1/tasks", headers={"Authorization": f"Bearer {token}"}
+        )
+        assert [t["name"] for t in listed.json()["items"]] == ["cartpole"]
+    finally:
+        _stop(process)
+
+
+def test_migrate_reports_the_revision(tmp_path: Path) -> None:
+    done = subprocess.run(
+        [*SIMKNOT, "migrate", "--data-dir", str(tmp_path)],
+        cwd=ROOT,
+        env=_clean_env(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    assert report["from"] is None and report["to"] == "0001"
+
+
+@pytest.mark.parametrize(
+    ("argv", "env", "message"),
+    [
+        (["api", "--port", "0"], {}, "outside 1-65535"),
+        (["api", "--port", "http"], {}, "not a port number"),
+        (
+            ["migrate"],
+            {"SIMKNOT_DATABASE_URL": "postgresql+psycopg://postgres@127.0.0.1:1/none"},
+            "cannot use the database",
+        ),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(
+    tmp_path: Path, argv: list[str], env: dict[str, str], message: str
+) -> None:
+    done = subprocess.run(
+        [*SIMKNOT, *argv, "--data-dir", str(tmp_path)],
+        cwd=ROOT,
+        env={**_clean_env(), **env},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 2
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert message in done.stderr

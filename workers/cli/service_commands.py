@@ -1,0 +1,131 @@
+"""``simknot api`` and ``simknot migrate``: the service side of the command line.
+
+The service runs in its own process and never imports ``workers``; these commands only start
+it (importing ``service`` lazily, so the other commands do not pay for it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from workers.cli.errors import CliError
+
+
+def _port(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"port {port} is outside 1-65535")
+    return port
+
+
+def add_data_dir(parser: argparse.ArgumentParser) -> None:
+    """``--data-dir`` (embedded database, broker, artifacts and token files)."""
+    parser.add_argument(
+        "--data-dir",
+        type=Path,
+        default=None,
+        help="where the embedded SQLite database, broker, artifacts and tokens live "
+        "(default: $SIMKNOT_DATA_DIR or ./data)",
+    )
+
+
+def add_parsers(commands: Any) -> None:
+    """Register ``simknot api`` and ``simknot migrate``."""
+    api = commands.add_parser(
+        "api",
+        help="start the REST service alone (embedded SQLite default, or $SIMKNOT_DATABASE_URL)",
+        description="Apply migrations, create the user and worker tokens on first start "
+        "(<data-dir>/api-token and <data-dir>/worker-token, mode 0600), and serve the API. "
+        "PostgreSQL, Redis and S3 come from SIMKNOT_DATABASE_URL, SIMKNOT_BROKER_URL and "
+        "SIMKNOT_ARTIFACT_URL.",
+    )
+    add_data_dir(api)
+    api.add_argument("--host", default="127.0.0.1", help="interface to listen on")
+    api.add_argument("--port", type=_port, default=8000, help="port to listen on")
+    api.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
+    api.set_defaults(handler=run_api)
+    migrate = commands.add_parser(
+        "migrate",
+        help="apply the database migrations (alembic upgrade head) and exit",
+        description="Bring the configured database (SIMKNOT_DATABASE_URL, else the embedded "
+        "SQLite file under --data-dir) to the newest schema revision.",
+    )
+    add_data_dir(migrate)
+    migrate.set_defaults(handler=run_migrate)
+
+
+def settings_for(args: argparse.Namespace) -> Any:
+    """The service settings, with ``--data-dir`` over ``$SIMKNOT_DATA_DIR``."""
+    from pydantic import ValidationError
+
+    from service.settings import Settings
+
+    try:
+        settings = Settings()
+    except ValidationError as exc:
+        raise CliError(f"bad SIMKNOT_* setting: {exc.errors()[0]['msg']}") from exc
+    if args.data_dir is not None:
+        settings.data_dir = args.data_dir
+    return settings
+
+
+def _database_error(exc: Exception) -> CliError:
+    reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    return CliError(f"cannot use the database: {reason}")
+
+
+def run_migrate(args: argparse.Namespace) -> int:
+    """Execute ``simknot migrate``."""
+    from sqlalchemy.exc import SQLAlchemyError
+
+    from service.server import migrate
+
+    settings = settings_for(args)
+    try:
+        before, after = migrate(settings)
+    except SQLAlchemyError as exc:
+        raise _database_error(exc) from exc
+    print(json.dumps({"database": _safe_url(settings), "from": before, "to": after}))
+    return 0
+
+
+def run_api(args: argparse.Namespace) -> int:
+    """Execute ``simknot api``."""
+    from sqlalchemy.exc import SQLAlchemyError
+
+    from service.server import prepare, run
+
+    settings = settings_for(args)
+    try:
+        where = prepare(settings)
+    except SQLAlchemyError as exc:
+        raise _database_error(exc) from exc
+    for role, path in where.items():
+        source = (
+            path
+            if path is not None
+            else f"${'SIMKNOT_API_TOKEN' if role == 'user' else 'SIMKNOT_WORKER_TOKEN'}"
+        )
+        print(f"simknot api: {role} token in {source}", flush=True)
+    print(
+        f"simknot api: serving http://{args.host}:{args.port} (docs at /docs), "
+        f"database {_safe_url(settings)}",
+        flush=True,
+    )
+    os.environ.setdefault("SIMKNOT_DATA_DIR", str(settings.data_dir))
+    run(settings, args.host, args.port, args.log_level)
+    return 0
+
+
+def _safe_url(settings: Any) -> str:
+    from sqlalchemy.engine import make_url
+
+    url: str = make_url(settings.resolved_database_url()).render_as_string(hide_password=True)
+    return url
