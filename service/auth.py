@@ -78,6 +78,32 @@ class TokenStore:
                 raise ValueError(f"that secret is already a {existing.role} token")
         return secret
 
+    def describe(self) -> list[dict[str, object]]:
+        """Every token's id, name, role and dates (never a secret: none is stored)."""
+        with self.ctx.reading() as session:
+            return [
+                {
+                    "id": token.id,
+                    "name": token.name,
+                    "role": token.role,
+                    "created_at": token.created_at.isoformat(),
+                    "revoked_at": token.revoked_at.isoformat() if token.revoked_at else None,
+                }
+                for token in session.scalars(select(ApiToken).order_by(ApiToken.id))
+            ]
+
+    def revoke_id(self, token_id: int) -> bool:
+        """Revoke a token by id; ``False`` if there is none."""
+        with self.ctx.writing() as session:
+            token = session.get(ApiToken, token_id)
+            if token is None:
+                return False
+            token.revoked_at = token.revoked_at or utcnow()
+            digest = token.token_hash
+        with self._lock:
+            self._cache.pop(digest, None)
+        return True
+
     def revoke(self, secret: str) -> bool:
         """Revoke a token; ``False`` if unknown. Caches forget it within ``token_cache_seconds``."""
         with self.ctx.writing() as session:

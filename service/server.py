@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
+from typing import Any
 
 from service.auth import Role, TokenStore, bootstrap_tokens
 from service.db.engine import SessionFactories, make_engine
@@ -21,6 +22,18 @@ def migrate(settings: Settings) -> tuple[str | None, str | None]:
     return before, head_revision()
 
 
+def token_store(settings: Settings) -> tuple[TokenStore, Any]:
+    """A token store on the configured database, and a function that closes it."""
+    engine = make_engine(settings.resolved_database_url())
+    dispatcher = CeleryDispatcher(settings.resolved_broker_url())
+
+    def close() -> None:
+        dispatcher.close()
+        engine.dispose()
+
+    return TokenStore(StoreContext(SessionFactories(engine), dispatcher, settings)), close
+
+
 def prepare(settings: Settings) -> dict[Role, Path | None]:
     """Apply migrations and make sure the user and worker tokens exist (first start).
 
@@ -29,14 +42,11 @@ def prepare(settings: Settings) -> dict[Role, Path | None]:
     """
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     migrate(settings)
-    engine = make_engine(settings.resolved_database_url())
-    dispatcher = CeleryDispatcher(settings.resolved_broker_url())
+    tokens, close = token_store(settings)
     try:
-        ctx = StoreContext(SessionFactories(engine), dispatcher, settings)
-        return bootstrap_tokens(TokenStore(ctx), settings.data_dir)
+        return bootstrap_tokens(tokens, settings.data_dir)
     finally:
-        dispatcher.close()
-        engine.dispose()
+        close()
 
 
 def run(settings: Settings, host: str, port: int, log_level: str = "info") -> None:

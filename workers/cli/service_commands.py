@@ -59,6 +59,27 @@ def add_parsers(commands: Any) -> None:
     )
     add_data_dir(migrate)
     migrate.set_defaults(handler=run_migrate)
+    token = commands.add_parser(
+        "token",
+        help="create, list or revoke API tokens (user or worker)",
+        description="Manage bearer tokens in the configured database. A new token's secret is "
+        "printed once; only its hash is stored.",
+    )
+    actions = token.add_subparsers(
+        dest="token_command", required=True, metavar="ACTION", parser_class=type(token)
+    )
+    create = actions.add_parser("create", help="create a token and print its secret once")
+    create.add_argument("--role", choices=["user", "worker"], required=True)
+    create.add_argument("--name", required=True, help="who or what uses it")
+    add_data_dir(create)
+    create.set_defaults(handler=run_token_create)
+    listing = actions.add_parser("list", help="list tokens as JSON (no secrets)")
+    add_data_dir(listing)
+    listing.set_defaults(handler=run_token_list)
+    revoke = actions.add_parser("revoke", help="revoke a token by id")
+    revoke.add_argument("token_id", type=int)
+    add_data_dir(revoke)
+    revoke.set_defaults(handler=run_token_revoke)
 
 
 def settings_for(args: argparse.Namespace) -> Any:
@@ -129,3 +150,60 @@ def _safe_url(settings: Any) -> str:
 
     url: str = make_url(settings.resolved_database_url()).render_as_string(hide_password=True)
     return url
+
+
+def _tokens(args: argparse.Namespace) -> Any:
+    from service.server import migrate, token_store
+
+    settings = settings_for(args)
+    migrate(settings)
+    return token_store(settings)
+
+
+def run_token_create(args: argparse.Namespace) -> int:
+    """Execute ``simknot token create``."""
+    from sqlalchemy.exc import SQLAlchemyError
+
+    try:
+        tokens, close = _tokens(args)
+        try:
+            secret = tokens.create(args.name, args.role)
+        finally:
+            close()
+    except SQLAlchemyError as exc:
+        raise _database_error(exc) from exc
+    print(json.dumps({"role": args.role, "name": args.name, "token": secret}))
+    return 0
+
+
+def run_token_list(args: argparse.Namespace) -> int:
+    """Execute ``simknot token list``."""
+    from sqlalchemy.exc import SQLAlchemyError
+
+    try:
+        tokens, close = _tokens(args)
+        try:
+            print(json.dumps(tokens.describe(), indent=2))
+        finally:
+            close()
+    except SQLAlchemyError as exc:
+        raise _database_error(exc) from exc
+    return 0
+
+
+def run_token_revoke(args: argparse.Namespace) -> int:
+    """Execute ``simknot token revoke``."""
+    from sqlalchemy.exc import SQLAlchemyError
+
+    try:
+        tokens, close = _tokens(args)
+        try:
+            found = tokens.revoke_id(args.token_id)
+        finally:
+            close()
+    except SQLAlchemyError as exc:
+        raise _database_error(exc) from exc
+    if not found:
+        raise CliError(f"there is no token {args.token_id}")
+    print(json.dumps({"revoked": args.token_id}))
+    return 0

@@ -139,3 +139,38 @@ def test_bad_input_is_one_line_and_exit_2(
     assert done.returncode == 2
     assert len(done.stderr.strip().splitlines()) == 1, done.stderr
     assert message in done.stderr
+
+
+def test_token_create_list_revoke(tmp_path: Path) -> None:
+    from fastapi.testclient import TestClient
+
+    from service.app import create_app
+    from service.settings import Settings
+
+    def simknot(*argv: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            [*SIMKNOT, "token", *argv, "--data-dir", str(tmp_path)],
+            cwd=ROOT,
+            env=_clean_env(),
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+
+    made = simknot("create", "--role", "worker", "--name", "gpu-node-1")
+    assert made.returncode == 0, made.stderr
+    secret = json.loads(made.stdout)["token"]
+    listed = json.loads(simknot("list").stdout)
+    assert [(t["name"], t["role"], t["revoked_at"]) for t in listed] == [
+        ("gpu-node-1", "worker", None)
+    ]
+    assert secret not in simknot("list").stdout
+
+    settings = Settings(data_dir=tmp_path, run_reaper=False, token_cache_seconds=0)
+    with TestClient(create_app(settings)) as client:
+        headers = {"Authorization": f"Bearer {secret}"}
+        assert client.get("/api/v1/tasks", headers=headers).status_code == 200
+        assert client.post("/api/v1/tasks", headers=headers, json={}).status_code == 403
+        assert simknot("revoke", str(listed[0]["id"])).returncode == 0
+        assert client.get("/api/v1/tasks", headers=headers).status_code == 401
+    assert simknot("revoke", "999").returncode == 2
