@@ -381,7 +381,9 @@ class JobStore:
                     Job.status == "queued", Job.dispatched_at.is_(None), Job.created_at < grace
                 )
             ).all()
-        dispatch_new_jobs(self.ctx, [*requeued, *(j for j in unsent if j not in requeued)])
+        requeued_ids = {job.id for job in requeued}
+        unsent = [job for job in unsent if job.id not in requeued_ids]
+        dispatch_new_jobs(self.ctx, [*requeued, *unsent])
         return {"requeued": len(requeued), "failed": failed, "resent": len(unsent)}
 
     def counts_by_status(self) -> dict[str, int]:

@@ -23,11 +23,19 @@ def get_knowledge_base(session: Session, knowledge_base_id: int) -> KnowledgeBas
     return kb
 
 
-def _kb_out(session: Session, kb: KnowledgeBase) -> KnowledgeBaseOut:
+def _entry_counts(session: Session, kb_ids: list[int]) -> dict[int, int]:
+    rows = session.execute(
+        select(KnowledgeBaseEntry.knowledge_base_id, func.count())
+        .where(KnowledgeBaseEntry.knowledge_base_id.in_(kb_ids))
+        .group_by(KnowledgeBaseEntry.knowledge_base_id)
+    )
+    return {kb_id: count for kb_id, count in rows}
+
+
+def _kb_out(session: Session, kb: KnowledgeBase, n_entries: int | None = None) -> KnowledgeBaseOut:
     out = KnowledgeBaseOut.model_validate(kb)
     out.n_entries = (
-        session.scalar(select(func.count()).where(KnowledgeBaseEntry.knowledge_base_id == kb.id))
-        or 0
+        n_entries if n_entries is not None else _entry_counts(session, [kb.id]).get(kb.id, 0)
     )
     return out
 
@@ -77,7 +85,9 @@ class KnowledgeStore:
             rows, next_cursor = paginate(
                 session, select(KnowledgeBase), KnowledgeBase.id, limit, cursor
             )
-            return Page(items=[_kb_out(session, kb) for kb in rows], next_cursor=next_cursor)
+            counts = _entry_counts(session, [kb.id for kb in rows])
+            items = [_kb_out(session, kb, counts.get(kb.id, 0)) for kb in rows]
+            return Page(items=items, next_cursor=next_cursor)
 
     def delete(self, knowledge_base_id: int) -> None:
         """Delete a knowledge base (and its entries) that no sequence refers to."""

@@ -21,13 +21,21 @@ from service.store.pagination import paginate
 UPSERT_CHUNK = 5000  # rows per statement: 3 parameters each, under PostgreSQL's 65,535
 
 
-def _run_out(session: Session, run: Run) -> RunOut:
-    out = RunOut.model_validate(run)
-    out.metric_keys = list(
-        session.scalars(
-            select(MetricSeries.key).where(MetricSeries.run_id == run.id).order_by(MetricSeries.key)
-        )
+def _metric_keys(session: Session, run_ids: list[int]) -> dict[int, list[str]]:
+    keys: dict[int, list[str]] = {run_id: [] for run_id in run_ids}
+    rows = session.execute(
+        select(MetricSeries.run_id, MetricSeries.key)
+        .where(MetricSeries.run_id.in_(run_ids))
+        .order_by(MetricSeries.run_id, MetricSeries.key)
     )
+    for run_id, key in rows:
+        keys[run_id].append(key)
+    return keys
+
+
+def _run_out(session: Session, run: Run, keys: list[str] | None = None) -> RunOut:
+    out = RunOut.model_validate(run)
+    out.metric_keys = keys if keys is not None else _metric_keys(session, [run.id])[run.id]
     return out
 
 
@@ -102,7 +110,9 @@ class RunStore:
             )
         with self.ctx.reading() as session:
             rows, next_cursor = paginate(session, statement, Run.id, limit, cursor)
-            return Page(items=[_run_out(session, r) for r in rows], next_cursor=next_cursor)
+            keys = _metric_keys(session, [r.id for r in rows])
+            items = [_run_out(session, r, keys[r.id]) for r in rows]
+            return Page(items=items, next_cursor=next_cursor)
 
     def add_metrics(self, run_id: int, batch: MetricBatch) -> MetricBatchAck:
         """Store a batch; a step posted again replaces its value (so redelivery stores once)."""

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from sqlalchemy import exists, select
+from sqlalchemy import exists, func, select
 from sqlalchemy.orm import Session
 
 from service.db.models import Job, KnowledgeBaseEntry, SequenceStep, Task
@@ -17,16 +17,20 @@ from service.store.pagination import paginate
 from service.store.probe import task_spec
 
 
-def task_out(session: Session, task: Task) -> TaskOut:
-    """The response body of a task (with its latest probe job)."""
-    probe_id = session.scalar(
-        select(Job.id)
-        .where(Job.task_id == task.id, Job.kind == "probe")
-        .order_by(Job.id.desc())
-        .limit(1)
+def _probe_job_ids(session: Session, task_ids: list[int]) -> dict[int, int]:
+    """The latest probe job of each task."""
+    rows = session.execute(
+        select(Job.task_id, func.max(Job.id))
+        .where(Job.task_id.in_(task_ids), Job.kind == "probe")
+        .group_by(Job.task_id)
     )
+    return {task_id: job_id for task_id, job_id in rows if task_id is not None}
+
+
+def task_out(session: Session, task: Task, probe_job_id: int | None = None) -> TaskOut:
+    """The response body of a task (with its latest probe job)."""
     out = TaskOut.model_validate(task)
-    out.probe_job_id = probe_id
+    out.probe_job_id = probe_job_id or _probe_job_ids(session, [task.id]).get(task.id)
     return out
 
 
@@ -76,7 +80,9 @@ class TaskStore:
         """Tasks in creation order."""
         with self.ctx.reading() as session:
             rows, next_cursor = paginate(session, select(Task), Task.id, limit, cursor)
-            return Page(items=[task_out(session, t) for t in rows], next_cursor=next_cursor)
+            probes = _probe_job_ids(session, [t.id for t in rows])
+            items = [task_out(session, t, probes.get(t.id)) for t in rows]
+            return Page(items=items, next_cursor=next_cursor)
 
     def delete(self, task_id: int) -> None:
         """Delete a task no knowledge-base entry or sequence uses."""
