@@ -13,7 +13,8 @@ import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
-from fastapi import APIRouter, FastAPI
+from fastapi import FastAPI
+from fastapi.routing import APIRoute
 from starlette.concurrency import run_in_threadpool
 
 from service.api.deps import Stores
@@ -100,7 +101,7 @@ def create_app(
         storage: Defaults to ``settings``' artifact store.
     """
     settings = settings or Settings()
-    engine = make_engine(settings.resolved_database_url())
+    engine = make_engine(settings.resolved_database_url(), settings.database_pool_size)
     sessions = SessionFactories(engine)
     dispatcher = dispatcher or CeleryDispatcher(settings.resolved_broker_url())
     storage = storage or storage_from_url(
@@ -146,8 +147,7 @@ def create_app(
     app.state.stores = stores
     app.state.metrics = metrics
     install_problem_handlers(app)
-    api = APIRouter(prefix="/api/v1")
-    for module in (
+    resource_modules = (
         tasks,
         knowledge_bases,
         sequences,
@@ -157,10 +157,17 @@ def create_app(
         artifacts,
         worker_jobs,
         worker_results,
-    ):
-        api.include_router(module.router)
-    app.include_router(api)
+    )
+    for module in resource_modules:
+        # Each router carries its full prefix, so route templates (metrics labels) are whole.
+        app.include_router(module.router)
     app.include_router(health.router)
+    app.state.route_methods = [
+        (route.path_regex, route.methods or set())
+        for module in (*resource_modules, health)
+        for route in module.router.routes
+        if isinstance(route, APIRoute)
+    ]
     app.add_middleware(
         BodyLimitMiddleware,
         max_body=settings.max_body_bytes,

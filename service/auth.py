@@ -117,6 +117,14 @@ class TokenStore:
             self._cache.pop(hash_secret(secret), None)
         return True
 
+    def cached(self, secret: str) -> Principal | None:
+        """The principal if the cache vouches for the secret now (no database access)."""
+        with self._lock:
+            entry = self._cache.get(hash_secret(secret))
+        if entry is not None and entry[1] > time.monotonic():
+            return entry[0]
+        return None
+
     def authenticate(self, secret: str) -> Principal:
         """The principal behind a bearer secret.
 

@@ -24,6 +24,8 @@ def lttb(steps: Sequence[float], values: Sequence[float], n_out: int) -> list[in
         raise ValueError("keep at least 2 points (the first and the last)")
     if n <= n_out:
         return list(range(n))
+    if n_out == 2:
+        return [0, n - 1]
     kept = [0]
     bucket = (n - 2) / (n_out - 2)
     a = 0

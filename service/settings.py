@@ -26,6 +26,8 @@ class Settings(BaseSettings):
     """SQLAlchemy URL; ``None`` means ``sqlite:///<data_dir>/simknot.sqlite``."""
     broker_url: str | None = None
     """Celery broker URL; ``None`` means ``sqla+sqlite:///<data_dir>/broker.sqlite``."""
+    database_pool_size: int = Field(default=40, ge=1)
+    """Database connections each API process keeps open (PostgreSQL: mind max_connections)."""
     artifact_url: str | None = None
     """Artifact store: a folder path or ``file://`` URL, or ``s3://bucket/prefix``; ``None``
     means ``<data_dir>/artifacts``."""

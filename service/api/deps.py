@@ -7,6 +7,7 @@ from typing import Annotated
 
 from fastapi import Depends, Header, Query, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from starlette.concurrency import run_in_threadpool
 
 from service.auth import Principal, TokenStore
 from service.errors import Forbidden, InvalidInput, Unauthorized
@@ -37,7 +38,7 @@ class Stores:
     settings: Settings
 
 
-def get_stores(request: Request) -> Stores:
+async def get_stores(request: Request) -> Stores:
     """The app's stores."""
     stores: Stores = request.app.state.stores
     return stores
@@ -49,29 +50,36 @@ _bearer = HTTPBearer(auto_error=False, description="A user or worker token (see 
 ANONYMOUS = Principal(token_id=0, name="anonymous (auth disabled)", role="user")
 
 
-def get_principal(
+async def get_principal(
     stores: StoresDep,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
 ) -> Principal:
-    """The caller, from ``Authorization: Bearer <token>``; 401 without a known token."""
+    """The caller, from ``Authorization: Bearer <token>``; 401 without a known token.
+
+    Async, like every dependency here, so a request costs one thread hop (its handler); only a
+    token the cache does not hold is looked up in a worker thread.
+    """
     if not stores.settings.auth_enabled:
         return ANONYMOUS
     if credentials is None or credentials.scheme.lower() != "bearer":
         raise Unauthorized("send Authorization: Bearer <token> (see <data-dir>/api-token)")
-    return stores.tokens.authenticate(credentials.credentials)
+    cached = stores.tokens.cached(credentials.credentials)
+    if cached is not None:
+        return cached
+    return await run_in_threadpool(stores.tokens.authenticate, credentials.credentials)
 
 
 PrincipalDep = Annotated[Principal, Depends(get_principal)]
 
 
-def require_user(principal: PrincipalDep, stores: StoresDep) -> Principal:
+async def require_user(principal: PrincipalDep, stores: StoresDep) -> Principal:
     """Only user tokens create, cancel and delete."""
     if principal.role != "user":
         raise Forbidden("worker tokens cannot create, cancel or delete; use a user token")
     return principal
 
 
-def require_worker(principal: PrincipalDep, stores: StoresDep) -> Principal:
+async def require_worker(principal: PrincipalDep, stores: StoresDep) -> Principal:
     """Only worker tokens post job state and results (any token when auth is off)."""
     if stores.settings.auth_enabled and principal.role != "worker":
         raise Forbidden("only worker tokens may post job state and results")
@@ -95,12 +103,12 @@ _KeyHeader = Annotated[
 ]
 
 
-def optional_key(principal: PrincipalDep, key: _KeyHeader = None) -> IdempotencyKey | None:
+async def optional_key(principal: PrincipalDep, key: _KeyHeader = None) -> IdempotencyKey | None:
     """The request's idempotency key, scoped to the caller, if it sent one."""
     return IdempotencyKey(principal.idempotency_scope, key) if key else None
 
 
-def required_key(principal: PrincipalDep, key: _KeyHeader = None) -> IdempotencyKey:
+async def required_key(principal: PrincipalDep, key: _KeyHeader = None) -> IdempotencyKey:
     """Worker creates must carry a key, so a redelivered job stores its results once."""
     if not key:
         raise InvalidInput("Idempotency-Key", "worker creates need an Idempotency-Key header")

@@ -35,6 +35,9 @@ class BodyLimitMiddleware:
         if declared is not None and declared.isdigit() and int(declared) > limit:
             await _refuse(send, scope["path"], int(declared), limit)
             return
+        if declared is None and limit == self.max_body:
+            await self._buffered(scope, receive, send, limit)
+            return
         received = 0
 
         async def counting_receive() -> Message:
@@ -42,20 +45,52 @@ class BodyLimitMiddleware:
             message = await receive()
             if message["type"] == "http.request":
                 received += len(message.get("body", b""))
-                if received > limit:
+                if received > limit:  # streaming uploads read the body in their handler
                     raise PayloadTooLarge(f"request body over the {limit}-byte limit")
             return message
 
         await self.app(scope, counting_receive, send)
 
+    async def _buffered(self, scope: Scope, receive: Receive, send: Send, limit: int) -> None:
+        """Read a body of unknown length (chunked) first, so one too big gets a clean 413."""
+        chunks: list[bytes] = []
+        size = 0
+        while True:
+            message = await receive()
+            if message["type"] == "http.disconnect":
+                return
+            chunk = message.get("body", b"")
+            size += len(chunk)
+            if size > limit:
+                await _refuse(send, scope["path"], size, limit, declared=False)
+                return
+            chunks.append(chunk)
+            if not message.get("more_body", False):
+                break
+        body = b"".join(chunks)
+        sent = False
 
-async def _refuse(send: Send, path: str, size: int, limit: int) -> None:
+        async def replay() -> Message:
+            nonlocal sent
+            if not sent:
+                sent = True
+                return {"type": "http.request", "body": body, "more_body": False}
+            return await receive()
+
+        await self.app(scope, replay, send)
+
+
+async def _refuse(send: Send, path: str, size: int, limit: int, declared: bool = True) -> None:
     body = json.dumps(
         {
             "type": "about:blank",
             "title": "Content Too Large",
             "status": 413,
-            "detail": f"request body of {size} bytes is over the {limit}-byte limit",
+            "detail": (
+                f"request body of {size} bytes is over the {limit}-byte limit"
+                if declared
+                else f"request body is over the {limit}-byte limit"
+            ),
             "instance": path,
         }
     ).encode()

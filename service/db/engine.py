@@ -17,19 +17,25 @@ from sqlalchemy.orm import Session, sessionmaker
 SQLITE_BUSY_TIMEOUT_MS = 30_000
 
 
-def make_engine(url: str, **kwargs: Any) -> Engine:
-    """Create an engine for ``url``; SQLite files get their folder created and WAL mode."""
+DEFAULT_POOL_SIZE = 40  # anyio's thread pool runs up to 40 sync handlers at once
+
+
+def make_engine(url: str, pool_size: int = DEFAULT_POOL_SIZE, **kwargs: Any) -> Engine:
+    """Create an engine for ``url``; SQLite files get their folder created and WAL mode.
+
+    The pool keeps ``pool_size`` connections open (as many as handlers can run at once), so
+    a burst of requests does not open and close connections (and, on SQLite, rerun the
+    PRAGMAs) on every request.
+    """
     parsed = make_url(url)
+    kwargs.setdefault("pool_size", pool_size)
+    kwargs.setdefault("max_overflow", 10)
     if parsed.get_backend_name() != "sqlite":
         kwargs.setdefault("pool_pre_ping", True)
-        kwargs.setdefault("pool_size", 10)
-        kwargs.setdefault("max_overflow", 20)
         return create_engine(url, **kwargs)
     if parsed.database and parsed.database != ":memory:":
         Path(parsed.database).parent.mkdir(parents=True, exist_ok=True)
     kwargs.setdefault("connect_args", {"check_same_thread": False, "timeout": 30})
-    kwargs.setdefault("pool_size", 10)
-    kwargs.setdefault("max_overflow", 30)
     engine = create_engine(url, **kwargs)
     event.listen(engine, "connect", _configure_sqlite_connection)
     event.listen(engine, "begin", _begin_sqlite_transaction)

@@ -10,9 +10,10 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 T = TypeVar("T")
 
 Name = Annotated[str, Field(min_length=1, max_length=200)]
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
-Seed = Annotated[int, Field(ge=0, lt=2**31)]
-ResourceId = Annotated[int, Field(ge=1)]
+# strict: JSON true is not 1, "7" is not 7 (ints still pass as floats)
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False, strict=True)]
+Seed = Annotated[int, Field(ge=0, lt=2**31, strict=True)]
+ResourceId = Annotated[int, Field(ge=1, strict=True)]
 
 
 def _json_finite(value: dict[str, Any]) -> dict[str, Any]:

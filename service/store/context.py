@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from sqlalchemy.orm import Session
 
@@ -20,6 +22,13 @@ class StoreContext:
     sessions: SessionFactories
     dispatcher: Dispatcher
     settings: Settings
+    _write_lock: threading.Lock | None = field(default=None, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        # SQLite has one writer at a time; queueing this process's writers on a lock serves
+        # them in turn instead of leaving them to SQLite's busy-wait sleeps (long tails).
+        if self.sessions.engine.dialect.name == "sqlite":
+            self._write_lock = threading.Lock()
 
     @contextmanager
     def reading(self) -> Iterator[Session]:
@@ -30,5 +39,6 @@ class StoreContext:
     @contextmanager
     def writing(self) -> Iterator[Session]:
         """A write transaction (``BEGIN IMMEDIATE`` on SQLite), committed on success."""
-        with self.sessions.write() as session, session.begin():
+        lock = self._write_lock or contextlib.nullcontext()
+        with lock, self.sessions.write() as session, session.begin():
             yield session

@@ -9,6 +9,7 @@ from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from service.db.base import Base
 from service.db.models import Job, MetricPoint, MetricSeries, Run
 from service.downsample import lttb
 from service.errors import Conflict, InvalidInput, NotFound, PayloadTooLarge
@@ -40,15 +41,16 @@ def _run_out(session: Session, run: Run, keys: list[str] | None = None) -> RunOu
 
 
 def _upsert_points(session: Session, rows: list[dict[str, Any]]) -> None:
-    dialect = session.get_bind().dialect.name
-    insert = postgresql.insert if dialect == "postgresql" else sqlite.insert
-    statement = insert(MetricPoint)
+    connection = session.connection()  # Core, not the ORM's bulk path: plain executemany
+    insert = postgresql.insert if connection.dialect.name == "postgresql" else sqlite.insert
+    table = Base.metadata.tables[MetricPoint.__tablename__]
+    statement = insert(table)
     statement = statement.on_conflict_do_update(
-        index_elements=[MetricPoint.series_id, MetricPoint.step],
+        index_elements=[table.c.series_id, table.c.step],
         set_={"value": statement.excluded.value},
     )
     for start in range(0, len(rows), UPSERT_CHUNK):
-        session.execute(statement, rows[start : start + UPSERT_CHUNK])
+        connection.execute(statement, rows[start : start + UPSERT_CHUNK])
 
 
 class RunStore:

@@ -5,11 +5,12 @@ from __future__ import annotations
 from fastapi import APIRouter
 from fastapi.responses import StreamingResponse
 
+from service.api.constants import API_PREFIX
 from service.api.deps import DEFAULT_PAGE, Cursor, Limit, PrincipalDep, StoresDep
 from service.schemas.artifacts import ArtifactOut
 from service.schemas.common import Page
 
-router = APIRouter(prefix="/artifacts", tags=["artifacts"])
+router = APIRouter(prefix=f"{API_PREFIX}/artifacts", tags=["artifacts"])
 
 
 @router.get("", response_model=Page[ArtifactOut])

@@ -6,6 +6,7 @@ from typing import Literal
 
 from fastapi import APIRouter, Response, status
 
+from service.api.constants import API_PREFIX
 from service.api.deps import (
     DEFAULT_PAGE,
     Cursor,
@@ -19,7 +20,7 @@ from service.api.responses import created
 from service.schemas.common import Page
 from service.schemas.jobs import JobCreate, JobOut
 
-router = APIRouter(prefix="/jobs", tags=["jobs"])
+router = APIRouter(prefix=f"{API_PREFIX}/jobs", tags=["jobs"])
 
 Status = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 Kind = Literal["probe", "train", "align", "transfer", "sequence"]

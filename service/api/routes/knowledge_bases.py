@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Response, status
 
+from service.api.constants import API_PREFIX
 from service.api.deps import (
     DEFAULT_PAGE,
     Cursor,
@@ -17,7 +18,7 @@ from service.api.responses import created
 from service.schemas.common import Page
 from service.schemas.knowledge import EntryOut, KnowledgeBaseCreate, KnowledgeBaseOut
 
-router = APIRouter(prefix="/knowledge-bases", tags=["knowledge bases"])
+router = APIRouter(prefix=f"{API_PREFIX}/knowledge-bases", tags=["knowledge bases"])
 
 
 @router.post("", status_code=status.HTTP_201_CREATED, response_model=KnowledgeBaseOut)

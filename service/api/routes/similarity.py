@@ -7,13 +7,14 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Header, Query
 from fastapi.responses import Response
 
+from service.api.constants import API_PREFIX
 from service.api.deps import DEFAULT_PAGE, Cursor, Limit, PrincipalDep, StoresDep
 from service.api.negotiation import choose_media_type
 from service.render import matrix_csv, matrix_png
 from service.schemas.common import Page
 from service.schemas.similarity import SimilarityMatrixOut, SimilarityMatrixSummary
 
-router = APIRouter(prefix="/similarity-matrices", tags=["similarity"])
+router = APIRouter(prefix=f"{API_PREFIX}/similarity-matrices", tags=["similarity"])
 
 MEDIA_TYPES = ("application/json", "text/csv", "image/png")
 FORMATS = {"json": "application/json", "csv": "text/csv", "png": "image/png"}

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Response, status
 
+from service.api.constants import API_PREFIX
 from service.api.deps import RequiredKey, StoresDep, WorkerDep
 from service.api.responses import created
 from service.schemas.jobs import JobOut
@@ -17,7 +18,7 @@ from service.schemas.worker import (
     JobSucceed,
 )
 
-router = APIRouter(prefix="/worker/jobs", tags=["worker"])
+router = APIRouter(prefix=f"{API_PREFIX}/worker/jobs", tags=["worker"])
 
 
 @router.post("/{job_id}/start", response_model=JobStarted)

@@ -8,6 +8,7 @@ from typing import Annotated
 from fastapi import APIRouter, Path, Request, Response, status
 from starlette.concurrency import run_in_threadpool
 
+from service.api.constants import API_PREFIX
 from service.api.deps import RequiredKey, StoresDep, WorkerDep
 from service.api.responses import created
 from service.schemas.artifacts import ArtifactOut
@@ -26,7 +27,7 @@ from service.schemas.worker import (
     StepUpdate,
 )
 
-router = APIRouter(prefix="/worker", tags=["worker"])
+router = APIRouter(prefix=f"{API_PREFIX}/worker", tags=["worker"])
 
 SPOOL_BYTES = 8 * 1024 * 1024
 

@@ -139,7 +139,9 @@ def test_delete_entry(api: Any, fake_worker: Any, ip_task: dict, problem: Any) -
     keep = add_entry(fake_worker, kb["id"], ip_task["id"], "keep")
     gone = add_entry(fake_worker, kb["id"], ip_task["id"], "gone")
 
-    problem(api.as_user("DELETE", f"{API}/knowledge-bases/{other_kb['id']}/entries/{gone['id']}"), 404)
+    problem(
+        api.as_user("DELETE", f"{API}/knowledge-bases/{other_kb['id']}/entries/{gone['id']}"), 404
+    )
     response = api.as_user("DELETE", f"{API}/knowledge-bases/{kb['id']}/entries/{gone['id']}")
     assert response.status_code == 204
     assert response.content == b""

@@ -98,7 +98,10 @@ BAD_TASKS = [
     ({"name": "x"}, "env_id"),
     ({"name": "x", "env_id": "CartPole-v1", "env_kwargs": "8x8"}, "env_kwargs"),
     ({"name": "x", "env_id": "CartPole-v1", "env_kwargs": ["a", 1]}, "env_kwargs"),
-    ({"name": "x", "env_id": "FrozenLake-v1", "env_kwargs": {"map_name": 8}}, "env_kwargs.map_name"),
+    (
+        {"name": "x", "env_id": "FrozenLake-v1", "env_kwargs": {"map_name": 8}},
+        "env_kwargs.map_name",
+    ),
     (
         {"name": "x", "env_id": "FrozenLake-v1", "env_kwargs": {"map_name": ["8x8"]}},
         "env_kwargs.map_name",
@@ -129,7 +132,7 @@ def test_bad_registrations_are_422_naming_the_field_and_change_nothing(
 def test_non_json_numbers_are_422(api: Any, problem: Any) -> None:
     before = snapshot(api)
     for literal in ("NaN", "Infinity", "-Infinity"):
-        raw = '{"name": "x", "env_id": "CartPole-v1", "threshold": %s}' % literal
+        raw = '{"name": "x", "env_id": "CartPole-v1", "threshold": ' + literal + "}"
         response = api.as_user(
             "POST",
             f"{API}/tasks",
@@ -137,7 +140,7 @@ def test_non_json_numbers_are_422(api: Any, problem: Any) -> None:
             headers={"Content-Type": "application/json"},
         )
         problem(response, 422, "threshold")
-        raw = '{"name": "x", "env_id": "Pendulum-v1", "env_kwargs": {"g": %s}}' % literal
+        raw = '{"name": "x", "env_id": "Pendulum-v1", "env_kwargs": {"g": ' + literal + "}}"
         response = api.as_user(
             "POST",
             f"{API}/tasks",
@@ -149,7 +152,9 @@ def test_non_json_numbers_are_422(api: Any, problem: Any) -> None:
 
 
 def test_deprecated_id_names_its_successor(api: Any, problem: Any) -> None:
-    body = problem(api.as_user("POST", f"{API}/tasks", json={"name": "x", "env_id": "Taxi-v3"}), 422)
+    body = problem(
+        api.as_user("POST", f"{API}/tasks", json={"name": "x", "env_id": "Taxi-v3"}), 422
+    )
     assert "Taxi-v4" in body["detail"]
     assert body["errors"][0]["field"] == "env_id"
 
@@ -287,6 +292,10 @@ def test_delete_task_in_use_is_409(api: Any, fake_worker: Any, ip_task: dict, pr
 
 def test_idempotency_key_on_task_create(api: Any, problem: Any) -> None:
     body = {"name": "cp", "env_id": "CartPole-v1", "threshold": 475.0}
+    # a refused request does not use up its key
+    typo = {**body, "env_id": "CartPole-v9"}
+    refused = api.as_user("POST", f"{API}/tasks", json=typo, headers={"Idempotency-Key": "k-1"})
+    problem(refused, 422, "env_id")
     first = api.as_user("POST", f"{API}/tasks", json=body, headers={"Idempotency-Key": "k-1"})
     assert first.status_code == 201
     assert "idempotent-replayed" not in first.headers
