@@ -28,6 +28,7 @@ import json
 import os
 import platform
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -172,7 +173,7 @@ class RawClient:
         return b"".join(chunks)
 
 
-async def expect(response: Response, *statuses: int) -> Any:
+def expect(response: Response, *statuses: int) -> Any:
     """The JSON body of a response, or an error naming what came back instead."""
     if response.status not in statuses:
         raise RuntimeError(f"expected {statuses}, got {response.status}: {response.body[:500]!r}")
@@ -358,42 +359,34 @@ async def setup_data(server: Server) -> Fixture:
     user = RawClient("127.0.0.1", server.port, server.user_token)
     worker = RawClient("127.0.0.1", server.port, server.worker_token)
     try:
-        kb = await expect(
-            await user.request("POST", "/api/v1/knowledge-bases", {"name": "bench"}), 201
-        )
+        kb = expect(await user.request("POST", "/api/v1/knowledge-bases", {"name": "bench"}), 201)
         tasks = [{"name": f"task-{i}", "env_id": env} for i, env in enumerate(ENV_IDS)]
         body = {"name": "bench", "knowledge_base_id": kb["id"], "tasks": tasks, "budget": "smoke"}
-        created = await expect(await user.request("POST", "/api/v1/sequences", body), 202)
-        sequence = await expect(
-            await user.request("GET", f"/api/v1/sequences/{created['id']}"), 200
-        )
+        created = expect(await user.request("POST", "/api/v1/sequences", body), 202)
+        sequence = expect(await user.request("GET", f"/api/v1/sequences/{created['id']}"), 200)
         job_id = created["job_id"]
         path = f"/api/v1/worker/jobs/{job_id}/start"
-        await expect(await worker.request("POST", path, {"worker": "bench"}), 200)
+        expect(await worker.request("POST", path, {"worker": "bench"}), 200)
         entry_ids = []
         for step in sequence["steps"]:
             entry = {"task_id": step["task_id"], "n_transitions": 1000, "final_return": 1.0}
             key = {"Idempotency-Key": f"bench-entry-{step['position']}"}
             path = f"/api/v1/worker/knowledge-bases/{kb['id']}/entries"
-            entry_ids.append(
-                (await expect(await worker.request("POST", path, entry, key), 201))["id"]
-            )
+            entry_ids.append((expect(await worker.request("POST", path, entry, key), 201))["id"])
         for step in sequence["steps"]:
             row = {
                 str(e): round(0.1 + 0.8 * ((step["position"] + j) % 6) / 5, 3)
                 for j, e in enumerate(entry_ids)
             }
             path = f"/api/v1/worker/sequences/{created['id']}/steps/{step['position']}"
-            await expect(await worker.request("PATCH", path, {"similarity": row}), 200)
+            expect(await worker.request("PATCH", path, {"similarity": row}), 200)
         matrix_id = created["similarity_matrix_id"]
-        matrix = await expect(
-            await user.request("GET", f"/api/v1/similarity-matrices/{matrix_id}"), 200
-        )
+        matrix = expect(await user.request("GET", f"/api/v1/similarity-matrices/{matrix_id}"), 200)
         values = matrix["values"]
         if len(values) != 6 or any(len(r) != 6 or None in r for r in values):
             raise RuntimeError(f"the similarity matrix is not a full 6×6: {values}")
         run = {"job_id": job_id, "name": "bench", "seed": 0}
-        run_id = (await expect(await worker.request("POST", "/api/v1/worker/runs", run), 201))["id"]
+        run_id = (expect(await worker.request("POST", "/api/v1/worker/runs", run), 201))["id"]
         return Fixture(job_id=job_id, matrix_id=matrix_id, run_id=run_id)
     finally:
         await user.close()
@@ -408,9 +401,12 @@ class Tally:
     """What the clients of one phase saw."""
 
     latencies: list[float] = field(default_factory=list)
+    seconds: float = 0.0
+    client_cpu_seconds: float = 0.0
+    """CPU time of this process (the load generator) during the phase."""
     errors: int = 0
     units: int = 0
-    """Requests, or metric points for ingestion."""
+    """Units of successful requests: requests, or metric points for ingestion."""
     first_error: str | None = None
 
     def error(self, what: str) -> None:
@@ -437,16 +433,25 @@ async def client_loop(client: RawClient, call: Call, until: float, tally: Tally)
             tally.error(f"HTTP {response.status}: {response.body[:200]!r}")
 
 
-async def run_phase(clients: list[RawClient], call: Call, seconds: float) -> tuple[Tally, float]:
+async def run_phase(clients: list[RawClient], call: Call, seconds: float) -> Tally:
     tally = Tally()
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     await asyncio.gather(*(client_loop(c, call, start + seconds, tally) for c in clients))
-    return tally, time.perf_counter() - start
+    tally.seconds = time.perf_counter() - start
+    tally.client_cpu_seconds = time.process_time() - cpu
+    return tally
 
 
-async def measure(
-    server: Server, token: str, n_clients: int, call: Call, seconds: float
-) -> tuple[Tally, float]:
+def phase_summary(tally: Tally) -> dict[str, Any]:
+    return {
+        "seconds": round(tally.seconds, 2),
+        "errors": tally.errors,
+        "first_error": tally.first_error,
+        "client_cpu_cores": round(tally.client_cpu_seconds / tally.seconds, 3),
+    }
+
+
+async def measure(server: Server, token: str, n_clients: int, call: Call, seconds: float) -> Tally:
     """Warm up, then measure ``call`` from ``n_clients`` keep-alive connections."""
     clients = [RawClient("127.0.0.1", server.port, token) for _ in range(n_clients)]
     try:
@@ -472,15 +477,13 @@ async def bench_get(server: Server, path: str, concurrency: int, seconds: float)
         return await client.send(head), 1
 
     head = RawClient("127.0.0.1", server.port, server.user_token).head("GET", path)
-    tally, elapsed = await measure(server, server.user_token, concurrency, call, seconds)
+    tally = await measure(server, server.user_token, concurrency, call, seconds)
     return {
         "path": path,
         "requests": len(tally.latencies),
-        "seconds": round(elapsed, 2),
-        "throughput_rps": round(tally.units / elapsed, 1),
+        "throughput_rps": round(tally.units / tally.seconds, 1),
         **latency_ms(tally.latencies, 50, 90, 99),
-        "errors": tally.errors,
-        "first_error": tally.first_error,
+        **phase_summary(tally),
     }
 
 
@@ -499,17 +502,15 @@ async def bench_ingest(
         body = payload.encode()
         return await client.send(client.head("POST", path, body), body), batch_points
 
-    tally, elapsed = await measure(server, server.worker_token, clients, call, seconds)
+    tally = await measure(server, server.worker_token, clients, call, seconds)
     return {
         "path": path,
         "batches": len(tally.latencies),
         "batch_points": batch_points,
         "points": tally.units,
-        "seconds": round(elapsed, 2),
-        "points_per_s": round(tally.units / elapsed, 1),
+        "points_per_s": round(tally.units / tally.seconds, 1),
         **latency_ms(tally.latencies, 50, 99),
-        "errors": tally.errors,
-        "first_error": tally.first_error,
+        **phase_summary(tally),
     }
 
 
@@ -558,8 +559,21 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
+def interrupt_on_sigterm() -> None:
+    """Make ``kill`` clean up like Ctrl-C does (``KeyboardInterrupt`` runs the finally blocks)."""
+
+    def handler(_signum: int, frame: Any) -> None:
+        on_sigint = signal.getsignal(signal.SIGINT)
+        if not callable(on_sigint):  # SIGINT ignored (a background job): interrupt anyway
+            raise KeyboardInterrupt
+        on_sigint(signal.SIGINT, frame)  # asyncio.Runner's handler cancels the main task
+
+    signal.signal(signal.SIGTERM, handler)
+
+
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
+    interrupt_on_sigterm()
     results: dict[str, Any] = {}
     for variant in args.variants:
         log(f"{variant}: starting the server")
@@ -591,4 +605,8 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except KeyboardInterrupt:
+        log("interrupted; the server and its data are cleaned up")
+        sys.exit(130)

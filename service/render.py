@@ -30,6 +30,13 @@ def matrix_png(matrix: SimilarityMatrixOut) -> bytes:
     height = 1.5 + 0.6 * max(len(matrix.rows), 1)
     figure = Figure(figsize=(width, height), dpi=100)
     axes = figure.subplots()
+    if values.size == 0:  # nothing compared yet: an empty frame that says so
+        axes.text(0.5, 0.5, "no scores yet", ha="center", va="center", transform=axes.transAxes)
+        axes.set_axis_off()
+        axes.set_title(matrix.name)
+        buffer = io.BytesIO()
+        figure.savefig(buffer, format="png")
+        return buffer.getvalue()
     image = axes.imshow(np.ma.masked_invalid(values), cmap="viridis", aspect="auto")
     axes.set_xticks(range(len(matrix.columns)), [c.label for c in matrix.columns])
     axes.set_yticks(range(len(matrix.rows)), [r.label for r in matrix.rows])

@@ -59,12 +59,16 @@ class JobSucceed(Input):
     """
 
     result: JsonObject = Field(default_factory=dict)
+    worker: WorkerName | None = None
+    """Who reports it; if given, it must be the worker holding the job (else 409)."""
 
 
 class JobFail(Input):
     """The job failed: the exception's message, and the phase it failed in."""
 
     error: str = Field(min_length=1, max_length=20_000)
+    worker: WorkerName | None = None
+    """Who reports it; if given, it must be the worker holding the job (else 409)."""
     phase: Phase | None = None
 
 

@@ -275,6 +275,7 @@ class JobStore:
                 return JobOut.model_validate(job)
             if job.status != "running":
                 raise Conflict(f"job {job_id} is {job.status}; it cannot succeed now")
+            self._check_holder(job, body.worker)
             if job.kind == "probe":
                 self._apply_probe(session, job, body.result)
             job.status = "succeeded"
@@ -295,6 +296,7 @@ class JobStore:
                 return JobOut.model_validate(job)
             if job.status != "running":
                 raise Conflict(f"job {job_id} is {job.status}; it cannot fail now")
+            self._check_holder(job, body.worker)
             job.status = "failed"
             job.error = error
             job.phase = body.phase or job.phase
@@ -401,6 +403,13 @@ class JobStore:
             return {queue: count for queue, count in rows}
 
     # ---- helpers -----------------------------------------------------------------------
+
+    @staticmethod
+    def _check_holder(job: Job, worker: str | None) -> None:
+        if worker is not None and worker != job.worker:
+            raise Conflict(
+                f"job {job.id} is held by {job.worker}, not {worker}; stop working on it"
+            )
 
     @staticmethod
     def _get(session: Session, job_id: int, for_update: bool = False) -> Job:

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Response
 from fastapi.responses import StreamingResponse
 
 from service.api.constants import API_PREFIX
 from service.api.deps import DEFAULT_PAGE, Cursor, Limit, PrincipalDep, StoresDep
+from service.api.responses import json_body
 from service.schemas.artifacts import ArtifactOut
 from service.schemas.common import Page
 
@@ -20,15 +21,15 @@ def list_artifacts(
     limit: Limit = DEFAULT_PAGE,
     cursor: Cursor = None,
     job_id: int | None = None,
-) -> Page[ArtifactOut]:
+) -> Response:
     """Artifacts (policies, datasets, checkpoints, figures) in creation order."""
-    return stores.artifacts.page(limit, cursor, job_id)
+    return json_body(stores.artifacts.page(limit, cursor, job_id))
 
 
 @router.get("/{artifact_id}", response_model=ArtifactOut)
-def get_artifact(artifact_id: int, stores: StoresDep, _: PrincipalDep) -> ArtifactOut:
+def get_artifact(artifact_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
     """An artifact's URI, size, SHA-256 and metadata."""
-    return stores.artifacts.get(artifact_id)
+    return json_body(stores.artifacts.get(artifact_id))
 
 
 @router.get(

@@ -16,7 +16,7 @@ from service.api.deps import (
     StoresDep,
     UserDep,
 )
-from service.api.responses import created
+from service.api.responses import created, json_body
 from service.schemas.common import Page
 from service.schemas.jobs import JobCreate, JobOut
 
@@ -27,16 +27,14 @@ Kind = Literal["probe", "train", "align", "transfer", "sequence"]
 
 
 @router.post("", status_code=status.HTTP_202_ACCEPTED, response_model=JobOut)
-def submit_job(
-    body: JobCreate, stores: StoresDep, _: UserDep, key: OptionalKey, response: Response
-) -> JobOut:
+def submit_job(body: JobCreate, stores: StoresDep, _: UserDep, key: OptionalKey) -> Response:
     """Queue a single job (sequences go through ``POST /sequences``).
 
     Kinds: ``probe``, ``train`` (optionally into a knowledge base), ``align`` (one target
     against one entry) or ``transfer`` (one target against a knowledge base).
     """
     job, replayed = stores.jobs.submit(body, key)
-    return created(response, f"/api/v1/jobs/{job.id}", replayed, job)
+    return created(job, f"/api/v1/jobs/{job.id}", replayed, status.HTTP_202_ACCEPTED)
 
 
 @router.get("", response_model=Page[JobOut])
@@ -49,24 +47,26 @@ def list_jobs(
     parent_id: int | None = None,
     status: Status | None = None,
     kind: Kind | None = None,
-) -> Page[JobOut]:
+) -> Response:
     """Jobs in creation order, filtered by sequence, parent, status or kind."""
-    return stores.jobs.page(
-        limit, cursor, sequence_id=sequence_id, parent_id=parent_id, status=status, kind=kind
+    return json_body(
+        stores.jobs.page(
+            limit, cursor, sequence_id=sequence_id, parent_id=parent_id, status=status, kind=kind
+        )
     )
 
 
 @router.get("/{job_id}", response_model=JobOut)
-def get_job(job_id: int, stores: StoresDep, _: PrincipalDep) -> JobOut:
+def get_job(job_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
     """A job's status, progress, phase, error and timestamps."""
-    return stores.jobs.get(job_id)
+    return json_body(stores.jobs.get(job_id))
 
 
 @router.post("/{job_id}/cancel", status_code=status.HTTP_202_ACCEPTED, response_model=JobOut)
-def cancel_job(job_id: int, stores: StoresDep, _: UserDep) -> JobOut:
+def cancel_job(job_id: int, stores: StoresDep, _: UserDep) -> Response:
     """Cancel a job and its children.
 
     They are ``cancelled`` at once; a running worker stops at its next heartbeat. 409 for a
     job that already succeeded or failed.
     """
-    return stores.jobs.cancel(job_id)
+    return json_body(stores.jobs.cancel(job_id), status.HTTP_202_ACCEPTED)

@@ -14,7 +14,7 @@ from service.api.deps import (
     StoresDep,
     UserDep,
 )
-from service.api.responses import created
+from service.api.responses import created, json_body
 from service.schemas.common import Page
 from service.schemas.knowledge import EntryOut, KnowledgeBaseCreate, KnowledgeBaseOut
 
@@ -23,27 +23,25 @@ router = APIRouter(prefix=f"{API_PREFIX}/knowledge-bases", tags=["knowledge base
 
 @router.post("", status_code=status.HTTP_201_CREATED, response_model=KnowledgeBaseOut)
 def create_knowledge_base(
-    body: KnowledgeBaseCreate, stores: StoresDep, _: UserDep, key: OptionalKey, response: Response
-) -> KnowledgeBaseOut:
+    body: KnowledgeBaseCreate, stores: StoresDep, _: UserDep, key: OptionalKey
+) -> Response:
     """A new, empty knowledge base (fill it with ``train`` jobs or a sequence)."""
     kb, replayed = stores.knowledge.create(body, key)
-    return created(response, f"/api/v1/knowledge-bases/{kb.id}", replayed, kb)
+    return created(kb, f"/api/v1/knowledge-bases/{kb.id}", replayed)
 
 
 @router.get("", response_model=Page[KnowledgeBaseOut])
 def list_knowledge_bases(
     stores: StoresDep, _: PrincipalDep, limit: Limit = DEFAULT_PAGE, cursor: Cursor = None
-) -> Page[KnowledgeBaseOut]:
+) -> Response:
     """Knowledge bases in creation order."""
-    return stores.knowledge.page(limit, cursor)
+    return json_body(stores.knowledge.page(limit, cursor))
 
 
 @router.get("/{knowledge_base_id}", response_model=KnowledgeBaseOut)
-def get_knowledge_base(
-    knowledge_base_id: int, stores: StoresDep, _: PrincipalDep
-) -> KnowledgeBaseOut:
+def get_knowledge_base(knowledge_base_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
     """One knowledge base."""
-    return stores.knowledge.get(knowledge_base_id)
+    return json_body(stores.knowledge.get(knowledge_base_id))
 
 
 @router.delete("/{knowledge_base_id}", status_code=status.HTTP_204_NO_CONTENT)
@@ -60,17 +58,17 @@ def list_entries(
     _: PrincipalDep,
     limit: Limit = DEFAULT_PAGE,
     cursor: Cursor = None,
-) -> Page[EntryOut]:
+) -> Response:
     """Entries in the order they were consolidated."""
-    return stores.knowledge.entries(knowledge_base_id, limit, cursor)
+    return json_body(stores.knowledge.entries(knowledge_base_id, limit, cursor))
 
 
 @router.get("/{knowledge_base_id}/entries/{entry_id}", response_model=EntryOut)
 def get_entry(
     knowledge_base_id: int, entry_id: int, stores: StoresDep, _: PrincipalDep
-) -> EntryOut:
+) -> Response:
     """One entry."""
-    return stores.knowledge.entry(knowledge_base_id, entry_id)
+    return json_body(stores.knowledge.entry(knowledge_base_id, entry_id))
 
 
 @router.delete("/{knowledge_base_id}/entries/{entry_id}", status_code=status.HTTP_204_NO_CONTENT)

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Query, Response
 
 from service.api.constants import API_PREFIX
 from service.api.deps import DEFAULT_PAGE, Cursor, Limit, PrincipalDep, StoresDep
+from service.api.responses import json_body
 from service.schemas.common import Page
 from service.schemas.runs import MetricSeriesOut, RunOut
 
@@ -22,15 +23,15 @@ def list_runs(
     cursor: Cursor = None,
     job_id: int | None = None,
     sequence_id: int | None = None,
-) -> Page[RunOut]:
+) -> Response:
     """Runs (one seed of one training each), by job or by sequence."""
-    return stores.runs.page(limit, cursor, job_id, sequence_id)
+    return json_body(stores.runs.page(limit, cursor, job_id, sequence_id))
 
 
 @router.get("/{run_id}", response_model=RunOut)
-def get_run(run_id: int, stores: StoresDep, _: PrincipalDep) -> RunOut:
+def get_run(run_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
     """A run: its seed, config, versions and git revision, and its metric keys."""
-    return stores.runs.get(run_id)
+    return json_body(stores.runs.get(run_id))
 
 
 @router.get("/{run_id}/metrics", response_model=MetricSeriesOut)
@@ -43,6 +44,6 @@ def get_metrics(
         int | None,
         Query(ge=2, le=100_000, description="Downsample (LTTB; first and last kept)."),
     ] = None,
-) -> MetricSeriesOut:
+) -> Response:
     """One metric's points in step order; ``max_points`` downsamples deterministically."""
-    return stores.runs.metrics(run_id, key, max_points)
+    return json_body(stores.runs.metrics(run_id, key, max_points))

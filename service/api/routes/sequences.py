@@ -16,7 +16,7 @@ from service.api.deps import (
     StoresDep,
     UserDep,
 )
-from service.api.responses import created
+from service.api.responses import created, json_body
 from service.schemas.common import Page
 from service.schemas.sequences import SequenceCreate, SequenceCreated, SequenceOut, SequenceSummary
 
@@ -27,15 +27,15 @@ Status = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 
 @router.post("", status_code=status.HTTP_202_ACCEPTED, response_model=SequenceCreated)
 def create_sequence(
-    body: SequenceCreate, stores: StoresDep, _: UserDep, key: OptionalKey, response: Response
-) -> SequenceCreated:
+    body: SequenceCreate, stores: StoresDep, _: UserDep, key: OptionalKey
+) -> Response:
     """Submit a lifelong sequence; follow it at ``Location``.
 
     Its tasks are learned in order, each transferring from the most similar entry of the
     (growing) knowledge base.
     """
     sequence, replayed = stores.sequences.create(body, key)
-    return created(response, f"/api/v1/sequences/{sequence.id}", replayed, sequence)
+    return created(sequence, f"/api/v1/sequences/{sequence.id}", replayed, status.HTTP_202_ACCEPTED)
 
 
 @router.get("", response_model=Page[SequenceSummary])
@@ -45,26 +45,26 @@ def list_sequences(
     limit: Limit = DEFAULT_PAGE,
     cursor: Cursor = None,
     status: Status | None = None,
-) -> Page[SequenceSummary]:
+) -> Response:
     """Sequences in submission order."""
-    return stores.sequences.page(limit, cursor, status)
+    return json_body(stores.sequences.page(limit, cursor, status))
 
 
 @router.get("/{sequence_id}", response_model=SequenceOut)
-def get_sequence(sequence_id: int, stores: StoresDep, _: PrincipalDep) -> SequenceOut:
+def get_sequence(sequence_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
     """A sequence: status, and per step the chosen entry, similarity row and results."""
-    return stores.sequences.get(sequence_id)
+    return json_body(stores.sequences.get(sequence_id))
 
 
 @router.post(
     "/{sequence_id}/cancel", status_code=status.HTTP_202_ACCEPTED, response_model=SequenceOut
 )
-def cancel_sequence(sequence_id: int, stores: StoresDep, _: UserDep) -> SequenceOut:
+def cancel_sequence(sequence_id: int, stores: StoresDep, _: UserDep) -> Response:
     """Stop the running step's jobs.
 
     Unfinished steps become ``cancelled``; finished ones and their entries stay.
     """
-    return stores.sequences.cancel(sequence_id)
+    return json_body(stores.sequences.cancel(sequence_id), status.HTTP_202_ACCEPTED)
 
 
 @router.delete("/{sequence_id}", status_code=status.HTTP_204_NO_CONTENT)

@@ -10,6 +10,7 @@ from fastapi.responses import Response
 from service.api.constants import API_PREFIX
 from service.api.deps import DEFAULT_PAGE, Cursor, Limit, PrincipalDep, StoresDep
 from service.api.negotiation import choose_media_type
+from service.api.responses import json_body
 from service.render import matrix_csv, matrix_png
 from service.schemas.common import Page
 from service.schemas.similarity import SimilarityMatrixOut, SimilarityMatrixSummary
@@ -27,9 +28,9 @@ def list_matrices(
     limit: Limit = DEFAULT_PAGE,
     cursor: Cursor = None,
     sequence_id: int | None = None,
-) -> Page[SimilarityMatrixSummary]:
+) -> Response:
     """Similarity matrices in creation order."""
-    return stores.similarity.page(limit, cursor, sequence_id)
+    return json_body(stores.similarity.page(limit, cursor, sequence_id))
 
 
 @router.get(

@@ -14,7 +14,7 @@ from service.api.deps import (
     StoresDep,
     UserDep,
 )
-from service.api.responses import created
+from service.api.responses import created, json_body
 from service.schemas.common import Page
 from service.schemas.tasks import TaskCreate, TaskOut
 
@@ -22,30 +22,28 @@ router = APIRouter(prefix=f"{API_PREFIX}/tasks", tags=["tasks"])
 
 
 @router.post("", status_code=status.HTTP_201_CREATED, response_model=TaskOut)
-def create_task(
-    body: TaskCreate, stores: StoresDep, _: UserDep, key: OptionalKey, response: Response
-) -> TaskOut:
+def create_task(body: TaskCreate, stores: StoresDep, _: UserDep, key: OptionalKey) -> Response:
     """Register a task; a worker then probes its spaces (``status`` goes ``probing → ready``).
 
     Any registered Gymnasium id is accepted (``module:EnvId`` imports a third-party module on
     the worker); an unknown id or a kwarg of the wrong type is a 422 naming the field.
     """
     task, replayed = stores.tasks.create(body, key)
-    return created(response, f"/api/v1/tasks/{task.id}", replayed, task)
+    return created(task, f"/api/v1/tasks/{task.id}", replayed)
 
 
 @router.get("", response_model=Page[TaskOut])
 def list_tasks(
     stores: StoresDep, _: PrincipalDep, limit: Limit = DEFAULT_PAGE, cursor: Cursor = None
-) -> Page[TaskOut]:
+) -> Response:
     """Tasks in the order they were registered."""
-    return stores.tasks.page(limit, cursor)
+    return json_body(stores.tasks.page(limit, cursor))
 
 
 @router.get("/{task_id}", response_model=TaskOut)
-def get_task(task_id: int, stores: StoresDep, _: PrincipalDep) -> TaskOut:
+def get_task(task_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
     """One task, with its probed spaces once ready."""
-    return stores.tasks.get(task_id)
+    return json_body(stores.tasks.get(task_id))
 
 
 @router.delete("/{task_id}", status_code=status.HTTP_204_NO_CONTENT)

@@ -10,7 +10,7 @@ from starlette.concurrency import run_in_threadpool
 
 from service.api.constants import API_PREFIX
 from service.api.deps import RequiredKey, StoresDep, WorkerDep
-from service.api.responses import created
+from service.api.responses import created, json_body
 from service.schemas.artifacts import ArtifactOut
 from service.schemas.knowledge import EntryOut
 from service.schemas.runs import RunOut
@@ -33,35 +33,33 @@ SPOOL_BYTES = 8 * 1024 * 1024
 
 
 @router.post("/runs", status_code=status.HTTP_201_CREATED, response_model=RunOut)
-def create_run(body: RunCreate, stores: StoresDep, _: WorkerDep, response: Response) -> RunOut:
+def create_run(body: RunCreate, stores: StoresDep, _: WorkerDep) -> Response:
     """Get or create the run ``(job_id, name, seed)`` (200 if it existed)."""
     run, existed = stores.runs.create(body)
-    if existed:
-        response.status_code = status.HTTP_200_OK
-    response.headers["Location"] = f"/api/v1/runs/{run.id}"
-    return run
+    code = status.HTTP_200_OK if existed else status.HTTP_201_CREATED
+    return json_body(run, code, {"Location": f"/api/v1/runs/{run.id}"})
 
 
 @router.post("/runs/{run_id}/metrics", response_model=MetricBatchAck)
-def post_metrics(run_id: int, body: MetricBatch, stores: StoresDep, _: WorkerDep) -> MetricBatchAck:
+def post_metrics(run_id: int, body: MetricBatch, stores: StoresDep, _: WorkerDep) -> Response:
     """A batch of points (up to ``SIMKNOT_MAX_METRIC_POINTS``, 100,000 by default).
 
     NaN and infinities are 422s; a step posted again replaces its value, so a redelivered job
     stores each point once.
     """
-    return stores.runs.add_metrics(run_id, body)
+    return json_body(stores.runs.add_metrics(run_id, body))
 
 
 @router.post("/artifacts", status_code=status.HTTP_201_CREATED, response_model=ArtifactOut)
 def register_artifact(
-    body: ArtifactCreate, stores: StoresDep, _: WorkerDep, key: RequiredKey, response: Response
-) -> ArtifactOut:
+    body: ArtifactCreate, stores: StoresDep, _: WorkerDep, key: RequiredKey
+) -> Response:
     """Register an artifact (needs ``Idempotency-Key``).
 
     Upload its bytes next, unless ``uri`` already points into the store.
     """
     artifact, replayed = stores.artifacts.register(body, key)
-    return created(response, f"/api/v1/artifacts/{artifact.id}", replayed, artifact)
+    return created(artifact, f"/api/v1/artifacts/{artifact.id}", replayed)
 
 
 @router.put(
@@ -71,13 +69,13 @@ def register_artifact(
 )
 async def upload_artifact(
     artifact_id: int, request: Request, stores: StoresDep, _: WorkerDep
-) -> ArtifactOut:
+) -> Response:
     """The artifact's bytes as the raw body (up to ``SIMKNOT_MAX_ARTIFACT_BYTES``)."""
     with tempfile.SpooledTemporaryFile(max_size=SPOOL_BYTES) as spool:
         async for chunk in request.stream():
             spool.write(chunk)
         spool.seek(0)
-        return await run_in_threadpool(stores.artifacts.upload, artifact_id, spool)
+        return json_body(await run_in_threadpool(stores.artifacts.upload, artifact_id, spool))
 
 
 @router.post(
@@ -91,12 +89,11 @@ def add_entry(
     stores: StoresDep,
     _: WorkerDep,
     key: RequiredKey,
-    response: Response,
-) -> EntryOut:
+) -> Response:
     """Consolidate a learned task (needs ``Idempotency-Key``, so a replay adds nothing)."""
     entry, replayed = stores.knowledge.add_entry(knowledge_base_id, body, key)
     location = f"/api/v1/knowledge-bases/{knowledge_base_id}/entries/{entry.id}"
-    return created(response, location, replayed, entry)
+    return created(entry, location, replayed)
 
 
 @router.post(
@@ -109,11 +106,10 @@ def create_matrix(
     stores: StoresDep,
     _: WorkerDep,
     key: RequiredKey,
-    response: Response,
-) -> SimilarityMatrixOut:
+) -> Response:
     """A similarity matrix outside a sequence (needs ``Idempotency-Key``)."""
     matrix, replayed = stores.similarity.create(body, key)
-    return created(response, f"/api/v1/similarity-matrices/{matrix.id}", replayed, matrix)
+    return created(matrix, f"/api/v1/similarity-matrices/{matrix.id}", replayed)
 
 
 @router.put("/similarity-matrices/{matrix_id}/rows/{index}", response_model=SimilarityMatrixOut)
@@ -123,9 +119,9 @@ def put_matrix_row(
     body: SimilarityRowPut,
     stores: StoresDep,
     _: WorkerDep,
-) -> SimilarityMatrixOut:
+) -> Response:
     """Create or replace one row (its index is its natural key)."""
-    return stores.similarity.put_row(matrix_id, index, body)
+    return json_body(stores.similarity.put_row(matrix_id, index, body))
 
 
 @router.patch("/sequences/{sequence_id}/steps/{position}", response_model=StepOut)
@@ -135,6 +131,6 @@ def update_step(
     body: StepUpdate,
     stores: StoresDep,
     _: WorkerDep,
-) -> StepOut:
+) -> Response:
     """What a worker knows about a step; ``similarity`` also fills the matrix row."""
-    return stores.sequences.update_step(sequence_id, position, body)
+    return json_body(stores.sequences.update_step(sequence_id, position, body))

@@ -328,7 +328,9 @@ def test_a_job_cancelled_while_queued_cannot_be_started(
 # ---- probe jobs -----------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize(("action_kind", "task_kind"), [("box", "continuous"), ("discrete", "discrete")])
+@pytest.mark.parametrize(
+    ("action_kind", "task_kind"), [("box", "continuous"), ("discrete", "discrete")]
+)
 def test_probe_result_fills_the_task_spaces(
     api: Any, fake_worker: Any, ip_task: dict[str, Any], action_kind: str, task_kind: str
 ) -> None:
@@ -535,9 +537,7 @@ def test_a_redelivered_job_belongs_to_the_new_worker(
 # ---- dispatch by task name ------------------------------------------------------------------
 
 
-def test_a_new_task_sends_a_probe_message_by_task_name(
-    api: Any, ip_task: dict[str, Any]
-) -> None:
+def test_a_new_task_sends_a_probe_message_by_task_name(api: Any, ip_task: dict[str, Any]) -> None:
     job_id = ip_task["probe_job_id"]
     headers, body = _first_message(api, "probe")
     assert headers["task"] == "simknot.probe"
@@ -595,7 +595,26 @@ def test_an_unreachable_broker_loses_no_job(
     assert job["dispatched_at"] is None
 
     # the reaper tries again; the broker is still down, so the job still waits
-    outcome = client.app.state.stores.jobs.reap(now=_later(60))  # type: ignore[attr-defined]
+    outcome = client.app.state.stores.jobs.reap(now=_later(60))
     assert outcome["resent"] == 1
     job = client.get(f"{JOBS}/{job_id}", headers=headers).json()
     assert (job["status"], job["dispatched_at"]) == ("queued", None)
+
+
+def test_a_worker_that_lost_its_job_cannot_finish_it(api, fake_worker, ip_task) -> None:
+    job_id = ip_task["probe_job_id"]
+    fake_worker.start(job_id)
+    later = datetime.now(UTC) + timedelta(seconds=api.settings.heartbeat_timeout_seconds + 5)
+    api.app.state.stores.jobs.reap(now=later)
+    new_worker = type(fake_worker)(api, "fake-worker-2")
+    new_worker.start(job_id)
+    for verb, body in (("succeed", {"result": {}}), ("fail", {"error": "x"})):
+        stale = api.as_worker(
+            "POST", f"/api/v1/worker/jobs/{job_id}/{verb}", json={**body, "worker": "fake-worker-1"}
+        )
+        assert stale.status_code == 409, stale.text
+    assert api.as_user("GET", f"/api/v1/jobs/{job_id}").json()["status"] == "running"
+    done = api.as_worker(
+        "POST", f"/api/v1/worker/jobs/{job_id}/fail", json={"error": "x", "worker": "fake-worker-2"}
+    )
+    assert done.status_code == 200

@@ -1,0 +1,295 @@
+"""Similarity matrices: worker-written rows, and JSON / CSV / PNG reads by ``Accept``."""
+
+from __future__ import annotations
+
+import csv
+import io
+from typing import Any
+
+import pytest
+
+MATRICES = "/api/v1/similarity-matrices"
+WORKER_MATRICES = "/api/v1/worker/similarity-matrices"
+
+
+# ---- helpers --------------------------------------------------------------------------------
+
+
+@pytest.fixture
+def kb(api: Any) -> int:
+    """An empty knowledge base; its id."""
+    response = api.as_user("POST", "/api/v1/knowledge-bases", json={"name": "kb"})
+    assert response.status_code == 201, response.text
+    kb_id: int = response.json()["id"]
+    return kb_id
+
+
+def _entries(fake_worker: Any, kb: int, task_id: int, n: int) -> list[int]:
+    ids = []
+    for i in range(n):
+        response = fake_worker.entry(kb, task_id, f"entry-{i}")
+        assert response.status_code == 201, response.text
+        ids.append(response.json()["id"])
+    return ids
+
+
+@pytest.fixture
+def entries(fake_worker: Any, kb: int, ip_task: dict[str, Any]) -> list[int]:
+    """Two entries of the knowledge base."""
+    return _entries(fake_worker, kb, ip_task["id"], 2)
+
+
+def _create(api: Any, name: str = "experiment", key: str | None = "matrix-1") -> Any:
+    headers = {"Idempotency-Key": key} if key else {}
+    return api.as_worker("POST", WORKER_MATRICES, json={"name": name}, headers=headers)
+
+
+@pytest.fixture
+def matrix_id(api: Any) -> int:
+    """An empty matrix outside any sequence."""
+    response = _create(api)
+    assert response.status_code == 201, response.text
+    mid: int = response.json()["id"]
+    return mid
+
+
+def _put(api: Any, matrix_id: int, index: int, values: dict[Any, float], **extra: Any) -> Any:
+    body = {"label": f"target {index}", "values": {str(k): v for k, v in values.items()}, **extra}
+    return api.as_worker("PUT", f"{WORKER_MATRICES}/{matrix_id}/rows/{index}", json=body)
+
+
+def _get(api: Any, matrix_id: int, **kwargs: Any) -> Any:
+    response = api.as_user("GET", f"{MATRICES}/{matrix_id}", **kwargs)
+    assert response.status_code == 200, response.text
+    return response
+
+
+@pytest.fixture
+def filled(api: Any, matrix_id: int, entries: list[int], ip_task: dict[str, Any]) -> int:
+    """Row 0 compared with both entries, row 1 with the second only."""
+    e1, e2 = entries
+    assert _put(api, matrix_id, 0, {e1: 0.5, e2: 0.25}, task_id=ip_task["id"]).status_code == 200
+    assert _put(api, matrix_id, 1, {e2: 0.75}).status_code == 200
+    return matrix_id
+
+
+# ---- create ---------------------------------------------------------------------------------
+
+
+def test_creating_a_matrix_needs_an_idempotency_key(api: Any, problem: Any) -> None:
+    problem(_create(api, key=None), 422, "Idempotency-Key")
+    assert api.as_user("GET", MATRICES).json()["items"] == []
+
+
+def test_a_replayed_create_returns_the_same_matrix(api: Any, problem: Any) -> None:
+    first = _create(api, key="same")
+    assert first.status_code == 201, first.text
+    body = first.json()
+    assert first.headers["location"] == f"{MATRICES}/{body['id']}"
+    assert (body["rows"], body["columns"], body["values"]) == ([], [], [])
+    again = _create(api, key="same")
+    assert again.json()["id"] == body["id"]
+    assert again.headers.get("idempotent-replayed") == "true"
+    problem(_create(api, name="other", key="same"), 422, "Idempotency-Key")
+    assert len(api.as_user("GET", MATRICES).json()["items"]) == 1
+
+
+def test_a_matrix_of_an_unknown_job_is_rejected(api: Any, problem: Any) -> None:
+    response = api.as_worker(
+        "POST",
+        WORKER_MATRICES,
+        json={"name": "m", "job_id": 987654},
+        headers={"Idempotency-Key": "m"},
+    )
+    problem(response, 422, "job_id")
+
+
+def test_an_unknown_matrix_is_404(api: Any, problem: Any) -> None:
+    problem(api.as_user("GET", f"{MATRICES}/987654"), 404)
+    problem(_put(api, 987654, 0, {}), 404)
+
+
+# ---- reads ----------------------------------------------------------------------------------
+
+
+def test_json_has_rows_columns_and_values_with_none_where_not_compared(
+    api: Any, filled: int, entries: list[int], ip_task: dict[str, Any]
+) -> None:
+    response = _get(api, filled)
+    assert response.headers["content-type"].startswith("application/json")
+    body = response.json()
+    assert body["id"] == filled
+    assert body["rows"] == [
+        {"label": "target 0", "task_id": ip_task["id"]},
+        {"label": "target 1", "task_id": None},
+    ]
+    assert [c["entry_id"] for c in body["columns"]] == entries
+    assert all(c["label"] for c in body["columns"])
+    assert body["values"] == [[0.5, 0.25], [None, 0.75]]
+
+
+def test_accept_text_csv_gives_a_csv(api: Any, filled: int) -> None:
+    response = _get(api, filled, headers={"Accept": "text/csv"})
+    assert response.headers["content-type"].startswith("text/csv")
+    columns = _get(api, filled).json()["columns"]
+    rows = list(csv.reader(io.StringIO(response.text)))
+    assert rows[0] == ["target", *(c["label"] for c in columns)]
+    assert rows[1][0] == "target 0"
+    assert [float(v) for v in rows[1][1:]] == [0.5, 0.25]
+    assert rows[2] == ["target 1", "", "0.75"]
+    assert len(rows) == 3
+
+
+def test_accept_image_png_gives_a_png(api: Any, filled: int) -> None:
+    response = _get(api, filled, headers={"Accept": "image/png"})
+    assert response.headers["content-type"] == "image/png"
+    assert response.content.startswith(b"\x89PNG\r\n\x1a\n")
+    assert len(response.content) > 1000
+
+
+def test_an_empty_matrix_still_renders(api: Any, matrix_id: int) -> None:
+    assert _get(api, matrix_id, params={"format": "png"}).content.startswith(b"\x89PNG")
+    assert _get(api, matrix_id, params={"format": "csv"}).text.strip() == "target"
+
+
+def test_format_overrides_accept(api: Any, filled: int) -> None:
+    as_csv = _get(api, filled, params={"format": "csv"}, headers={"Accept": "image/png"})
+    assert as_csv.headers["content-type"].startswith("text/csv")
+    assert as_csv.text.startswith("target,")
+    as_json = _get(api, filled, params={"format": "json"}, headers={"Accept": "text/csv"})
+    assert as_json.json()["values"] == [[0.5, 0.25], [None, 0.75]]
+    as_png = _get(api, filled, params={"format": "png"}, headers={"Accept": "text/html"})
+    assert as_png.content.startswith(b"\x89PNG")
+
+
+def test_accept_quality_values_are_honoured(api: Any, filled: int) -> None:
+    response = _get(api, filled, headers={"Accept": "text/html, image/png;q=0.4, text/csv;q=0.8"})
+    assert response.headers["content-type"].startswith("text/csv")
+
+
+def test_an_unacceptable_accept_is_406(api: Any, filled: int, problem: Any) -> None:
+    response = api.as_user("GET", f"{MATRICES}/{filled}", headers={"Accept": "text/html"})
+    problem(response, 406)
+
+
+def test_an_unknown_format_is_rejected(api: Any, filled: int, problem: Any) -> None:
+    response = api.as_user("GET", f"{MATRICES}/{filled}", params={"format": "xlsx"})
+    problem(response, 422, "format")
+
+
+# ---- rows -----------------------------------------------------------------------------------
+
+
+def test_reputting_a_row_replaces_its_values(api: Any, filled: int, entries: list[int]) -> None:
+    e1 = entries[0]
+    response = _put(api, filled, 0, {e1: 0.9})
+    assert response.status_code == 200, response.text
+    assert response.json()["values"] == [[0.9, None], [None, 0.75]]
+    assert _get(api, filled).json()["values"] == [[0.9, None], [None, 0.75]]
+    # a column nobody scores any more disappears
+    _put(api, filled, 1, {e1: 0.1})
+    body = _get(api, filled).json()
+    assert [c["entry_id"] for c in body["columns"]] == [e1]
+    assert body["values"] == [[0.9], [0.1]]
+
+
+def test_a_row_naming_a_non_entry_is_rejected(
+    api: Any, filled: int, entries: list[int], problem: Any
+) -> None:
+    before = _get(api, filled).json()
+    for key in ("987654", "abc", "-1"):
+        response = api.as_worker(
+            "PUT",
+            f"{WORKER_MATRICES}/{filled}/rows/0",
+            json={"label": "target 0", "values": {str(entries[0]): 0.1, key: 0.3}},
+        )
+        problem(response, 422, f"values.{key}")
+    assert _get(api, filled).json() == before
+
+
+def test_a_row_with_a_non_finite_score_is_rejected(
+    api: Any, filled: int, entries: list[int], problem: Any
+) -> None:
+    raw = f'{{"label": "t", "values": {{"{entries[0]}": NaN}}}}'
+    response = api.as_worker(
+        "PUT",
+        f"{WORKER_MATRICES}/{filled}/rows/0",
+        content=raw,
+        headers={"Content-Type": "application/json"},
+    )
+    problem(response, 422)
+    assert _get(api, filled).json()["values"][0] == [0.5, 0.25]
+
+
+def test_a_row_of_an_unknown_task_is_rejected(
+    api: Any, matrix_id: int, entries: list[int], problem: Any
+) -> None:
+    problem(_put(api, matrix_id, 0, {entries[0]: 0.5}, task_id=987654), 422, "task_id")
+    assert _get(api, matrix_id).json()["rows"] == []
+
+
+def test_a_six_by_six_matrix_assembles_correctly(
+    api: Any, fake_worker: Any, kb: int, ip_task: dict[str, Any], matrix_id: int
+) -> None:
+    ids = _entries(fake_worker, kb, ip_task["id"], 6)
+    expected = [[round(0.1 * i + 0.01 * j, 4) for j in range(6)] for i in range(6)]
+    for i in reversed(range(6)):  # the index, not the order of the puts, orders the rows
+        row = {ids[j]: expected[i][j] for j in range(6)}
+        assert _put(api, matrix_id, i, row).status_code == 200
+    body = _get(api, matrix_id).json()
+    assert [r["label"] for r in body["rows"]] == [f"target {i}" for i in range(6)]
+    assert [c["entry_id"] for c in body["columns"]] == ids
+    assert body["values"] == expected
+    lines = list(csv.reader(io.StringIO(_get(api, matrix_id, params={"format": "csv"}).text)))
+    assert len(lines) == 7
+    assert [[float(v) for v in line[1:]] for line in lines[1:]] == expected
+
+
+# ---- sequence matrices ----------------------------------------------------------------------
+
+
+@pytest.fixture
+def sequence(api: Any, ip_task: dict[str, Any]) -> dict[str, Any]:
+    """A queued two-step sequence."""
+    response = api.as_user(
+        "POST", "/api/v1/sequences", json={"name": "two", "tasks": [ip_task["id"]] * 2}
+    )
+    assert response.status_code == 202, response.text
+    body: dict[str, Any] = response.json()
+    return body
+
+
+def test_rows_of_a_sequence_matrix_cannot_be_put_directly(
+    api: Any, fake_worker: Any, sequence: dict[str, Any], ip_task: dict[str, Any], problem: Any
+) -> None:
+    fake_worker.start(sequence["job_id"])
+    entry = fake_worker.entry(sequence["knowledge_base_id"], ip_task["id"], "e").json()
+    problem(_put(api, sequence["similarity_matrix_id"], 1, {entry["id"]: 0.5}), 409)
+    body = _get(api, sequence["similarity_matrix_id"]).json()
+    assert body["values"] == [[], []]
+
+
+def test_step_similarity_writes_the_sequence_matrix_row(
+    api: Any, fake_worker: Any, sequence: dict[str, Any], ip_task: dict[str, Any], problem: Any
+) -> None:
+    fake_worker.start(sequence["job_id"])
+    kb = sequence["knowledge_base_id"]
+    e1 = fake_worker.entry(kb, ip_task["id"], "s-0").json()["id"]
+    e2 = fake_worker.entry(kb, ip_task["id"], "s-1").json()["id"]
+    response = fake_worker.step(sequence["id"], 1, similarity={str(e1): 0.42, str(e2): 0.07})
+    assert response.status_code == 200, response.text
+    assert response.json()["similarity"] == {str(e1): 0.42, str(e2): 0.07}
+
+    matrix = _get(api, sequence["similarity_matrix_id"]).json()
+    assert matrix["sequence_id"] == sequence["id"]
+    assert [r["task_id"] for r in matrix["rows"]] == [ip_task["id"]] * 2
+    assert [c["entry_id"] for c in matrix["columns"]] == [e1, e2]
+    assert matrix["values"] == [[None, None], [0.42, 0.07]]
+
+    fake_worker.step(sequence["id"], 1, similarity={str(e1): 0.5})
+    assert _get(api, sequence["similarity_matrix_id"]).json()["values"] == [[None], [0.5]]
+    problem(fake_worker.step(sequence["id"], 0, similarity={"987654": 0.5}), 422)
+    assert _get(api, sequence["similarity_matrix_id"]).json()["values"] == [[None], [0.5]]
+
+    listed = api.as_user("GET", MATRICES, params={"sequence_id": sequence["id"]}).json()
+    assert [m["id"] for m in listed["items"]] == [sequence["similarity_matrix_id"]]
