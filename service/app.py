@@ -13,6 +13,7 @@ import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
+import anyio
 from fastapi import FastAPI
 from fastapi.routing import APIRoute
 from starlette.concurrency import run_in_threadpool
@@ -116,6 +117,9 @@ def create_app(
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        # Fewer handler threads than anyio's 40: with the GIL, dozens of runnable threads
+        # convoy on it and every request waits; a few keep the core busy with less waiting.
+        anyio.to_thread.current_default_thread_limiter().total_tokens = settings.handler_threads
         if settings.migrate_on_start:
             await run_in_threadpool(upgrade, settings.resolved_database_url())
         if settings.auth_enabled and settings.bootstrap_tokens:

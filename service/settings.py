@@ -26,7 +26,9 @@ class Settings(BaseSettings):
     """SQLAlchemy URL; ``None`` means ``sqlite:///<data_dir>/simknot.sqlite``."""
     broker_url: str | None = None
     """Celery broker URL; ``None`` means ``sqla+sqlite:///<data_dir>/broker.sqlite``."""
-    database_pool_size: int = Field(default=40, ge=1)
+    handler_threads: int = Field(default=8, ge=1)
+    """Threads that run request handlers (each holds one database connection at a time)."""
+    database_pool_size: int = Field(default=10, ge=1)
     """Database connections each API process keeps open (PostgreSQL: mind max_connections)."""
     artifact_url: str | None = None
     """Artifact store: a folder path or ``file://`` URL, or ``s3://bucket/prefix``; ``None``

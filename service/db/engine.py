@@ -53,16 +53,24 @@ def _configure_sqlite_connection(dbapi_connection: Any, _record: Any) -> None:
 
 
 def _begin_sqlite_transaction(connection: Connection) -> None:
-    mode = connection.get_execution_options().get("sqlite_begin", "DEFERRED")
-    connection.exec_driver_sql(f"BEGIN {mode}")
+    options = connection.get_execution_options()
+    if options.get("isolation_level") == "AUTOCOMMIT":
+        return  # reads: each statement is its own snapshot
+    connection.exec_driver_sql(f"BEGIN {options.get('sqlite_begin', 'DEFERRED')}")
 
 
 class SessionFactories:
-    """Read and write session makers over one engine (write = ``BEGIN IMMEDIATE`` on SQLite)."""
+    """Read and write session makers over one engine.
+
+    Writes are transactions (``BEGIN IMMEDIATE`` on SQLite). Reads run in autocommit: no
+    ``BEGIN``/``COMMIT`` round trips, each statement reading a committed snapshot, which is
+    what every read of the service needs (a page, a job, a matrix assembled in one query).
+    """
 
     def __init__(self, engine: Engine) -> None:
         self.engine = engine
-        self.read: sessionmaker[Session] = sessionmaker(engine, expire_on_commit=False)
+        self.read_engine = engine.execution_options(isolation_level="AUTOCOMMIT")
+        self.read: sessionmaker[Session] = sessionmaker(self.read_engine, expire_on_commit=False)
         self.write: sessionmaker[Session] = sessionmaker(
             engine.execution_options(sqlite_begin="IMMEDIATE"), expire_on_commit=False
         )

@@ -8,6 +8,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
+from sqlalchemy import Connection
 from sqlalchemy.orm import Session
 
 from service.db.engine import SessionFactories
@@ -35,6 +36,12 @@ class StoreContext:
         """A read-only transaction."""
         with self.sessions.read() as session, session.begin():
             yield session
+
+    @contextmanager
+    def connection(self) -> Iterator[Connection]:
+        """A bare autocommit connection, for the hottest reads (no ORM session at all)."""
+        with self.sessions.read_engine.connect() as connection:
+            yield connection
 
     @contextmanager
     def writing(self) -> Iterator[Session]:

@@ -11,12 +11,13 @@ from __future__ import annotations
 import logging
 from collections.abc import Iterable, Sequence
 from datetime import datetime, timedelta
+from functools import cache
 from typing import Any
 
-from sqlalchemy import func, select, update
+from sqlalchemy import BindParameter, Executable, bindparam, func, select, update
 from sqlalchemy.orm import Session
 
-from service.db.base import utcnow
+from service.db.base import Base, utcnow
 from service.db.models import Job, KnowledgeBase, KnowledgeBaseEntry, SequenceStep, Task
 from service.db.models import Sequence as SequenceRow
 from service.errors import Conflict, InvalidInput, NotFound
@@ -132,6 +133,12 @@ def cancel_jobs(session: Session, root: Job, now: datetime) -> list[int]:
     return cancelled
 
 
+@cache
+def _job_by_id() -> Executable:
+    job_id: BindParameter[int] = bindparam("job_id")
+    return select(Base.metadata.tables[Job.__tablename__]).where(Job.id == job_id)
+
+
 def _heartbeat_is_fresh(job: Job, now: datetime, timeout: float) -> bool:
     last = job.heartbeat_at or job.started_at
     return last is not None and now - last < timedelta(seconds=timeout)
@@ -146,9 +153,12 @@ class JobStore:
     # ---- users -------------------------------------------------------------------------
 
     def get(self, job_id: int) -> JobOut:
-        """One job."""
-        with self.ctx.reading() as session:
-            return JobOut.model_validate(self._get(session, job_id))
+        """One job (the most polled read: one cached Core statement, no ORM identity map)."""
+        with self.ctx.connection() as connection:
+            row = connection.execute(_job_by_id(), {"job_id": job_id}).first()
+            if row is None:
+                raise NotFound("job", job_id)
+            return JobOut.model_validate(row)
 
     def page(
         self,

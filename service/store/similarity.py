@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
-from sqlalchemy import select
+from functools import cache
+
+from sqlalchemy import BindParameter, Connection, Executable, bindparam, select
 from sqlalchemy.orm import Session
 
-from service.db.base import utcnow
+from service.db.base import Base, utcnow
 from service.db.models import (
     Job,
     KnowledgeBaseEntry,
@@ -65,46 +67,71 @@ def write_row(
     return scores
 
 
-def matrix_out(session: Session, matrix: SimilarityMatrix) -> SimilarityMatrixOut:
-    """Rows in index order × every entry any row scored, in entry order."""
-    rows = list(
-        session.scalars(
-            select(SimilarityRow)
-            .where(SimilarityRow.matrix_id == matrix.id)
-            .order_by(SimilarityRow.index)
+@cache
+def _matrix_statements() -> tuple[Executable, Executable]:
+    """The two reads of ``matrix_out``, built once (building SQL costs more than running it)."""
+    matrix_id: BindParameter[int] = bindparam("matrix_id")
+    header = select(Base.metadata.tables[SimilarityMatrix.__tablename__]).where(
+        SimilarityMatrix.id == matrix_id
+    )
+    cells = (
+        select(
+            SimilarityRow.index,
+            SimilarityRow.label,
+            SimilarityRow.task_id,
+            SimilarityCell.entry_id,
+            SimilarityCell.value,
+            Task.name,
         )
+        .select_from(SimilarityRow)
+        .outerjoin(SimilarityCell, SimilarityCell.row_id == SimilarityRow.id)
+        .outerjoin(KnowledgeBaseEntry, KnowledgeBaseEntry.id == SimilarityCell.entry_id)
+        .outerjoin(Task, Task.id == KnowledgeBaseEntry.task_id)
+        .where(SimilarityRow.matrix_id == matrix_id)
+        .order_by(SimilarityRow.index)
     )
-    cells = session.execute(
-        select(SimilarityCell.row_id, SimilarityCell.entry_id, SimilarityCell.value)
-        .join(SimilarityRow, SimilarityRow.id == SimilarityCell.row_id)
-        .where(SimilarityRow.matrix_id == matrix.id)
-    ).all()
-    entry_ids = sorted({entry_id for _, entry_id, _ in cells})
-    names = dict(
-        session.execute(
-            select(KnowledgeBaseEntry.id, Task.name)
-            .join(Task, Task.id == KnowledgeBaseEntry.task_id)
-            .where(KnowledgeBaseEntry.id.in_(entry_ids))
-        ).all()
-    )
-    column_of = {entry_id: j for j, entry_id in enumerate(entry_ids)}
-    row_of = {row.id: i for i, row in enumerate(rows)}
-    values: list[list[float | None]] = [[None] * len(entry_ids) for _ in rows]
-    for row_id, entry_id, value in cells:
-        values[row_of[row_id]][column_of[entry_id]] = value
+    return header, cells
+
+
+def matrix_out(connection: Connection, matrix_id: int) -> SimilarityMatrixOut:
+    """Rows in index order × every entry any row scored, in entry order (404 if none).
+
+    Two Core queries (the matrix; rows ⟕ cells ⟕ entries ⟕ tasks): this is a hot read.
+    """
+    header, cells = _matrix_statements()
+    matrix = connection.execute(header, {"matrix_id": matrix_id}).first()
+    if matrix is None:
+        raise NotFound("similarity matrix", matrix_id)
+    rows: dict[int, MatrixRowOut] = {}
+    scores: dict[tuple[int, int], float] = {}
+    names: dict[int, str] = {}
+    for index, label, task_id, entry_id, value, name in connection.execute(
+        cells, {"matrix_id": matrix_id}
+    ):
+        if index not in rows:
+            rows[index] = MatrixRowOut(label=label, task_id=task_id)
+        if entry_id is not None:
+            scores[index, entry_id] = value
+            names[entry_id] = name or "?"
+    entry_ids = sorted(names)
+    values = [[scores.get((index, e)) for e in entry_ids] for index in rows]
     return SimilarityMatrixOut(
         id=matrix.id,
         name=matrix.name,
         sequence_id=matrix.sequence_id,
         job_id=matrix.job_id,
-        rows=[MatrixRowOut(label=row.label, task_id=row.task_id) for row in rows],
-        columns=[
-            MatrixColumnOut(label=f"entry {e}: {names.get(e, '?')}", entry_id=e) for e in entry_ids
-        ],
+        rows=list(rows.values()),
+        columns=[MatrixColumnOut(label=f"entry {e}: {names[e]}", entry_id=e) for e in entry_ids],
         values=values,
         created_at=matrix.created_at,
         updated_at=matrix.updated_at,
     )
+
+
+def _flushed(session: Session) -> Connection:
+    """The session's connection, once its pending changes are written (Core reads next)."""
+    session.flush()
+    return session.connection()
 
 
 class SimilarityStore:
@@ -115,8 +142,8 @@ class SimilarityStore:
 
     def get(self, matrix_id: int) -> SimilarityMatrixOut:
         """One matrix, assembled."""
-        with self.ctx.reading() as session:
-            return matrix_out(session, self._get(session, matrix_id))
+        with self.ctx.connection() as connection:
+            return matrix_out(connection, matrix_id)
 
     def page(
         self, limit: int, cursor: str | None, sequence_id: int | None
@@ -140,14 +167,14 @@ class SimilarityStore:
         with self.ctx.writing() as session:
             replayed = find_replay(session, key, "similarity_matrix", fingerprint)
             if replayed is not None:
-                return matrix_out(session, self._get(session, replayed)), True
+                return matrix_out(_flushed(session), replayed), True
             if body.job_id is not None and session.get(Job, body.job_id) is None:
                 raise InvalidInput("job_id", f"job {body.job_id} does not exist")
             matrix = SimilarityMatrix(name=body.name, job_id=body.job_id)
             session.add(matrix)
             session.flush()
             remember(session, key, "similarity_matrix", fingerprint, matrix.id)
-            return matrix_out(session, matrix), False
+            return matrix_out(_flushed(session), matrix.id), False
 
     def put_row(self, matrix_id: int, index: int, body: SimilarityRowPut) -> SimilarityMatrixOut:
         """Create or replace row ``index`` of a matrix (its natural key: re-puts are harmless).
@@ -174,7 +201,7 @@ class SimilarityStore:
             row.label, row.task_id = body.label, body.task_id
             session.flush()
             write_row(session, matrix_id, index, body.values, "values")
-            return matrix_out(session, matrix)
+            return matrix_out(_flushed(session), matrix.id)
 
     @staticmethod
     def _get(session: Session, matrix_id: int) -> SimilarityMatrix:

@@ -15,7 +15,7 @@ router = APIRouter(prefix=f"{API_PREFIX}/artifacts", tags=["artifacts"])
 
 
 @router.get("", response_model=Page[ArtifactOut])
-def list_artifacts(
+async def list_artifacts(
     stores: StoresDep,
     _: PrincipalDep,
     limit: Limit = DEFAULT_PAGE,
@@ -27,7 +27,7 @@ def list_artifacts(
 
 
 @router.get("/{artifact_id}", response_model=ArtifactOut)
-def get_artifact(artifact_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
+async def get_artifact(artifact_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
     """An artifact's URI, size, SHA-256 and metadata."""
     return json_body(stores.artifacts.get(artifact_id))
 

@@ -38,7 +38,7 @@ def submit_job(body: JobCreate, stores: StoresDep, _: UserDep, key: OptionalKey)
 
 
 @router.get("", response_model=Page[JobOut])
-def list_jobs(
+async def list_jobs(
     stores: StoresDep,
     _: PrincipalDep,
     limit: Limit = DEFAULT_PAGE,
@@ -57,7 +57,7 @@ def list_jobs(
 
 
 @router.get("/{job_id}", response_model=JobOut)
-def get_job(job_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
+async def get_job(job_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
     """A job's status, progress, phase, error and timestamps."""
     return json_body(stores.jobs.get(job_id))
 

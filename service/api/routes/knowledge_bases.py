@@ -31,7 +31,7 @@ def create_knowledge_base(
 
 
 @router.get("", response_model=Page[KnowledgeBaseOut])
-def list_knowledge_bases(
+async def list_knowledge_bases(
     stores: StoresDep, _: PrincipalDep, limit: Limit = DEFAULT_PAGE, cursor: Cursor = None
 ) -> Response:
     """Knowledge bases in creation order."""
@@ -39,7 +39,9 @@ def list_knowledge_bases(
 
 
 @router.get("/{knowledge_base_id}", response_model=KnowledgeBaseOut)
-def get_knowledge_base(knowledge_base_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
+async def get_knowledge_base(
+    knowledge_base_id: int, stores: StoresDep, _: PrincipalDep
+) -> Response:
     """One knowledge base."""
     return json_body(stores.knowledge.get(knowledge_base_id))
 
@@ -52,7 +54,7 @@ def delete_knowledge_base(knowledge_base_id: int, stores: StoresDep, _: UserDep)
 
 
 @router.get("/{knowledge_base_id}/entries", response_model=Page[EntryOut])
-def list_entries(
+async def list_entries(
     knowledge_base_id: int,
     stores: StoresDep,
     _: PrincipalDep,
@@ -64,7 +66,7 @@ def list_entries(
 
 
 @router.get("/{knowledge_base_id}/entries/{entry_id}", response_model=EntryOut)
-def get_entry(
+async def get_entry(
     knowledge_base_id: int, entry_id: int, stores: StoresDep, _: PrincipalDep
 ) -> Response:
     """One entry."""

@@ -16,7 +16,7 @@ router = APIRouter(prefix=f"{API_PREFIX}/runs", tags=["runs"])
 
 
 @router.get("", response_model=Page[RunOut])
-def list_runs(
+async def list_runs(
     stores: StoresDep,
     _: PrincipalDep,
     limit: Limit = DEFAULT_PAGE,
@@ -29,13 +29,13 @@ def list_runs(
 
 
 @router.get("/{run_id}", response_model=RunOut)
-def get_run(run_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
+async def get_run(run_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
     """A run: its seed, config, versions and git revision, and its metric keys."""
     return json_body(stores.runs.get(run_id))
 
 
 @router.get("/{run_id}/metrics", response_model=MetricSeriesOut)
-def get_metrics(
+async def get_metrics(
     run_id: int,
     stores: StoresDep,
     _: PrincipalDep,

@@ -39,7 +39,7 @@ def create_sequence(
 
 
 @router.get("", response_model=Page[SequenceSummary])
-def list_sequences(
+async def list_sequences(
     stores: StoresDep,
     _: PrincipalDep,
     limit: Limit = DEFAULT_PAGE,
@@ -51,7 +51,7 @@ def list_sequences(
 
 
 @router.get("/{sequence_id}", response_model=SequenceOut)
-def get_sequence(sequence_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
+async def get_sequence(sequence_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
     """A sequence: status, and per step the chosen entry, similarity row and results."""
     return json_body(stores.sequences.get(sequence_id))
 

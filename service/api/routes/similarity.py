@@ -6,6 +6,7 @@ from typing import Annotated, Literal
 
 from fastapi import APIRouter, Header, Query
 from fastapi.responses import Response
+from starlette.concurrency import run_in_threadpool
 
 from service.api.constants import API_PREFIX
 from service.api.deps import DEFAULT_PAGE, Cursor, Limit, PrincipalDep, StoresDep
@@ -22,7 +23,7 @@ FORMATS = {"json": "application/json", "csv": "text/csv", "png": "image/png"}
 
 
 @router.get("", response_model=Page[SimilarityMatrixSummary])
-def list_matrices(
+async def list_matrices(
     stores: StoresDep,
     _: PrincipalDep,
     limit: Limit = DEFAULT_PAGE,
@@ -47,7 +48,7 @@ def list_matrices(
         }
     },
 )
-def get_matrix(
+async def get_matrix(
     matrix_id: int,
     stores: StoresDep,
     _: PrincipalDep,
@@ -60,5 +61,6 @@ def get_matrix(
     if media_type == "text/csv":
         return Response(matrix_csv(matrix), media_type="text/csv")
     if media_type == "image/png":
-        return Response(matrix_png(matrix), media_type="image/png")
+        png = await run_in_threadpool(matrix_png, matrix)  # matplotlib: ~0.1 s, off the loop
+        return Response(png, media_type="image/png")
     return Response(matrix.model_dump_json(), media_type="application/json")

@@ -33,7 +33,7 @@ def create_task(body: TaskCreate, stores: StoresDep, _: UserDep, key: OptionalKe
 
 
 @router.get("", response_model=Page[TaskOut])
-def list_tasks(
+async def list_tasks(
     stores: StoresDep, _: PrincipalDep, limit: Limit = DEFAULT_PAGE, cursor: Cursor = None
 ) -> Response:
     """Tasks in the order they were registered."""
@@ -41,7 +41,7 @@ def list_tasks(
 
 
 @router.get("/{task_id}", response_model=TaskOut)
-def get_task(task_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
+async def get_task(task_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
     """One task, with its probed spaces once ready."""
     return json_body(stores.tasks.get(task_id))
 
