@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -126,6 +127,10 @@ def create_app(
             where = await run_in_threadpool(bootstrap_tokens, stores.tokens, settings.data_dir)
             for role, path in where.items():
                 log.info("%s token: %s", role, path or "from the environment")
+        # Startup objects (routes, schemas, SQL) live as long as the process: keep the cyclic
+        # GC from rescanning them, which shows up as latency spikes under load.
+        gc.collect()
+        gc.freeze()
         reaper = None
         if settings.run_reaper:
             reaper = asyncio.create_task(_reaper_loop(stores, settings.reaper_interval_seconds))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import os
 from pathlib import Path
 from typing import Any
 
@@ -49,18 +50,28 @@ def prepare(settings: Settings) -> dict[Role, Path | None]:
         close()
 
 
-def run(settings: Settings, host: str, port: int, log_level: str = "info") -> None:
-    """Serve the API with uvicorn until interrupted (migrations applied, tokens created)."""
+def run(
+    settings: Settings, host: str, port: int, log_level: str = "info", workers: int = 1
+) -> None:
+    """Serve the API with uvicorn until interrupted (migrations applied, tokens created).
+
+    With ``workers`` > 1, uvicorn starts that many processes, each building the app from the
+    ``SIMKNOT_*`` environment (``settings.data_dir`` is exported there first).
+    """
     import uvicorn
 
     from service.app import create_app
 
     logging.basicConfig(level=log_level.upper(), format="%(levelname)s %(name)s: %(message)s")
-    uvicorn.run(
-        create_app(settings),
-        host=host,
-        port=port,
-        log_level=log_level,
-        proxy_headers=True,
-        timeout_graceful_shutdown=10,
-    )
+    options: dict[str, Any] = {
+        "host": host,
+        "port": port,
+        "log_level": log_level,
+        "proxy_headers": True,
+        "timeout_graceful_shutdown": 10,
+    }
+    if workers == 1:
+        uvicorn.run(create_app(settings), **options)
+        return
+    os.environ["SIMKNOT_DATA_DIR"] = str(settings.data_dir)
+    uvicorn.run("service.app:create_app", factory=True, workers=workers, **options)

@@ -7,7 +7,7 @@ from functools import cache
 from sqlalchemy import BindParameter, Connection, Executable, bindparam, select
 from sqlalchemy.orm import Session
 
-from service.db.base import Base, utcnow
+from service.db.base import utcnow
 from service.db.models import (
     Job,
     KnowledgeBaseEntry,
@@ -68,14 +68,16 @@ def write_row(
 
 
 @cache
-def _matrix_statements() -> tuple[Executable, Executable]:
-    """The two reads of ``matrix_out``, built once (building SQL costs more than running it)."""
+def _matrix_statement() -> Executable:
+    """The read of ``matrix_out``, built once (building SQL costs more than running it)."""
     matrix_id: BindParameter[int] = bindparam("matrix_id")
-    header = select(Base.metadata.tables[SimilarityMatrix.__tablename__]).where(
-        SimilarityMatrix.id == matrix_id
-    )
-    cells = (
+    return (
         select(
+            SimilarityMatrix.name,
+            SimilarityMatrix.sequence_id,
+            SimilarityMatrix.job_id,
+            SimilarityMatrix.created_at,
+            SimilarityMatrix.updated_at,
             SimilarityRow.index,
             SimilarityRow.label,
             SimilarityRow.task_id,
@@ -83,48 +85,47 @@ def _matrix_statements() -> tuple[Executable, Executable]:
             SimilarityCell.value,
             Task.name,
         )
-        .select_from(SimilarityRow)
+        .select_from(SimilarityMatrix)
+        .outerjoin(SimilarityRow, SimilarityRow.matrix_id == SimilarityMatrix.id)
         .outerjoin(SimilarityCell, SimilarityCell.row_id == SimilarityRow.id)
         .outerjoin(KnowledgeBaseEntry, KnowledgeBaseEntry.id == SimilarityCell.entry_id)
         .outerjoin(Task, Task.id == KnowledgeBaseEntry.task_id)
-        .where(SimilarityRow.matrix_id == matrix_id)
+        .where(SimilarityMatrix.id == matrix_id)
         .order_by(SimilarityRow.index)
     )
-    return header, cells
 
 
 def matrix_out(connection: Connection, matrix_id: int) -> SimilarityMatrixOut:
     """Rows in index order × every entry any row scored, in entry order (404 if none).
 
-    Two Core queries (the matrix; rows ⟕ cells ⟕ entries ⟕ tasks): this is a hot read.
+    One Core query (matrix ⟕ rows ⟕ cells ⟕ entries ⟕ tasks): this is a hot read.
     """
-    header, cells = _matrix_statements()
-    matrix = connection.execute(header, {"matrix_id": matrix_id}).first()
-    if matrix is None:
+    result = connection.execute(_matrix_statement(), {"matrix_id": matrix_id}).all()
+    if not result:
         raise NotFound("similarity matrix", matrix_id)
+    name, sequence_id, job_id, created_at, updated_at = result[0][:5]
     rows: dict[int, MatrixRowOut] = {}
     scores: dict[tuple[int, int], float] = {}
     names: dict[int, str] = {}
-    for index, label, task_id, entry_id, value, name in connection.execute(
-        cells, {"matrix_id": matrix_id}
-    ):
+    for *_, index, label, task_id, entry_id, value, task_name in result:
+        if index is None:
+            continue  # a matrix without rows yet
         if index not in rows:
             rows[index] = MatrixRowOut(label=label, task_id=task_id)
         if entry_id is not None:
             scores[index, entry_id] = value
-            names[entry_id] = name or "?"
+            names[entry_id] = task_name or "?"
     entry_ids = sorted(names)
-    values = [[scores.get((index, e)) for e in entry_ids] for index in rows]
     return SimilarityMatrixOut(
-        id=matrix.id,
-        name=matrix.name,
-        sequence_id=matrix.sequence_id,
-        job_id=matrix.job_id,
+        id=matrix_id,
+        name=name,
+        sequence_id=sequence_id,
+        job_id=job_id,
         rows=list(rows.values()),
         columns=[MatrixColumnOut(label=f"entry {e}: {names[e]}", entry_id=e) for e in entry_ids],
-        values=values,
-        created_at=matrix.created_at,
-        updated_at=matrix.updated_at,
+        values=[[scores.get((index, e)) for e in entry_ids] for index in rows],
+        created_at=created_at,
+        updated_at=updated_at,
     )
 
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +22,16 @@ def _port(text: str) -> int:
     if not 1 <= port <= 65535:
         raise argparse.ArgumentTypeError(f"port {port} is outside 1-65535")
     return port
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is not at least 1")
+    return value
 
 
 def add_data_dir(parser: argparse.ArgumentParser) -> None:
@@ -49,6 +58,12 @@ def add_parsers(commands: Any) -> None:
     add_data_dir(api)
     api.add_argument("--host", default="127.0.0.1", help="interface to listen on")
     api.add_argument("--port", type=_port, default=8000, help="port to listen on")
+    api.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=1,
+        help="API processes (each serves about one core's worth of requests; default 1)",
+    )
     api.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
     api.set_defaults(handler=run_api)
     migrate = commands.add_parser(
@@ -140,8 +155,7 @@ def run_api(args: argparse.Namespace) -> int:
         f"database {_safe_url(settings)}",
         flush=True,
     )
-    os.environ.setdefault("SIMKNOT_DATA_DIR", str(settings.data_dir))
-    run(settings, args.host, args.port, args.log_level)
+    run(settings, args.host, args.port, args.log_level, args.workers)
     return 0
 
 
