@@ -13,6 +13,7 @@ from service.schemas.worker import EntryCreate
 from service.store.context import StoreContext
 from service.store.idempotency import IdempotencyKey, find_replay, remember, request_hash
 from service.store.pagination import paginate
+from service.store.similarity import touch_matrices_scoring
 
 
 def get_knowledge_base(session: Session, knowledge_base_id: int) -> KnowledgeBase:
@@ -99,6 +100,14 @@ class KnowledgeStore:
                 raise Conflict(
                     f"knowledge base {knowledge_base_id} belongs to sequences; delete them first"
                 )
+            entry_ids = list(
+                session.scalars(
+                    select(KnowledgeBaseEntry.id).where(
+                        KnowledgeBaseEntry.knowledge_base_id == knowledge_base_id
+                    )
+                )
+            )
+            touch_matrices_scoring(session, entry_ids)
             session.delete(kb)
 
     def entries(self, knowledge_base_id: int, limit: int, cursor: str | None) -> Page[EntryOut]:
@@ -125,6 +134,7 @@ class KnowledgeStore:
                     f"a running sequence uses knowledge base {knowledge_base_id}; "
                     "cancel it or wait for it to end"
                 )
+            touch_matrices_scoring(session, [entry.id])
             session.delete(entry)
 
     def add_entry(

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
+from datetime import datetime
 from functools import cache
 
-from sqlalchemy import BindParameter, Connection, Executable, bindparam, select
+from sqlalchemy import BindParameter, Connection, Executable, bindparam, select, update
 from sqlalchemy.orm import Session
 
 from service.db.base import utcnow
@@ -129,22 +132,64 @@ def matrix_out(connection: Connection, matrix_id: int) -> SimilarityMatrixOut:
     )
 
 
+def touch_matrices_scoring(session: Session, entry_ids: list[int]) -> None:
+    """Move ``updated_at`` of every matrix with a cell for these entries (before they go)."""
+    row_ids = select(SimilarityCell.row_id).where(SimilarityCell.entry_id.in_(entry_ids))
+    matrix_ids = select(SimilarityRow.matrix_id).where(SimilarityRow.id.in_(row_ids))
+    session.execute(
+        update(SimilarityMatrix)
+        .where(SimilarityMatrix.id.in_(matrix_ids))
+        .values(updated_at=utcnow())
+    )
+
+
 def _flushed(session: Session) -> Connection:
     """The session's connection, once its pending changes are written (Core reads next)."""
     session.flush()
     return session.connection()
 
 
+@cache
+def _updated_at_statement() -> Executable:
+    matrix_id: BindParameter[int] = bindparam("matrix_id")
+    return select(SimilarityMatrix.updated_at).where(SimilarityMatrix.id == matrix_id)
+
+
 class SimilarityStore:
-    """Similarity matrices."""
+    """Similarity matrices.
+
+    Assembled matrices are cached per process, keyed by the matrix's ``updated_at``, which
+    every write that changes a matrix moves (rows, cells, and deleting an entry it scored);
+    a read asks the database only for that timestamp when the cached copy is current.
+    """
+
+    CACHE_SIZE = 256
 
     def __init__(self, ctx: StoreContext) -> None:
         self.ctx = ctx
+        self._cache: OrderedDict[int, tuple[datetime, SimilarityMatrixOut]] = OrderedDict()
+        self._lock = threading.Lock()
 
     def get(self, matrix_id: int) -> SimilarityMatrixOut:
-        """One matrix, assembled."""
+        """One matrix, assembled (or from the cache while it is current)."""
         with self.ctx.connection() as connection:
-            return matrix_out(connection, matrix_id)
+            updated_at = connection.execute(
+                _updated_at_statement(), {"matrix_id": matrix_id}
+            ).scalar()
+            if updated_at is None:
+                raise NotFound("similarity matrix", matrix_id)
+            with self._lock:
+                cached = self._cache.get(matrix_id)
+                if cached is not None and cached[0] == updated_at:
+                    self._cache.move_to_end(matrix_id)
+                    return cached[1]
+            matrix = matrix_out(connection, matrix_id)
+        with self._lock:
+            self._cache[matrix_id] = (matrix.updated_at, matrix)
+            self._cache.move_to_end(matrix_id)
+            while len(self._cache) > self.CACHE_SIZE:
+                self._cache.popitem(last=False)
+        return matrix
 
     def page(
         self, limit: int, cursor: str | None, sequence_id: int | None

@@ -53,7 +53,7 @@ def redis_broker_url(request: pytest.FixtureRequest) -> str:
     return url
 
 
-def _truncate_all(url: str) -> None:
+def truncate_all(url: str) -> None:
     engine = create_engine(url)
     tables = ", ".join(f'"{t.name}"' for t in Base.metadata.sorted_tables)
     with engine.begin() as connection:
@@ -71,7 +71,7 @@ def backend(request: pytest.FixtureRequest, tmp_path: Path) -> dict[str, str]:
             "broker_url": f"sqla+sqlite:///{tmp_path / 'broker.sqlite'}",
         }
     database_url = request.getfixturevalue("postgres_url")
-    _truncate_all(database_url)
+    truncate_all(database_url)
     return {
         "name": "postgresql",
         "database_url": database_url,

@@ -86,3 +86,39 @@ def test_the_reaper_loop_requeues_a_silent_job(backend: dict[str, str], tmp_path
         assert _wait_for(lambda: status() == "failed"), "the reaper did not fail the job"
         job = client.get(job_url, headers=user).json()
         assert "no heartbeat" in job["error"] and job["attempts"] == 2
+
+
+def test_a_lost_database_connection_is_a_503_then_recovers(
+    postgres_url: str, redis_broker_url: str, tmp_path: Path
+) -> None:
+    """What a PostgreSQL restart does to the pool (SQLite has no connections to lose)."""
+    from sqlalchemy import create_engine, text
+
+    from tests.service.conftest import truncate_all
+
+    truncate_all(postgres_url)
+    backend = {"name": "postgresql", "database_url": postgres_url, "broker_url": redis_broker_url}
+    data_dir = tmp_path / "data"
+    with TestClient(create_app(make_settings(backend, data_dir))) as client:
+        user = _auth(data_dir, "api-token")
+        task = client.post(
+            "/api/v1/tasks", headers=user, json={"name": "cp", "env_id": "CartPole-v1"}
+        ).json()
+        url = f"/api/v1/jobs/{task['probe_job_id']}"
+        assert client.get(url, headers=user).status_code == 200
+        database = backend["database_url"].rsplit("/", 1)[1]
+        admin = create_engine(backend["database_url"].rsplit("/", 1)[0] + "/test")
+        with admin.begin() as connection:  # what a database restart does to the pool
+            connection.execute(
+                text(
+                    "SELECT pg_terminate_backend(pid) FROM pg_stat_activity "
+                    "WHERE datname = :name AND pid <> pg_backend_pid()"
+                ),
+                {"name": database},
+            )
+        admin.dispose()
+        statuses = [client.get(url, headers=user).status_code for _ in range(12)]
+        assert 503 in statuses, statuses
+        assert set(statuses) <= {200, 503}
+        assert statuses[-1] == 200
+        assert client.get(url, headers=user).json()["id"] == task["probe_job_id"]

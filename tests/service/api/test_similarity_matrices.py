@@ -293,3 +293,17 @@ def test_step_similarity_writes_the_sequence_matrix_row(
 
     listed = api.as_user("GET", MATRICES, params={"sequence_id": sequence["id"]}).json()
     assert [m["id"] for m in listed["items"]] == [sequence["similarity_matrix_id"]]
+
+
+def test_a_cached_matrix_follows_deleted_entries(
+    api: Any, matrix_id: int, entries: list[int], kb: int
+) -> None:
+    assert _put(api, matrix_id, 0, {entries[0]: 0.25, entries[1]: 0.75}).status_code == 200
+    before = _get(api, matrix_id).json()  # now cached in this process
+    assert [c["entry_id"] for c in before["columns"]] == entries
+    deleted = api.as_user("DELETE", f"/api/v1/knowledge-bases/{kb}/entries/{entries[0]}")
+    assert deleted.status_code == 204
+    after = _get(api, matrix_id).json()
+    assert [c["entry_id"] for c in after["columns"]] == [entries[1]]
+    assert after["values"] == [[0.75]]
+    assert after["updated_at"] > before["updated_at"]
