@@ -7,7 +7,8 @@ Under ``CI=true`` an unreachable PostgreSQL or Redis fails the test instead of s
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import contextlib
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -121,20 +122,40 @@ def _bearer(path: Path) -> dict[str, str]:
     return {"Authorization": f"Bearer {path.read_text().strip()}"}
 
 
+def _start_api(
+    stack: contextlib.ExitStack, backend: dict[str, str], data_dir: Path, **overrides: Any
+) -> Api:
+    settings = make_settings(backend, data_dir, **overrides)
+    client = stack.enter_context(TestClient(create_app(settings)))
+    return Api(
+        client=client,
+        user=_bearer(settings.data_dir / "api-token"),
+        worker=_bearer(settings.data_dir / "worker-token"),
+        settings=settings,
+        backend=backend["name"],
+    )
+
+
 @pytest.fixture
-def api(backend: dict[str, str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Api]:
-    """The app on one backend, migrated, with its bootstrap tokens."""
+def api_with(
+    backend: dict[str, str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> Iterator[Callable[..., Api]]:
+    """Build apps with other settings (``api_with(max_body_bytes=2048)``) on the backend."""
     monkeypatch.delenv("SIMKNOT_API_TOKEN", raising=False)
     monkeypatch.delenv("SIMKNOT_WORKER_TOKEN", raising=False)
-    settings = make_settings(backend, tmp_path / "data")
-    with TestClient(create_app(settings)) as client:
-        yield Api(
-            client=client,
-            user=_bearer(settings.data_dir / "api-token"),
-            worker=_bearer(settings.data_dir / "worker-token"),
-            settings=settings,
-            backend=backend["name"],
-        )
+    with contextlib.ExitStack() as stack:
+        count = iter(range(1_000))
+
+        def build(**overrides: Any) -> Api:
+            return _start_api(stack, backend, tmp_path / f"data-{next(count)}", **overrides)
+
+        yield build
+
+
+@pytest.fixture
+def api(api_with: Callable[..., Api]) -> Api:
+    """The app on one backend, migrated, with its bootstrap tokens."""
+    return api_with()
 
 
 class FakeWorker:
@@ -256,5 +277,41 @@ def ip_task(api: Api) -> dict[str, Any]:
         json={"name": "ip-dense", "env_id": "InvertedPendulum-v5", "reward": "dense"},
     )
     assert response.status_code == 201, response.text
+    body: dict[str, Any] = response.json()
+    return body
+
+
+@pytest.fixture
+def kb(api: Api) -> int:
+    """An empty knowledge base; its id."""
+    response = api.as_user("POST", "/api/v1/knowledge-bases", json={"name": "kb"})
+    assert response.status_code == 201, response.text
+    kb_id: int = response.json()["id"]
+    return kb_id
+
+
+@pytest.fixture
+def running_job(api: Api, fake_worker: FakeWorker, ip_task: dict[str, Any]) -> int:
+    """A train job a fake worker has started; its id."""
+    response = api.as_user("POST", "/api/v1/jobs", json={"kind": "train", "task_id": ip_task["id"]})
+    assert response.status_code == 202, response.text
+    job_id: int = response.json()["id"]
+    fake_worker.start(job_id)
+    return job_id
+
+
+@pytest.fixture
+def run_id(fake_worker: FakeWorker, running_job: int) -> int:
+    """A run of the running job."""
+    return fake_worker.run(running_job)
+
+
+@pytest.fixture
+def sequence(api: Api, ip_task: dict[str, Any]) -> dict[str, Any]:
+    """A queued two-step sequence of the same task."""
+    response = api.as_user(
+        "POST", "/api/v1/sequences", json={"name": "two", "tasks": [ip_task["id"]] * 2}
+    )
+    assert response.status_code == 202, response.text
     body: dict[str, Any] = response.json()
     return body

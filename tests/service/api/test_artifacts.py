@@ -10,9 +10,6 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from service.app import create_app
-from service.settings import Settings
-
 WORKER_ARTIFACTS = "/api/v1/worker/artifacts"
 ARTIFACTS = "/api/v1/artifacts"
 POLICY = b"\x00policy weights\xff" * 64
@@ -187,22 +184,10 @@ def test_artifacts_are_listed_by_job(
 
 
 @pytest.fixture
-def small_store(
-    backend: dict[str, str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> Iterator[tuple[TestClient, dict[str, str]]]:
+def small_store(api_with: Any) -> tuple[Any, dict[str, str]]:
     """An app that takes artifacts of at most 2 KiB, and its worker token's header."""
-    monkeypatch.delenv("SIMKNOT_API_TOKEN", raising=False)
-    monkeypatch.delenv("SIMKNOT_WORKER_TOKEN", raising=False)
-    settings = Settings(
-        data_dir=tmp_path / "small",
-        database_url=backend["database_url"],
-        broker_url=backend["broker_url"],
-        run_reaper=False,
-        max_artifact_bytes=2048,
-    )
-    with TestClient(create_app(settings)) as client:
-        token = (settings.data_dir / "worker-token").read_text().strip()
-        yield client, {"Authorization": f"Bearer {token}"}
+    small = api_with(max_artifact_bytes=2048)
+    return small.client, small.worker
 
 
 def test_an_upload_over_max_artifact_bytes_is_413(

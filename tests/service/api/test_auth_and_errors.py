@@ -6,27 +6,13 @@ stack trace leaks); bad input changes nothing.
 
 import base64
 import json
-from pathlib import Path
 from typing import Any
 
 import pytest
-from fastapi.testclient import TestClient
 
-from service.app import create_app
-from service.settings import Settings
+from tests.service.lists import ids, snapshot
 
 API = "/api/v1"
-RESOURCES = ("/tasks", "/jobs", "/sequences", "/knowledge-bases", "/similarity-matrices")
-
-
-def ids(api: Any, path: str, **params: Any) -> list[int]:
-    response = api.as_user("GET", f"{API}{path}", params={"limit": 500, **params})
-    assert response.status_code == 200, response.text
-    return [item["id"] for item in response.json()["items"]]
-
-
-def snapshot(api: Any) -> dict[str, list[int]]:
-    return {path: ids(api, path) for path in RESOURCES}
 
 
 @pytest.fixture
@@ -345,20 +331,10 @@ def test_body_over_the_default_limit_is_413(api: Any, problem: Any) -> None:
 
 
 @pytest.fixture
-def small_api(backend: dict, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Any:
+def small_api(api_with: Any) -> Any:
     """An app whose JSON bodies may be 2,048 bytes at most; (client, user headers)."""
-    monkeypatch.delenv("SIMKNOT_API_TOKEN", raising=False)
-    monkeypatch.delenv("SIMKNOT_WORKER_TOKEN", raising=False)
-    settings = Settings(
-        data_dir=tmp_path / "small",
-        database_url=backend["database_url"],
-        broker_url=backend["broker_url"],
-        run_reaper=False,
-        max_body_bytes=2048,
-    )
-    with TestClient(create_app(settings)) as client:
-        token = (settings.data_dir / "api-token").read_text().strip()
-        yield client, {"Authorization": f"Bearer {token}"}
+    small = api_with(max_body_bytes=2048)
+    return small.client, small.user
 
 
 def _task_body(size: int) -> bytes:

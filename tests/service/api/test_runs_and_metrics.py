@@ -5,28 +5,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import pytest
-
 from service.downsample import lttb
 
 RUNS = "/api/v1/runs"
-
-
-@pytest.fixture
-def running_job(api: Any, fake_worker: Any, ip_task: dict[str, Any]) -> int:
-    """A started train job; its id."""
-    response = api.as_user("POST", "/api/v1/jobs", json={"kind": "train", "task_id": ip_task["id"]})
-    assert response.status_code == 202, response.text
-    job_id: int = response.json()["id"]
-    fake_worker.start(job_id)
-    return job_id
-
-
-@pytest.fixture
-def run_id(fake_worker: Any, running_job: int) -> int:
-    """A run of the running job."""
-    run: int = fake_worker.run(running_job)
-    return run
 
 
 def _curve(n: int) -> tuple[list[int], list[float]]:

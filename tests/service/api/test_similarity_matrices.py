@@ -15,15 +15,6 @@ WORKER_MATRICES = "/api/v1/worker/similarity-matrices"
 # ---- helpers --------------------------------------------------------------------------------
 
 
-@pytest.fixture
-def kb(api: Any) -> int:
-    """An empty knowledge base; its id."""
-    response = api.as_user("POST", "/api/v1/knowledge-bases", json={"name": "kb"})
-    assert response.status_code == 201, response.text
-    kb_id: int = response.json()["id"]
-    return kb_id
-
-
 def _entries(fake_worker: Any, kb: int, task_id: int, n: int) -> list[int]:
     ids = []
     for i in range(n):
@@ -246,17 +237,6 @@ def test_a_six_by_six_matrix_assembles_correctly(
 
 
 # ---- sequence matrices ----------------------------------------------------------------------
-
-
-@pytest.fixture
-def sequence(api: Any, ip_task: dict[str, Any]) -> dict[str, Any]:
-    """A queued two-step sequence."""
-    response = api.as_user(
-        "POST", "/api/v1/sequences", json={"name": "two", "tasks": [ip_task["id"]] * 2}
-    )
-    assert response.status_code == 202, response.text
-    body: dict[str, Any] = response.json()
-    return body
 
 
 def test_rows_of_a_sequence_matrix_cannot_be_put_directly(

@@ -3,20 +3,15 @@
 import math
 from typing import Any
 
+from tests.service.lists import ids, walk
+from tests.service.lists import snapshot as snapshot_of
+
 API = "/api/v1"
-
-
-def ids(api: Any, path: str, **params: Any) -> list[int]:
-    """Every id of a list endpoint (one page of 500 is enough for these tests)."""
-    response = api.as_user("GET", f"{API}{path}", params={"limit": 500, **params})
-    assert response.status_code == 200, response.text
-    assert response.json()["next_cursor"] is None
-    return [item["id"] for item in response.json()["items"]]
 
 
 def snapshot(api: Any) -> dict[str, list[int]]:
     """The ids of everything a bad task registration could create."""
-    return {path: ids(api, path) for path in ("/tasks", "/jobs", "/sequences", "/knowledge-bases")}
+    return snapshot_of(api, ("/tasks", "/jobs", "/sequences", "/knowledge-bases"))
 
 
 def register(api: Any, **body: Any) -> dict[str, Any]:
@@ -25,25 +20,6 @@ def register(api: Any, **body: Any) -> dict[str, Any]:
     created: dict[str, Any] = response.json()
     assert response.headers["location"] == f"{API}/tasks/{created['id']}"
     return created
-
-
-def walk(api: Any, path: str, limit: int, **params: Any) -> tuple[list[int], int]:
-    """Follow ``next_cursor`` to the end; the ids seen and the number of pages."""
-    seen: list[int] = []
-    cursor, pages = None, 0
-    while True:
-        query = {"limit": limit, **params, **({"cursor": cursor} if cursor else {})}
-        response = api.as_user("GET", f"{API}{path}", params=query)
-        assert response.status_code == 200, response.text
-        body = response.json()
-        pages += 1
-        seen.extend(item["id"] for item in body["items"])
-        cursor = body["next_cursor"]
-        if cursor is None:
-            assert len(body["items"]) <= limit
-            return seen, pages
-        assert len(body["items"]) == limit
-        assert pages < 100, "pagination does not end"
 
 
 GOOD_TASKS = [

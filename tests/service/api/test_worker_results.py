@@ -4,38 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-import pytest
-
 RUNS = "/api/v1/worker/runs"
 
 
 # ---- helpers --------------------------------------------------------------------------------
-
-
-@pytest.fixture
-def running_job(api: Any, fake_worker: Any, ip_task: dict[str, Any]) -> int:
-    """A train job a fake worker has started; its id."""
-    response = api.as_user("POST", "/api/v1/jobs", json={"kind": "train", "task_id": ip_task["id"]})
-    assert response.status_code == 202, response.text
-    job_id: int = response.json()["id"]
-    fake_worker.start(job_id)
-    return job_id
-
-
-@pytest.fixture
-def run_id(fake_worker: Any, running_job: int) -> int:
-    """A run of the running job."""
-    run: int = fake_worker.run(running_job)
-    return run
-
-
-@pytest.fixture
-def kb(api: Any) -> int:
-    """An empty knowledge base; its id."""
-    response = api.as_user("POST", "/api/v1/knowledge-bases", json={"name": "kb"})
-    assert response.status_code == 201, response.text
-    kb_id: int = response.json()["id"]
-    return kb_id
 
 
 def _metrics(api: Any, run_id: int, key: str = "episode_return") -> Any:
@@ -293,17 +265,6 @@ def test_an_entry_for_an_unknown_knowledge_base_is_404(
 
 
 # ---- sequence steps -------------------------------------------------------------------------
-
-
-@pytest.fixture
-def sequence(api: Any, ip_task: dict[str, Any]) -> dict[str, Any]:
-    """A queued two-step sequence."""
-    response = api.as_user(
-        "POST", "/api/v1/sequences", json={"name": "two", "tasks": [ip_task["id"]] * 2}
-    )
-    assert response.status_code == 202, response.text
-    body: dict[str, Any] = response.json()
-    return body
 
 
 def test_a_step_update_needs_a_running_sequence(
