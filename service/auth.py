@@ -104,19 +104,6 @@ class TokenStore:
             self._cache.pop(digest, None)
         return True
 
-    def revoke(self, secret: str) -> bool:
-        """Revoke a token; ``False`` if unknown. Caches forget it within ``token_cache_seconds``."""
-        with self.ctx.writing() as session:
-            token = session.scalar(
-                select(ApiToken).where(ApiToken.token_hash == hash_secret(secret))
-            )
-            if token is None:
-                return False
-            token.revoked_at = utcnow()
-        with self._lock:
-            self._cache.pop(hash_secret(secret), None)
-        return True
-
     def cached(self, secret: str) -> Principal | None:
         """The principal if the cache vouches for the secret now (no database access)."""
         with self._lock:

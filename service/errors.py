@@ -75,10 +75,3 @@ class InvalidInput(ServiceError):
         super().__init__(f"{field}: {message}", errors=[{"field": field, "message": message}])
         self.field = field
         self.message = message
-
-
-class Unavailable(ServiceError):
-    """A dependency (database, broker, artifact store) cannot be reached."""
-
-    status = 503
-    title = "Service Unavailable"

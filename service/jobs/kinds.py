@@ -14,7 +14,6 @@ JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 JOB_KINDS: Final[tuple[str, ...]] = get_args(JobKind)
 JOB_STATUSES: Final[tuple[str, ...]] = get_args(JobStatus)
 TERMINAL_STATUSES: Final[frozenset[str]] = frozenset({"succeeded", "failed", "cancelled"})
-ACTIVE_STATUSES: Final[frozenset[str]] = frozenset({"queued", "running"})
 
 TASK_NAMES: Final[dict[str, str]] = {kind: f"simknot.{kind}" for kind in JOB_KINDS}
 """Celery task name per job kind; the message carries only ``job_id``."""
@@ -27,17 +26,3 @@ QUEUES: Final[dict[str, str]] = {
     "sequence": "sequence",
 }
 """Default queue per kind, so long jobs can get workers of their own."""
-
-PHASES: Final[tuple[str, ...]] = (
-    "probing",
-    "sampling",
-    "aligning",
-    "similarity",
-    "transfer",
-    "fbo",
-    "training",
-    "baseline",
-    "consolidating",
-    "evaluating",
-)
-"""Phase names a worker reports (free text is accepted too; these are the documented ones)."""

@@ -11,6 +11,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from workers.cli.arguments import positive
 from workers.cli.errors import CliError
 
 
@@ -22,16 +23,6 @@ def _port(text: str) -> int:
     if not 1 <= port <= 65535:
         raise argparse.ArgumentTypeError(f"port {port} is outside 1-65535")
     return port
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} is not at least 1")
-    return value
 
 
 def add_data_dir(parser: argparse.ArgumentParser) -> None:
@@ -60,7 +51,7 @@ def add_parsers(commands: Any) -> None:
     api.add_argument("--port", type=_port, default=8000, help="port to listen on")
     api.add_argument(
         "--workers",
-        type=_positive_int,
+        type=positive,
         default=1,
         help="API processes (each serves about one core's worth of requests; default 1)",
     )

@@ -2,16 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
 from prometheus_client.parser import text_string_to_metric_families
-
-from service.app import create_app
-from service.settings import Settings
 
 
 def _scrape(api: Any) -> dict[str, list[tuple[dict[str, str], float]]]:
@@ -61,20 +56,9 @@ def test_readyz_reports_database_and_broker(api: Any) -> None:
 
 
 @pytest.fixture
-def offline_broker(
-    backend: dict[str, str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> Iterator[TestClient]:
+def offline_broker(api_with: Any) -> Any:
     """An app whose broker cannot be reached."""
-    monkeypatch.delenv("SIMKNOT_API_TOKEN", raising=False)
-    monkeypatch.delenv("SIMKNOT_WORKER_TOKEN", raising=False)
-    settings = Settings(
-        data_dir=tmp_path / "offline",
-        database_url=backend["database_url"],
-        broker_url="redis://127.0.0.1:1/0",
-        run_reaper=False,
-    )
-    with TestClient(create_app(settings)) as client:
-        yield client
+    return api_with(broker_url="redis://127.0.0.1:1/0").client
 
 
 def test_readyz_is_503_naming_an_unreachable_broker(

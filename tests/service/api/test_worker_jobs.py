@@ -2,16 +2,12 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from datetime import UTC, datetime, timedelta
 from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
 from kombu import Connection
-
-from service.app import create_app
-from service.settings import Settings
 
 JOBS = "/api/v1/jobs"
 WORKER_JOBS = "/api/v1/worker/jobs"
@@ -562,21 +558,10 @@ def test_a_train_job_goes_to_the_train_queue(api: Any, ip_task: dict[str, Any]) 
 
 
 @pytest.fixture
-def offline_broker(
-    backend: dict[str, str], tmp_path: Any, monkeypatch: pytest.MonkeyPatch
-) -> Iterator[tuple[TestClient, dict[str, str]]]:
+def offline_broker(api_with: Any) -> Any:
     """An app whose broker cannot be reached, and its user token's header."""
-    monkeypatch.delenv("SIMKNOT_API_TOKEN", raising=False)
-    monkeypatch.delenv("SIMKNOT_WORKER_TOKEN", raising=False)
-    settings = Settings(
-        data_dir=tmp_path / "offline",
-        database_url=backend["database_url"],
-        broker_url="redis://127.0.0.1:1/0",
-        run_reaper=False,
-    )
-    with TestClient(create_app(settings)) as client:
-        token = (settings.data_dir / "api-token").read_text().strip()
-        yield client, {"Authorization": f"Bearer {token}"}
+    offline = api_with(broker_url="redis://127.0.0.1:1/0")
+    return offline.client, offline.user
 
 
 def test_an_unreachable_broker_loses_no_job(
