@@ -130,7 +130,7 @@ class ArtifactCreate(Input):
     through ``PUT /worker/artifacts/{id}/content``.
     """
 
-    kind: Literal["policy", "dataset", "checkpoint", "figure", "report", "other"]
+    kind: Literal["policy", "dataset", "entry", "checkpoint", "figure", "report", "other"]
     filename: Annotated[str, Field(min_length=1, max_length=300, pattern=r"^[^/\\]+$")]
     media_type: str = Field(default="application/octet-stream", max_length=100)
     uri: Annotated[str, Field(min_length=1, max_length=1000)] | None = None

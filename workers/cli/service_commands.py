@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +38,39 @@ def add_data_dir(parser: argparse.ArgumentParser) -> None:
 
 
 def add_parsers(commands: Any) -> None:
-    """Register ``simknot api`` and ``simknot migrate``."""
+    """Register ``serve``, ``api``, ``worker``, ``migrate`` and ``token``."""
+    serve = commands.add_parser(
+        "serve",
+        help="start the API and one Celery worker (the embedded default: nothing else needed)",
+        description="Apply migrations, create the tokens on first start, serve the API and "
+        "run one worker beside it: SQLite database, SQLite broker and local artifacts under "
+        "--data-dir, or PostgreSQL/Redis with SIMKNOT_DATABASE_URL/SIMKNOT_BROKER_URL.",
+    )
+    add_data_dir(serve)
+    serve.add_argument("--host", default="127.0.0.1", help="interface to listen on")
+    serve.add_argument("--port", type=_port, default=8000, help="port to listen on")
+    serve.add_argument("--concurrency", type=positive, default=1, help="worker processes")
+    serve.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
+    serve.set_defaults(handler=run_serve)
+    worker = commands.add_parser(
+        "worker",
+        help="run a Celery worker that executes jobs (add more to go faster)",
+        description="Consume jobs from the broker (SIMKNOT_BROKER_URL, else the SQLite broker "
+        "under --data-dir) and run them, reporting to the service at --api-url with the "
+        "worker token (SIMKNOT_WORKER_TOKEN, else <data-dir>/worker-token).",
+    )
+    add_data_dir(worker)
+    worker.add_argument("--api-url", default=None, help="the service (default $SIMKNOT_API_URL)")
+    worker.add_argument(
+        "--queues",
+        default="probe,train,align,sequence",
+        help="comma-separated queues to consume (default: all)",
+    )
+    worker.add_argument("--concurrency", type=positive, default=1, help="processes")
+    worker.add_argument(
+        "--log-level", default="info", choices=["debug", "info", "warning", "error"]
+    )
+    worker.set_defaults(handler=run_worker)
     api = commands.add_parser(
         "api",
         help="start the REST service alone (embedded SQLite default, or $SIMKNOT_DATABASE_URL)",
@@ -211,4 +244,97 @@ def run_token_revoke(args: argparse.Namespace) -> int:
     if not found:
         raise CliError(f"there is no token {args.token_id}")
     print(json.dumps({"revoked": args.token_id}))
+    return 0
+
+
+def run_worker(args: argparse.Namespace) -> int:
+    """Execute ``simknot worker``."""
+    from pydantic import ValidationError
+
+    from workers.celery_app import QUEUES, create_celery
+    from workers.settings import WorkerSettings
+
+    try:
+        settings = WorkerSettings()
+    except ValidationError as exc:
+        raise CliError(f"bad SIMKNOT_* setting: {exc.errors()[0]['msg']}") from exc
+    if args.data_dir is not None:
+        settings.data_dir = args.data_dir
+    if args.api_url is not None:
+        settings.api_url = args.api_url
+    queues = [q.strip() for q in args.queues.split(",") if q.strip()]
+    unknown = sorted(set(queues) - set(QUEUES))
+    if not queues or unknown:
+        raise CliError(f"unknown queues {unknown or queues}; use some of {', '.join(QUEUES)}")
+    try:
+        settings.token()
+    except RuntimeError as exc:
+        raise CliError(str(exc)) from exc
+    app = create_celery(settings)
+    app.worker_main(
+        [
+            "worker",
+            "--queues",
+            ",".join(queues),
+            "--concurrency",
+            str(args.concurrency),
+            "--pool",
+            "prefork",
+            "--loglevel",
+            args.log_level.upper(),
+            "--hostname",
+            f"simknot-{os.getpid()}@%h",
+            "--without-gossip",
+            "--without-mingle",
+            "--without-heartbeat",
+        ]
+    )
+    return 0
+
+
+def run_serve(args: argparse.Namespace) -> int:
+    """Execute ``simknot serve``: the API in this process, one worker beside it."""
+    import subprocess
+    import sys
+
+    from sqlalchemy.exc import SQLAlchemyError
+
+    from service.server import prepare, run
+
+    settings = settings_for(args)
+    try:
+        where = prepare(settings)
+    except SQLAlchemyError as exc:
+        raise _database_error(exc) from exc
+    print(f"simknot serve: user token in {where['user'] or '$SIMKNOT_API_TOKEN'}", flush=True)
+    local_host = "127.0.0.1" if args.host in ("0.0.0.0", "::") else args.host
+    worker = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "workers.cli.main",
+            "worker",
+            "--data-dir",
+            str(settings.data_dir),
+            "--api-url",
+            f"http://{local_host}:{args.port}",
+            "--concurrency",
+            str(args.concurrency),
+            "--log-level",
+            "warning" if args.log_level == "info" else args.log_level,
+        ]
+    )
+    print(
+        f"simknot serve: API on http://{args.host}:{args.port} (docs at /docs), "
+        f"worker pid {worker.pid}, data in {settings.data_dir}",
+        flush=True,
+    )
+    try:
+        run(settings, args.host, args.port, args.log_level)
+    finally:
+        worker.terminate()
+        try:
+            worker.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            worker.kill()
     return 0

@@ -1,0 +1,100 @@
+"""The Celery app: one thin task per job kind, registered under the service's task names.
+
+Each task takes a job id, and the job's spec comes from the service; results go back over
+HTTP. Configuration: ``acks_late`` with ``task_reject_on_worker_lost`` (a job whose worker
+dies is delivered again), prefetch 1, soft/hard time limits, a visibility timeout longer
+than the hard limit, and one queue per kind family so long jobs can get workers of their own.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from celery import Celery
+from celery.exceptions import SoftTimeLimitExceeded
+
+from workers.broker import broker_options
+from workers.jobs.runner import Handler, run_job
+from workers.settings import WorkerSettings
+
+log = logging.getLogger(__name__)
+
+# Must match service/jobs/kinds.py (tests/workers/test_celery_app.py checks).
+QUEUES = ("probe", "train", "align", "sequence")
+TASK_QUEUES = {
+    "probe": "probe",
+    "train": "train",
+    "align": "align",
+    "transfer": "train",
+    "sequence": "sequence",
+}
+
+
+def handlers() -> dict[str, Handler]:
+    """Job kind → the function that does it (imported on first use: they pull in torch)."""
+    from workers.jobs.probe import probe
+    from workers.jobs.sequence import sequence
+    from workers.jobs.train import train
+    from workers.jobs.transfer import align, transfer
+
+    return {
+        "probe": probe,
+        "train": train,
+        "align": align,
+        "transfer": transfer,
+        "sequence": sequence,
+    }
+
+
+def create_celery(settings: WorkerSettings | None = None) -> Celery:
+    """The worker's Celery app, configured from ``settings`` (``SIMKNOT_*`` by default)."""
+    settings = settings or WorkerSettings()
+    hard = settings.job_hard_limit_seconds
+    app = Celery("simknot", set_as_current=False)
+    app.conf.update(
+        **broker_options(settings.resolved_broker_url()),
+        task_acks_late=True,
+        task_reject_on_worker_lost=True,
+        worker_prefetch_multiplier=1,
+        task_time_limit=hard,
+        task_soft_time_limit=hard - 60,
+        broker_transport_options={"visibility_timeout": hard + 3600}
+        if not settings.resolved_broker_url().startswith("sqla+")
+        else {},
+        broker_connection_retry_on_startup=True,
+        task_serializer="json",
+        accept_content=["json"],
+        task_create_missing_queues=True,
+        task_default_queue="train",
+        worker_hijack_root_logger=False,
+        worker_send_task_events=False,
+        result_backend=None,
+        task_ignore_result=True,
+    )
+    for kind in TASK_QUEUES:
+        _register(app, kind, settings)
+    return app
+
+
+def _register(app: Celery, kind: str, settings: WorkerSettings) -> None:
+    def task(job_id: int) -> str:
+        import torch
+
+        torch.set_num_threads(1)  # small nets are overhead-bound: one thread per process
+        try:
+            outcome = run_job(job_id, handlers()[kind], settings)
+        except SoftTimeLimitExceeded:
+            log.error("job %s hit the soft time limit", job_id)
+            raise
+        log.info("job %s (%s): %s", job_id, kind, outcome)
+        return outcome
+
+    task.__name__ = f"run_{kind}"
+    app.task(name=f"simknot.{kind}", queue=TASK_QUEUES[kind])(task)
+
+
+def main(argv: list[str] | None = None, settings: WorkerSettings | None = None) -> Any:
+    """Run a worker (``simknot worker`` calls this)."""
+    app = create_celery(settings)
+    return app.worker_main(argv or ["worker"])

@@ -1,0 +1,93 @@
+"""Posting a training's learning curves and progress to the service as it runs."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from workers.core.run_info import run_metadata
+from workers.core.sac import EpisodeEvent, EvaluationEvent, ProgressEvent
+from workers.core.sac.events import TrainingEvent
+from workers.jobs.runner import JobRun
+
+TRAINING_PHASES = ("sampling", "transfer", "training")
+
+
+class CurveRecorder:
+    """Posts one service run per seed: evaluations as they happen, episodes in batches.
+
+    Progress goes to the job's heartbeat.
+
+    Metric keys: ``episode_return`` (mean deterministic evaluation return, the learning
+    curve), ``episode_return_std``, and ``train_episode_return`` (every training episode).
+    """
+
+    def __init__(
+        self,
+        run: JobRun,
+        name: str,
+        seeds: Sequence[int],
+        total_steps: int,
+        config: dict[str, Any],
+        progress_span: tuple[float, float] = (0.0, 1.0),
+    ) -> None:
+        self.run = run
+        info = run_metadata(kind=run.job["kind"], job_id=run.id, attempt=run.attempt)
+        self.run_ids = [
+            run.client.run(run.id, name, seed, {**config, "seed": seed}, info) for seed in seeds
+        ]
+        self.total_steps = max(total_steps, 1)
+        self.span = progress_span
+        self._finished = 0  # env steps of the training segments already over
+        self._segment: tuple[str | None, int] = (None, 0)
+        self._episodes: list[list[tuple[int, float]]] = [[] for _ in seeds]
+
+    def __call__(self, event: TrainingEvent) -> None:
+        """The core's callback."""
+        if isinstance(event, EvaluationEvent):
+            means = event.returns.mean(axis=1)
+            stds = event.returns.std(axis=1)
+            for index, run_id in enumerate(self.run_ids):
+                self.run.client.metrics(
+                    run_id, "episode_return", [event.step], [float(means[index])]
+                )
+                self.run.client.metrics(
+                    run_id, "episode_return_std", [event.step], [float(stds[index])]
+                )
+            self.flush_episodes()
+        elif isinstance(event, EpisodeEvent):
+            self._episodes[event.seed_index].append((event.step, event.episode_return))
+        elif isinstance(event, ProgressEvent):
+            self._progress(event)
+
+    def _progress(self, event: ProgressEvent) -> None:
+        if event.phase in TRAINING_PHASES:
+            phase, done = self._segment
+            if phase is not None and (event.phase != phase or event.done < done):
+                self._finished += done  # a new segment began
+            self._segment = (event.phase, event.done)
+        steps = self._finished + self._segment[1]
+        low, high = self.span
+        fraction = min(steps / self.total_steps, 1.0)
+        self.run.report(phase=event.phase, progress=low + (high - low) * fraction)
+
+    def flush_episodes(self) -> None:
+        """Post the training episodes seen so far."""
+        for run_id, episodes in zip(self.run_ids, self._episodes, strict=True):
+            if episodes:
+                steps = [step for step, _ in episodes]
+                values = [float(value) for _, value in episodes]
+                unique = dict(zip(steps, values, strict=True))  # one value per step
+                self.run.client.metrics(
+                    run_id, "train_episode_return", list(unique), list(unique.values())
+                )
+                episodes.clear()
+
+
+def area_under_curve(steps: Sequence[int], values: Sequence[float]) -> float:
+    """The total reward of a learning curve: the trapezoid area under it."""
+    if len(steps) < 2:
+        return float(values[0]) if values else 0.0
+    return float(np.trapezoid(np.asarray(values, dtype=float), np.asarray(steps, dtype=float)))

@@ -1,0 +1,161 @@
+"""``transfer`` and ``align`` jobs.
+
+``transfer``: SimKnoT (or a baseline) for one target against a knowledge base. ``align``: one
+(target, entry) alignment and its Eq. 5.12 score.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from workers.core.envs import make_env
+from workers.core.envs.rewards import env_family
+from workers.core.knowledge import prepare
+from workers.core.sac import SACTrainer
+from workers.core.transfer import TransferBudget, TransferResult, align_and_score, budget_for
+from workers.core.transfer import run_transfer as run_core_transfer
+from workers.core.transfer.pairwise import train_target_models
+from workers.jobs.entries import local_entries, service_ids
+from workers.jobs.probe import task_spec
+from workers.jobs.recording import CurveRecorder, area_under_curve
+from workers.jobs.runner import JobRun
+
+
+def resolve_budget(task: dict[str, Any], budget: Any) -> TransferBudget:
+    """The budget for this task's env family (phases differ for HalfCheetah and the rest)."""
+    env = make_env(task_spec(task))
+    try:
+        return budget_for(budget, env_family(env))
+    finally:
+        env.close()
+
+
+@dataclass
+class TransferOutcome:
+    """A finished transfer, with its similarity row and choice in service ids."""
+
+    result: TransferResult
+    similarity: dict[str, float]
+    """Service entry id → Eq. 5.12 score, averaged over the seeds."""
+    chosen: int | None
+    """The entry most seeds transferred from (``None``: learned from scratch)."""
+    run_ids: list[int]
+    total_reward: float
+    """Area under the mean learning curve."""
+
+
+def transfer_task(
+    run: JobRun,
+    task: dict[str, Any],
+    knowledge_base_id: int | None,
+    method: str,
+    budget: TransferBudget,
+    seeds: list[int],
+    name: str,
+    progress_span: tuple[float, float] = (0.0, 1.0),
+) -> TransferOutcome:
+    """Run Algorithm 1 (or a baseline) against the knowledge base as it is now."""
+    entries = local_entries(run, knowledge_base_id) if knowledge_base_id else {}
+    to_service = service_ids(entries)
+    recorder = CurveRecorder(
+        run,
+        name,
+        seeds,
+        budget.total_steps,
+        {"method": method, "budget": budget.to_dict(), "task": task},
+        progress_span,
+    )
+    result = run_core_transfer(
+        task_spec(task),
+        list(entries.values()),
+        method,
+        budget,
+        seeds,
+        callback=recorder,
+        should_stop=run.should_stop,
+    )
+    recorder.flush_episodes()
+    run.check()
+    scores: dict[str, list[float]] = {}
+    for row in result.similarity:
+        for local_id, pair in row.items():
+            scores.setdefault(str(to_service[local_id]), []).append(pair.similarity.score)
+    chosen = Counter(c for c in result.chosen if c is not None).most_common(1)
+    curve = result.trainer.curve
+    means = curve.mean_returns().mean(axis=1) if curve.steps else np.zeros(0)
+    return TransferOutcome(
+        result=result,
+        similarity={k: float(np.mean(v)) for k, v in scores.items()},
+        chosen=to_service[chosen[0][0]] if chosen else None,
+        run_ids=recorder.run_ids,
+        total_reward=area_under_curve(curve.steps, means.tolist()),
+    )
+
+
+def transfer(run: JobRun) -> dict[str, Any]:
+    """A standalone transfer job (no consolidation: sequences do that)."""
+    spec = run.spec
+    budget = resolve_budget(spec["task"], spec["budget"])
+    outcome = transfer_task(
+        run,
+        spec["task"],
+        spec["knowledge_base_id"],
+        spec["method"],
+        budget,
+        spec["seeds"],
+        "transfer",
+    )
+    try:
+        return {
+            "similarity": outcome.similarity,
+            "chosen_entry_id": outcome.chosen,
+            "run_ids": outcome.run_ids,
+            "total_reward": outcome.total_reward,
+            "phases": [vars(p) for p in outcome.result.phases],
+        }
+    finally:
+        outcome.result.trainer.close()
+
+
+def align(run: JobRun) -> dict[str, Any]:
+    """Sample the target for the budget's ``I_preTL`` steps, align it with one entry, score."""
+    spec = run.spec
+    budget = resolve_budget(spec["task"], spec["budget"])
+    entries = local_entries(run, spec["knowledge_base_id"])
+    source = entries[spec["entry_id"]]
+    reba, models = budget.reba_config(), budget.model_config()
+    trainer = SACTrainer(task_spec(spec["task"]), spec["seeds"])
+    try:
+        run.report(phase="sampling")
+        trainer.train(budget.sampling_steps, should_stop=run.should_stop, phase="sampling")
+        run.check()
+        run.report(phase="aligning", progress=0.5)
+        source_data, source_models = source.prepared(), source.source_models()
+        scores = []
+        for index, seed in enumerate(trainer.seeds):
+            target = prepare(trainer.dataset(index).head(budget.sampling_steps), reba.k)
+            pair = align_and_score(
+                source.id,
+                source_data,
+                source_models,
+                target,
+                train_target_models(target, models, seed),
+                reba,
+                budget.similarity_actions,
+                seed,
+                run.should_stop,
+            )
+            run.check()
+            scores.append(pair.similarity.to_dict())
+        run.report(phase="similarity", progress=1.0)
+        return {
+            "entry_id": spec["entry_id"],
+            "score": float(np.mean([s["score"] for s in scores])),
+            "per_seed": scores,
+        }
+    finally:
+        trainer.close()
