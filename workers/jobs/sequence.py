@@ -49,9 +49,18 @@ def sequence(run: JobRun) -> dict[str, Any]:
             sequence_id, position, status="running", job_id=run.id, phase="sampling"
         )
         budget = resolve_budget(task, spec["budget"])
-        span = (position / n, (position + 1) / n)
+        baseline = spec.get("baseline", True) and spec["method"] != "sac"
+        low, high = position / n, (position + 1) / n
+        middle = low + (high - low) * (0.6 if baseline else 1.0)  # the transfer, then the baseline
         outcome = transfer_task(
-            run, task, kb, spec["method"], budget, spec["seeds"], f"step-{position}:transfer", span
+            run,
+            task,
+            kb,
+            spec["method"],
+            budget,
+            spec["seeds"],
+            f"step-{position}:transfer",
+            (low, middle),
         )
         update: dict[str, Any] = {"similarity": outcome.similarity, "phase": "consolidating"}
         if outcome.chosen is not None:
@@ -63,10 +72,17 @@ def sequence(run: JobRun) -> dict[str, Any]:
             "transfer_run_ids": outcome.run_ids,
         }
         try:
-            if spec.get("baseline", True) and spec["method"] != "sac":
+            if baseline:
                 run.report(phase="baseline")
                 scratch = transfer_task(
-                    run, task, None, "sac", budget, spec["seeds"], f"step-{position}:baseline", span
+                    run,
+                    task,
+                    None,
+                    "sac",
+                    budget,
+                    spec["seeds"],
+                    f"step-{position}:baseline",
+                    (middle, high),
                 )
                 scratch.result.trainer.close()
                 metrics["scratch_total_reward"] = scratch.total_reward
