@@ -1,0 +1,106 @@
+"""End to end with real processes: the API, Celery workers, the broker and the database.
+
+Each test runs on the embedded default (SQLite database and broker) and on PostgreSQL +
+Redis: a smoke sequence over HTTP, a worker SIGKILLed mid-training, and a cancel.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import pytest
+
+from tests.workers.system.processes import System, wait_for
+
+pytestmark = pytest.mark.slow
+
+SMOKE_TASKS = [
+    {"name": "ip-dense", "env_id": "InvertedPendulum-v5", "reward": "dense"},
+    {"name": "idp", "env_id": "InvertedDoublePendulum-v5"},
+    {"name": "ip-dense-again", "env_id": "InvertedPendulum-v5", "reward": "dense"},
+]
+LONGER = {"profile": "smoke", "total_steps": 6000}  # several seconds per step on 2 cores
+
+
+def _submit(client: Any, tasks: list[dict[str, Any]], budget: Any, **extra: Any) -> dict:
+    response = client.post(
+        "/sequences",
+        json={"name": "e2e", "tasks": tasks, "budget": budget, "seeds": [0], **extra},
+    )
+    assert response.status_code == 202, response.text
+    body: dict[str, Any] = response.json()
+    return body
+
+
+def _finished(client: Any, sequence_id: int) -> dict[str, Any] | None:
+    body: dict[str, Any] = client.get(f"/sequences/{sequence_id}").json()
+    return body if body["status"] in ("succeeded", "failed", "cancelled") else None
+
+
+def test_a_smoke_sequence_runs_end_to_end(system: System) -> None:
+    with system.client() as client:
+        created = _submit(client, SMOKE_TASKS, "smoke")
+        done = wait_for(lambda: _finished(client, created["id"]), 300, every=1)
+        assert done is not None, system.logs()
+        assert done["status"] == "succeeded", (done, system.logs())
+        entries = client.get(f"/knowledge-bases/{created['knowledge_base_id']}/entries").json()
+        entry_ids = [e["id"] for e in entries["items"]]
+        assert len(entry_ids) == 3
+        steps = done["steps"]
+        assert [s["entry_id"] for s in steps] == entry_ids
+        for position, step in enumerate(steps):
+            earlier = {str(e) for e in entry_ids[:position]}
+            assert set(step["similarity"]) == earlier
+            assert (step["source_entry_id"] is None) == (position == 0)
+            if position:
+                assert str(step["source_entry_id"]) in earlier
+        runs = client.get("/runs", params={"sequence_id": created["id"]}).json()["items"]
+        assert {r["name"] for r in runs} >= {"step-0:transfer", "step-2:baseline"}
+        curve = client.get(f"/runs/{runs[0]['id']}/metrics", params={"key": "episode_return"})
+        assert curve.status_code == 200 and len(curve.json()["points"]) >= 2
+        matrix = client.get(f"/similarity-matrices/{done['similarity_matrix_id']}").json()
+        assert len(matrix["rows"]) == 3 and len(matrix["columns"]) == 2
+
+
+def test_a_killed_worker_is_replaced_without_duplicate_entries(system: System) -> None:
+    with system.client() as client:
+        created = _submit(client, SMOKE_TASKS[:2], LONGER, baseline=False)
+
+        def training() -> bool:
+            job = client.get(f"/jobs/{created['job_id']}").json()
+            return job["status"] == "running" and job["phase"] in ("training", "transfer")
+
+        assert wait_for(training, 120), system.logs()
+        system.kill(system.workers[0])
+        system.start_worker()
+        done = wait_for(lambda: _finished(client, created["id"]), 300, every=1)
+        assert done is not None and done["status"] == "succeeded", (done, system.logs())
+        entries = client.get(f"/knowledge-bases/{created['knowledge_base_id']}/entries").json()
+        assert len(entries["items"]) == 2
+        job = client.get(f"/jobs/{created['job_id']}").json()
+        assert job["attempts"] >= 2
+
+
+def test_cancelling_a_running_sequence_stops_it_within_ten_seconds(system: System) -> None:
+    with system.client() as client:
+        created = _submit(client, SMOKE_TASKS, LONGER)
+
+        def busy() -> bool:
+            job = client.get(f"/jobs/{created['job_id']}").json()
+            return job["status"] == "running" and job["progress"] > 0
+
+        assert wait_for(busy, 120), system.logs()
+        cancelled_at = time.monotonic()
+        assert client.post(f"/sequences/{created['id']}/cancel").status_code == 202
+        sequence = client.get(f"/sequences/{created['id']}").json()
+        assert sequence["status"] == "cancelled"
+        # The worker stops the work: it is free to run a new job within 10 s.
+        probe = client.post("/tasks", json={"name": "cp", "env_id": "CartPole-v1"}).json()
+        ready = wait_for(
+            lambda: client.get(f"/tasks/{probe['id']}").json()["status"] == "ready", 10
+        )
+        assert ready, system.logs()
+        assert time.monotonic() - cancelled_at < 12
+        job = client.get(f"/jobs/{created['job_id']}").json()
+        assert job["status"] == "cancelled"
