@@ -38,11 +38,14 @@ def token_store(settings: Settings) -> tuple[TokenStore, Any]:
 def prepare(settings: Settings) -> dict[Role, Path | None]:
     """Apply migrations and make sure the user and worker tokens exist (first start).
 
+    Migrations are skipped when ``migrate_on_start`` is off (``simknot migrate`` runs apart).
+
     Returns:
         Where each token's secret is (``None``: it came from the environment).
     """
     settings.data_dir.mkdir(parents=True, exist_ok=True)
-    migrate(settings)
+    if settings.migrate_on_start:
+        migrate(settings)
     tokens, close = token_store(settings)
     try:
         return bootstrap_tokens(tokens, settings.data_dir)
