@@ -121,6 +121,18 @@ class ServiceClient:
         body: dict[str, Any] = self.request("GET", f"/jobs/{job_id}")
         return body
 
+    def create_child(
+        self, kind: str, parent_id: int, spec: dict[str, Any], task_id: int | None, key: str
+    ) -> dict[str, Any]:
+        """Fan out a child job (keyed: a redelivered parent finds the same child)."""
+        body: dict[str, Any] = self.request(
+            "POST",
+            "/worker/jobs",
+            json={"kind": kind, "parent_id": parent_id, "spec": spec, "task_id": task_id},
+            headers={"Idempotency-Key": key},
+        )
+        return body
+
     # ---- results -----------------------------------------------------------------------
 
     def run(

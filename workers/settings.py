@@ -30,6 +30,9 @@ class WorkerSettings(BaseSettings):
     job_hard_limit_seconds: int = Field(default=12 * 3600, ge=60)
     """Celery's hard time limit per job; the soft limit (which fails the job cleanly) is a
     minute earlier. The broker's visibility timeout is longer than both."""
+    fan_out: bool = True
+    """Align a target with each entry in child ``align`` jobs that other workers can take
+    (this one runs those nobody took); off: align them all here."""
     cache_dir: Path | None = None
     """Downloaded knowledge-base entries; ``None`` means ``<data_dir>/worker-cache``."""
 

@@ -88,11 +88,18 @@ def find_entry(run: JobRun, knowledge_base_id: int, key: str) -> dict[str, Any] 
     return None
 
 
-def local_entries(run: JobRun, knowledge_base_id: int) -> dict[int, KnowledgeEntry]:
-    """Every entry of the knowledge base, downloaded into the cache once; by service id."""
+def local_entries(
+    run: JobRun, knowledge_base_id: int, only: set[int] | None = None
+) -> dict[int, KnowledgeEntry]:
+    """The knowledge base's entries by service id, downloaded into the cache once.
+
+    ``only``: just these ids.
+    """
     found: dict[int, KnowledgeEntry] = {}
     cache = run.settings.resolved_cache_dir() / "entries"
     for entry in run.client.entries(knowledge_base_id):
+        if only is not None and entry["id"] not in only:
+            continue
         if entry["kind"] != "continuous":
             continue  # a target is only compared with entries of its own kind
         folder = cache / str(entry["id"])

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from workers.core.dataset import Dataset
 from workers.core.envs import make_env
 from workers.core.envs.rewards import env_family
 from workers.core.knowledge import prepare
@@ -19,7 +20,8 @@ from workers.core.sac import SACTrainer
 from workers.core.transfer import TransferBudget, TransferResult, align_and_score, budget_for
 from workers.core.transfer import run_transfer as run_core_transfer
 from workers.core.transfer.pairwise import train_target_models
-from workers.jobs.entries import local_entries, service_ids
+from workers.jobs.entries import local_entries, scratch_dir, service_ids
+from workers.jobs.fanout import FannedOutScoring, pack
 from workers.jobs.probe import task_spec
 from workers.jobs.recording import CurveRecorder, area_under_curve
 from workers.jobs.runner import JobRun
@@ -69,6 +71,9 @@ def transfer_task(
         {"method": method, "budget": budget.to_dict(), "task": task},
         progress_span,
     )
+    scorer = None
+    if entries and run.settings.fan_out and knowledge_base_id is not None:
+        scorer = FannedOutScoring(run, task, knowledge_base_id, budget.to_dict(), to_service, name)
     result = run_core_transfer(
         task_spec(task),
         list(entries.values()),
@@ -77,6 +82,7 @@ def transfer_task(
         seeds,
         callback=recorder,
         should_stop=run.should_stop,
+        score_entries=scorer,
     )
     recorder.flush_episodes()
     run.check()
@@ -121,23 +127,42 @@ def transfer(run: JobRun) -> dict[str, Any]:
         outcome.result.trainer.close()
 
 
+def _target_datasets(run: JobRun, trainer: SACTrainer | None, budget: TransferBudget) -> list[Any]:
+    """Each seed's target data: the parent's (a fanned-out child) or sampled here."""
+    targets = run.spec.get("targets")
+    if targets:
+        work = scratch_dir(run, "targets")
+        return [
+            Dataset.load(run.client.download(targets[str(seed)], work / f"target-{seed}.npz"))
+            for seed in run.spec["seeds"]
+        ]
+    assert trainer is not None
+    run.report(phase="sampling")
+    trainer.train(budget.sampling_steps, should_stop=run.should_stop, phase="sampling")
+    run.check()
+    return [trainer.dataset(i).head(budget.sampling_steps) for i in range(len(trainer.seeds))]
+
+
 def align(run: JobRun) -> dict[str, Any]:
-    """Sample the target for the budget's ``I_preTL`` steps, align it with one entry, score."""
+    """Align each seed's target data with one entry and score the pair (Eq. 5.12).
+
+    A child of a transfer gets the parent's data (``targets``); a standalone job samples its
+    own ``I_preTL`` steps first. The alignments are uploaded for the parent to act through.
+    """
     spec = run.spec
     budget = resolve_budget(spec["task"], spec["budget"])
-    entries = local_entries(run, spec["knowledge_base_id"])
-    source = entries[spec["entry_id"]]
+    wanted = {spec["entry_id"]}
+    source = local_entries(run, spec["knowledge_base_id"], wanted)[spec["entry_id"]]
     reba, models = budget.reba_config(), budget.model_config()
-    trainer = SACTrainer(task_spec(spec["task"]), spec["seeds"])
+    trainer = None if spec.get("targets") else SACTrainer(task_spec(spec["task"]), spec["seeds"])
     try:
-        run.report(phase="sampling")
-        trainer.train(budget.sampling_steps, should_stop=run.should_stop, phase="sampling")
-        run.check()
-        run.report(phase="aligning", progress=0.5)
+        datasets = _target_datasets(run, trainer, budget)
+        run.report(phase="aligning", progress=0.1)
         source_data, source_models = source.prepared(), source.source_models()
-        scores = []
-        for index, seed in enumerate(trainer.seeds):
-            target = prepare(trainer.dataset(index).head(budget.sampling_steps), reba.k)
+        work = scratch_dir(run, "alignments")
+        pairs = []
+        for index, (seed, dataset) in enumerate(zip(spec["seeds"], datasets, strict=True)):
+            target = prepare(dataset, reba.k)
             pair = align_and_score(
                 source.id,
                 source_data,
@@ -150,12 +175,29 @@ def align(run: JobRun) -> dict[str, Any]:
                 run.should_stop,
             )
             run.check()
-            scores.append(pair.similarity.to_dict())
-        run.report(phase="similarity", progress=1.0)
+            folder = pair.alignment.save(work / f"seed-{seed}")
+            archive = pack(folder, work / f"alignment-seed-{seed}.tar.gz")
+            artifact = run.client.upload(
+                archive,
+                "other",
+                f"job-{run.id}:alignment-{seed}",
+                run.id,
+                "application/gzip",
+                {"format": "tar.gz", "content": "ReBA alignment", "seed": seed},
+            )
+            pairs.append(
+                {
+                    "seed": seed,
+                    "similarity": pair.similarity.to_dict(),
+                    "alignment_artifact_id": artifact,
+                }
+            )
+            run.report(phase="similarity", progress=(index + 1) / len(datasets))
         return {
             "entry_id": spec["entry_id"],
-            "score": float(np.mean([s["score"] for s in scores])),
-            "per_seed": scores,
+            "score": float(np.mean([p["similarity"]["score"] for p in pairs])),
+            "pairs": pairs,
         }
     finally:
-        trainer.close()
+        if trainer is not None:
+            trainer.close()

@@ -104,3 +104,17 @@ def test_cancelling_a_running_sequence_stops_it_within_ten_seconds(system: Syste
         assert time.monotonic() - cancelled_at < 12
         job = client.get(f"/jobs/{created['job_id']}").json()
         assert job["status"] == "cancelled"
+
+
+def test_alignments_fan_out_to_other_workers(system: System) -> None:
+    system.start_worker()  # two workers
+    with system.client() as client:
+        created = _submit(client, SMOKE_TASKS, "smoke", baseline=False)
+        done = wait_for(lambda: _finished(client, created["id"]), 300, every=1)
+        assert done is not None and done["status"] == "succeeded", (done, system.logs())
+        jobs = client.get("/jobs", params={"sequence_id": created["id"], "limit": 500}).json()
+        parent = next(j for j in jobs["items"] if j["kind"] == "sequence")
+        aligns = [j for j in jobs["items"] if j["kind"] == "align"]
+        assert len(aligns) == 1 + 2  # step 1 against 1 entry, step 2 against 2
+        assert all(j["parent_id"] == parent["id"] and j["status"] == "succeeded" for j in aligns)
+        assert {j["worker"] for j in aligns} - {parent["worker"]}, "no other worker helped"

@@ -24,10 +24,12 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal, get_args
 
+from workers.core.dataset import Dataset
 from workers.core.envs import TaskSpec
 from workers.core.envs.rewards import env_family
 from workers.core.knowledge.base import KnowledgeEntry
-from workers.core.knowledge.prepared import prepare
+from workers.core.knowledge.prepared import PreparedData, prepare
+from workers.core.models.regression import Regressors
 from workers.core.reba.config import ReBAConfig
 from workers.core.sac import Callback, ProgressEvent, SACConfig, SACTrainer
 from workers.core.transfer.budget import TransferBudget, budget_for
@@ -97,6 +99,51 @@ def choose_entry(scores: dict[str, float], method: str) -> str:
     return pick(scores, key=lambda entry_id: scores[entry_id])
 
 
+@dataclass(frozen=True)
+class ScoringRequest:
+    """Everything needed to align and score each seed's target data against each entry."""
+
+    entries: Sequence[KnowledgeEntry]
+    datasets: list[Dataset]
+    """Per seed: its ``I_preTL`` steps of data, as collected."""
+    targets: list[PreparedData]
+    """Per seed: its ``I_preTL`` steps of data, prepared."""
+    target_models: list[Regressors]
+    """Per seed: ``R̂_Y``."""
+    seeds: list[int]
+    reba: ReBAConfig
+    budget: TransferBudget
+
+
+Report = Callable[[str, int, int], None]
+EntryScorer = Callable[[ScoringRequest, Report, Callable[[], bool]], list[dict[str, PairResult]]]
+"""``(request, report, should_stop)`` → per seed, entry id → its alignment and score."""
+
+
+def score_locally(
+    request: ScoringRequest, report: Report, stop: Callable[[], bool]
+) -> list[dict[str, PairResult]]:
+    """Align and score every (seed, entry) pair in this process, one after the other."""
+    rows: list[dict[str, PairResult]] = [{} for _ in request.seeds]
+    n_pairs = len(request.seeds) * len(request.entries)
+    for e_index, entry in enumerate(request.entries):
+        source, source_models = entry.prepared(), entry.source_models()  # once per run
+        for index, seed in enumerate(request.seeds):
+            report("aligning", e_index * len(request.seeds) + index, n_pairs)
+            rows[index][entry.id] = align_and_score(
+                entry.id,
+                source,
+                source_models,
+                request.targets[index],
+                request.target_models[index],
+                request.reba,
+                request.budget.similarity_actions,
+                seed,
+                stop,
+            )
+    return rows
+
+
 def run_transfer(
     task: TaskSpec,
     entries: Sequence[KnowledgeEntry],
@@ -107,6 +154,7 @@ def run_transfer(
     reba_config: ReBAConfig | None = None,
     callback: Callback | None = None,
     should_stop: Callable[[], bool] | None = None,
+    score_entries: EntryScorer | None = None,
 ) -> TransferResult:
     """Learn ``task`` with ``method`` against the knowledge-base ``entries``.
 
@@ -120,6 +168,9 @@ def run_transfer(
         reba_config: ReBA settings; epochs come from the budget.
         callback: Receives training events and ``ProgressEvent`` for every phase.
         should_stop: Cooperative cancel, checked inside every phase.
+        score_entries: How the (target, entry) pairs are aligned and scored; by default
+            here, one after the other (``score_locally``). A service worker passes one that
+            fans the pairs out to other workers.
     """
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
@@ -165,36 +216,27 @@ def run_transfer(
     behaviour = None
     wants_transfer = method in ("simknot", "simknot-lss") and len(entries) > 0
     if wants_transfer and not result.stopped:
-        targets = [
-            prepare(trainer.dataset(i).head(budget.sampling_steps), reba.k)
-            for i in range(len(trainer.seeds))
+        datasets = [
+            trainer.dataset(i).head(budget.sampling_steps) for i in range(len(trainer.seeds))
         ]
+        targets = [prepare(d, reba.k) for d in datasets]
         target_models = [
             train_target_models(t, models, seed)
             for t, seed in zip(targets, trainer.seeds, strict=True)
         ]
-        rows: list[dict[str, PairResult]] = [{} for _ in trainer.seeds]
-        source_bounds = {}
-        for e_index, entry in enumerate(entries):
-            source, source_models = entry.prepared(), entry.source_models()  # once per run
-            source_bounds[entry.id] = source.bounds
-            for index, seed in enumerate(trainer.seeds):
-                report(
-                    "aligning",
-                    e_index * len(trainer.seeds) + index,
-                    len(trainer.seeds) * len(entries),
-                )
-                rows[index][entry.id] = align_and_score(
-                    entry.id,
-                    source,
-                    source_models,
-                    targets[index],
-                    target_models[index],
-                    reba,
-                    budget.similarity_actions,
-                    seed,
-                    stop,
-                )
+        scorer = score_entries or score_locally
+        rows = scorer(
+            ScoringRequest(
+                entries, datasets, targets, target_models, list(trainer.seeds), reba, budget
+            ),
+            report,
+            stop,
+        )
+        if stop():  # cancelled while aligning: no transfer, no further phases
+            result.stopped = True
+            result.chosen = [None] * len(trainer.seeds)
+            return result
+        source_bounds = {entry.id: entry.prepared().bounds for entry in entries}
         report("similarity", len(trainer.seeds), len(trainer.seeds))
         policies = []
         by_id = {entry.id: entry for entry in entries}

@@ -1,0 +1,135 @@
+"""Aligning a target with every entry in parallel: one child ``align`` job per entry.
+
+The parent uploads each seed's target data once, creates the children (keyed, so a
+redelivered parent finds the same ones), and then, while waiting, runs any child that no other
+worker has taken yet: one worker still finishes alone, and each extra worker takes a share.
+Each child returns its Eq. 5.12 scores and uploads its alignments; the parent loads them to
+act through the chosen one (Algorithm 2).
+"""
+
+from __future__ import annotations
+
+import shutil
+import tarfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from workers.core.similarity.dynamics import SimilarityResult
+from workers.core.transfer.pairwise import PairAlignment, PairResult
+from workers.core.transfer.simknot import Report, ScoringRequest
+from workers.jobs.entries import scratch_dir
+from workers.jobs.runner import JobRun, run_job
+
+POLL_SECONDS = 0.5
+
+
+def pack(directory: Path, archive: Path) -> Path:
+    """``directory`` as a ``.tar.gz``."""
+    with tarfile.open(archive, "w:gz") as tar:
+        tar.add(directory, arcname="content")
+    return archive
+
+
+def unpack(archive: Path, directory: Path) -> Path:
+    """The folder packed by ``pack``, extracted to ``directory``."""
+    partial = directory.with_name(directory.name + ".partial")
+    shutil.rmtree(partial, ignore_errors=True)
+    with tarfile.open(archive) as tar:
+        tar.extractall(partial, filter="data")
+    shutil.rmtree(directory, ignore_errors=True)
+    (partial / "content").replace(directory)
+    shutil.rmtree(partial, ignore_errors=True)
+    return directory
+
+
+class FannedOutScoring:
+    """An ``EntryScorer`` (see ``workers.core.transfer.simknot``) that uses child jobs."""
+
+    def __init__(
+        self,
+        run: JobRun,
+        task: dict[str, Any],
+        knowledge_base_id: int,
+        budget: Any,
+        to_service: dict[str, int],
+        label: str,
+    ) -> None:
+        self.run = run
+        self.task = task
+        self.knowledge_base_id = knowledge_base_id
+        self.budget = budget
+        self.to_service = to_service
+        self.label = label
+
+    def __call__(
+        self, request: ScoringRequest, report: Report, stop: Callable[[], bool]
+    ) -> list[dict[str, PairResult]]:
+        """Create the children, help run them, and collect their results per seed."""
+        from workers.jobs.transfer import align
+
+        run, work = self.run, scratch_dir(self.run, self.label)
+        targets = {}
+        for seed, dataset in zip(request.seeds, request.datasets, strict=True):
+            path = dataset.save(work / f"target-seed-{seed}.npz")
+            targets[str(seed)] = run.client.upload(
+                path, "dataset", f"job-{run.id}:{self.label}:target-{seed}", run.id
+            )
+        children: dict[int, str] = {}
+        for entry in request.entries:
+            service_id = self.to_service[entry.id]
+            child = run.client.create_child(
+                "align",
+                run.id,
+                {
+                    "task": self.task,
+                    "knowledge_base_id": self.knowledge_base_id,
+                    "entry_id": service_id,
+                    "budget": self.budget,
+                    "seeds": request.seeds,
+                    "targets": targets,
+                },
+                self.task.get("id"),
+                f"job-{run.id}:{self.label}:align-{service_id}",
+            )
+            children[child["id"]] = entry.id
+        rows: list[dict[str, PairResult]] = [{} for _ in request.seeds]
+        pending = dict(children)
+        while pending and not stop():
+            for child_id, local_id in list(pending.items()):
+                job = run.client.job(child_id)
+                if job["status"] == "queued":  # nobody took it: run it here
+                    run_job(child_id, align, run.settings)
+                    job = run.client.job(child_id)
+                if job["status"] == "succeeded":
+                    self._collect(job, local_id, request.seeds, rows, work)
+                    del pending[child_id]
+                    report("aligning", len(children) - len(pending), len(children))
+                elif job["status"] in ("failed", "cancelled"):
+                    raise RuntimeError(
+                        f"alignment job {child_id} (entry {self.to_service[local_id]}) "
+                        f"{job['status']}: {job['error']}"
+                    )
+            if pending:
+                time.sleep(POLL_SECONDS)
+        return rows
+
+    def _collect(
+        self,
+        job: dict[str, Any],
+        local_id: str,
+        seeds: list[int],
+        rows: list[dict[str, PairResult]],
+        work: Path,
+    ) -> None:
+        by_seed = {pair["seed"]: pair for pair in job["result"]["pairs"]}
+        for index, seed in enumerate(seeds):
+            pair = by_seed[seed]
+            archive = self.run.client.download(
+                pair["alignment_artifact_id"], work / f"alignment-{job['id']}-{seed}.tar.gz"
+            )
+            folder = unpack(archive, work / f"alignment-{job['id']}-{seed}")
+            rows[index][local_id] = PairResult(
+                local_id, SimilarityResult(**pair["similarity"]), PairAlignment.load(folder)
+            )
