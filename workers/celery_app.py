@@ -71,6 +71,7 @@ def create_celery(settings: WorkerSettings | None = None) -> Celery:
         worker_send_task_events=False,
         result_backend=None,
         task_ignore_result=True,
+        task_routes={f"simknot.{kind}": {"queue": queue} for kind, queue in TASK_QUEUES.items()},
     )
     for kind in TASK_QUEUES:
         _register(app, kind, settings)
@@ -91,7 +92,7 @@ def _register(app: Celery, kind: str, settings: WorkerSettings) -> None:
         return outcome
 
     task.__name__ = f"run_{kind}"
-    app.task(name=f"simknot.{kind}", queue=TASK_QUEUES[kind])(task)
+    app.task(name=f"simknot.{kind}")(task)
 
 
 def main(argv: list[str] | None = None, settings: WorkerSettings | None = None) -> Any:

@@ -48,6 +48,7 @@ def sequence(run: JobRun) -> dict[str, Any]:
         run.client.update_step(
             sequence_id, position, status="running", job_id=run.id, phase="sampling"
         )
+        run.report(phase="sampling")  # building the env is the first thing a step does
         budget = resolve_budget(task, spec["budget"])
         baseline = spec.get("baseline", True) and spec["method"] != "sac"
         low, high = position / n, (position + 1) / n

@@ -118,3 +118,16 @@ def test_alignments_fan_out_to_other_workers(system: System) -> None:
         assert len(aligns) == 1 + 2  # step 1 against 1 entry, step 2 against 2
         assert all(j["parent_id"] == parent["id"] and j["status"] == "succeeded" for j in aligns)
         assert {j["worker"] for j in aligns} - {parent["worker"]}, "no other worker helped"
+
+
+def test_a_failing_step_fails_the_sequence_and_keeps_what_was_stored(system: System) -> None:
+    with system.client() as client:
+        broken = {"name": "broken", "env_id": "InvertedPendulum-v5", "env_kwargs": {"nope": 1}}
+        created = _submit(client, [SMOKE_TASKS[0], broken], "smoke", baseline=False)
+        done = wait_for(lambda: _finished(client, created["id"]), 300, every=1)
+        assert done is not None and done["status"] == "failed", (done, system.logs())
+        assert "nope" in done["error"] and done["error"].startswith("sampling: ")
+        assert [s["status"] for s in done["steps"]] == ["succeeded", "failed"]
+        assert "nope" in done["steps"][1]["error"]
+        entries = client.get(f"/knowledge-bases/{created['knowledge_base_id']}/entries").json()
+        assert [e["id"] for e in entries["items"]] == [done["steps"][0]["entry_id"]]
