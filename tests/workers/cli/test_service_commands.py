@@ -174,3 +174,42 @@ def test_token_create_list_revoke(tmp_path: Path) -> None:
         assert simknot("revoke", str(listed[0]["id"])).returncode == 0
         assert client.get("/api/v1/tasks", headers=headers).status_code == 401
     assert simknot("revoke", "999").returncode == 2
+
+
+def test_serve_runs_a_worker_beside_the_api_and_stops_it(tmp_path: Path) -> None:
+    import signal
+
+    data_dir = tmp_path / "data"
+    port = _free_port()
+    process = subprocess.Popen(
+        [*SIMKNOT, "serve", "--data-dir", str(data_dir), "--port", str(port)],
+        cwd=ROOT,
+        env=_clean_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        _wait_live(port, process)
+        token = (data_dir / "api-token").read_text().strip()
+        headers = {"Authorization": f"Bearer {token}"}
+        base = f"http://127.0.0.1:{port}/api/v1"
+        task = httpx.post(
+            f"{base}/tasks", headers=headers, json={"name": "cp", "env_id": "CartPole-v1"}
+        ).json()
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline:  # the worker probes it
+            body = httpx.get(f"{base}/tasks/{task['id']}", headers=headers).json()
+            if body["status"] != "probing":
+                break
+            time.sleep(0.5)
+        assert body["status"] == "ready" and body["kind"] == "hybrid", body
+        assert body["spaces"]["action_space"]["n"] == 2
+    finally:
+        process.send_signal(signal.SIGINT)
+        output, _ = process.communicate(timeout=60)
+    assert process.returncode == 0, output
+    assert "worker pid" in output
+    worker_pid = int(output.split("worker pid ")[1].split(",")[0])
+    with pytest.raises(ProcessLookupError):
+        os.kill(worker_pid, 0)  # the worker went with the API
