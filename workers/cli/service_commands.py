@@ -7,8 +7,10 @@ it (importing ``service`` lazily, so the other commands do not pay for it).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -136,37 +138,44 @@ def settings_for(args: argparse.Namespace) -> Any:
     return settings
 
 
-def _database_error(exc: Exception) -> CliError:
-    reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-    return CliError(f"cannot use the database: {reason}")
+@contextlib.contextmanager
+def database_errors() -> Iterator[None]:
+    """Turn a database failure into the CLI's one-line error."""
+    from sqlalchemy.exc import SQLAlchemyError
+
+    try:
+        yield
+    except SQLAlchemyError as exc:
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise CliError(f"cannot use the database: {reason}") from exc
+
+
+def prepared_settings(args: argparse.Namespace) -> tuple[Any, dict[Any, Path | None]]:
+    """Settings, with migrations applied and the tokens made; where each token is."""
+    from service.server import prepare
+
+    settings = settings_for(args)
+    with database_errors():
+        where = prepare(settings)
+    return settings, where
 
 
 def run_migrate(args: argparse.Namespace) -> int:
     """Execute ``simknot migrate``."""
-    from sqlalchemy.exc import SQLAlchemyError
-
     from service.server import migrate
 
     settings = settings_for(args)
-    try:
+    with database_errors():
         before, after = migrate(settings)
-    except SQLAlchemyError as exc:
-        raise _database_error(exc) from exc
     print(json.dumps({"database": _safe_url(settings), "from": before, "to": after}))
     return 0
 
 
 def run_api(args: argparse.Namespace) -> int:
     """Execute ``simknot api``."""
-    from sqlalchemy.exc import SQLAlchemyError
+    from service.server import run
 
-    from service.server import prepare, run
-
-    settings = settings_for(args)
-    try:
-        where = prepare(settings)
-    except SQLAlchemyError as exc:
-        raise _database_error(exc) from exc
+    settings, where = prepared_settings(args)
     for role, path in where.items():
         source = (
             path
@@ -190,57 +199,38 @@ def _safe_url(settings: Any) -> str:
     return url
 
 
-def _tokens(args: argparse.Namespace) -> Any:
+@contextlib.contextmanager
+def _tokens(args: argparse.Namespace) -> Iterator[Any]:
     from service.server import migrate, token_store
 
     settings = settings_for(args)
     migrate(settings)
-    return token_store(settings)
+    tokens, close = token_store(settings)
+    try:
+        yield tokens
+    finally:
+        close()
 
 
 def run_token_create(args: argparse.Namespace) -> int:
     """Execute ``simknot token create``."""
-    from sqlalchemy.exc import SQLAlchemyError
-
-    try:
-        tokens, close = _tokens(args)
-        try:
-            secret = tokens.create(args.name, args.role)
-        finally:
-            close()
-    except SQLAlchemyError as exc:
-        raise _database_error(exc) from exc
+    with database_errors(), _tokens(args) as tokens:
+        secret = tokens.create(args.name, args.role)
     print(json.dumps({"role": args.role, "name": args.name, "token": secret}))
     return 0
 
 
 def run_token_list(args: argparse.Namespace) -> int:
     """Execute ``simknot token list``."""
-    from sqlalchemy.exc import SQLAlchemyError
-
-    try:
-        tokens, close = _tokens(args)
-        try:
-            print(json.dumps(tokens.describe(), indent=2))
-        finally:
-            close()
-    except SQLAlchemyError as exc:
-        raise _database_error(exc) from exc
+    with database_errors(), _tokens(args) as tokens:
+        print(json.dumps(tokens.describe(), indent=2))
     return 0
 
 
 def run_token_revoke(args: argparse.Namespace) -> int:
     """Execute ``simknot token revoke``."""
-    from sqlalchemy.exc import SQLAlchemyError
-
-    try:
-        tokens, close = _tokens(args)
-        try:
-            found = tokens.revoke_id(args.token_id)
-        finally:
-            close()
-    except SQLAlchemyError as exc:
-        raise _database_error(exc) from exc
+    with database_errors(), _tokens(args) as tokens:
+        found = tokens.revoke_id(args.token_id)
     if not found:
         raise CliError(f"there is no token {args.token_id}")
     print(json.dumps({"revoked": args.token_id}))
@@ -297,15 +287,9 @@ def run_serve(args: argparse.Namespace) -> int:
     import subprocess
     import sys
 
-    from sqlalchemy.exc import SQLAlchemyError
+    from service.server import run
 
-    from service.server import prepare, run
-
-    settings = settings_for(args)
-    try:
-        where = prepare(settings)
-    except SQLAlchemyError as exc:
-        raise _database_error(exc) from exc
+    settings, where = prepared_settings(args)
     print(f"simknot serve: user token in {where['user'] or '$SIMKNOT_API_TOKEN'}", flush=True)
     local_host = "127.0.0.1" if args.host in ("0.0.0.0", "::") else args.host
     worker = subprocess.Popen(
