@@ -105,7 +105,7 @@ def main() -> int:
     finally:
         server.terminate()
         try:
-            server.wait(timeout=30)
+            server.wait(timeout=90)
         except subprocess.TimeoutExpired:
             server.kill()
         log.close()

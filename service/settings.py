@@ -49,6 +49,10 @@ class Settings(BaseSettings):
     """A running job with no heartbeat for this long is taken from its worker by the reaper."""
     max_attempts: int = Field(default=3, ge=1)
     """Deliveries of a job before the reaper marks it failed instead of re-queueing it."""
+    redispatch_seconds: float = Field(default=600.0, gt=0)
+    """A job still queued this long after it was sent is sent again (a broker can lose a
+    message: a restart without persistence, a flushed queue). A duplicate is harmless: the
+    second delivery to claim a job is refused."""
     reaper_interval_seconds: float = Field(default=15.0, gt=0)
     """How often the background loop reaps stale jobs and re-sends undispatched ones."""
     run_reaper: bool = True

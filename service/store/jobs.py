@@ -69,17 +69,19 @@ def new_job(
     return job
 
 
-def dispatch_new_jobs(ctx: StoreContext, jobs: Iterable[Job]) -> None:
-    """Send committed jobs to the broker and record which ones it took."""
+def dispatch_new_jobs(ctx: StoreContext, jobs: Iterable[Job], resend: bool = False) -> None:
+    """Send committed jobs to the broker and record when it took them.
+
+    ``resend``: the reaper's pass, which also moves the time of jobs sent before.
+    """
     sent = [job.id for job in jobs if ctx.dispatcher.send(job.id, job.kind, job.queue)]
     if not sent:
         return
+    statement = update(Job).where(Job.id.in_(sent), Job.status == "queued")
+    if not resend:
+        statement = statement.where(Job.dispatched_at.is_(None))
     with ctx.writing() as session:
-        session.execute(
-            update(Job)
-            .where(Job.id.in_(sent), Job.dispatched_at.is_(None))
-            .values(dispatched_at=utcnow())
-        )
+        session.execute(statement.values(dispatched_at=utcnow()))
 
 
 def _descendants(session: Session, job_ids: Sequence[int]) -> list[Job]:
@@ -387,15 +389,18 @@ class JobStore:
                     job.dispatched_at = None
                     requeued.append(job)
         grace = now - timedelta(seconds=5)
+        lost = now - timedelta(seconds=settings.redispatch_seconds)
         with self.ctx.reading() as session:
             unsent = session.scalars(
                 select(Job).where(
-                    Job.status == "queued", Job.dispatched_at.is_(None), Job.created_at < grace
+                    Job.status == "queued",
+                    (Job.dispatched_at.is_(None) & (Job.created_at < grace))
+                    | (Job.dispatched_at < lost),
                 )
             ).all()
         requeued_ids = {job.id for job in requeued}
         unsent = [job for job in unsent if job.id not in requeued_ids]
-        dispatch_new_jobs(self.ctx, [*requeued, *unsent])
+        dispatch_new_jobs(self.ctx, [*requeued, *unsent], resend=True)
         return {"requeued": len(requeued), "failed": failed, "resent": len(unsent)}
 
     def counts_by_status(self) -> dict[str, int]:

@@ -282,6 +282,16 @@ def run_worker(args: argparse.Namespace) -> int:
     return 0
 
 
+def _die_with_parent() -> None:
+    """In the worker child: get SIGTERM if ``serve`` dies, however it dies (Linux)."""
+    import ctypes
+    import signal
+
+    # Not Linux: no prctl, and the finally block of run_serve stops the worker on a clean exit.
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
 def run_serve(args: argparse.Namespace) -> int:
     """Execute ``simknot serve``: the API in this process, one worker beside it."""
     import subprocess
@@ -306,7 +316,8 @@ def run_serve(args: argparse.Namespace) -> int:
             str(args.concurrency),
             "--log-level",
             "warning" if args.log_level == "info" else args.log_level,
-        ]
+        ],
+        preexec_fn=_die_with_parent,
     )
     print(
         f"simknot serve: API on http://{args.host}:{args.port} (docs at /docs), "

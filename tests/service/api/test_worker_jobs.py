@@ -603,3 +603,15 @@ def test_a_worker_that_lost_its_job_cannot_finish_it(api, fake_worker, ip_task) 
         "POST", f"/api/v1/worker/jobs/{job_id}/fail", json={"error": "x", "worker": "fake-worker-2"}
     )
     assert done.status_code == 200
+
+
+def test_a_job_the_broker_lost_is_sent_again(api: Any, ip_task: dict[str, Any]) -> None:
+    job_id = ip_task["probe_job_id"]
+    assert len(_drain(api, "probe")) == 1  # the broker "loses" the message
+    stores = api.app.state.stores
+    assert stores.jobs.reap()["resent"] == 0  # recently sent: left alone
+    later = datetime.now(UTC) + timedelta(seconds=api.settings.redispatch_seconds + 1)
+    assert stores.jobs.reap(now=later)["resent"] == 1
+    resent = _drain(api, "probe")
+    assert [(h["task"], body[1]) for h, body in resent] == [("simknot.probe", {"job_id": job_id})]
+    assert api.as_user("GET", f"/api/v1/jobs/{job_id}").json()["status"] == "queued"

@@ -213,3 +213,33 @@ def test_serve_runs_a_worker_beside_the_api_and_stops_it(tmp_path: Path) -> None
     worker_pid = int(output.split("worker pid ")[1].split(",")[0])
     with pytest.raises(ProcessLookupError):
         os.kill(worker_pid, 0)  # the worker went with the API
+
+
+def test_the_worker_of_serve_dies_with_it_even_on_sigkill(tmp_path: Path) -> None:
+    import signal
+
+    data_dir = tmp_path / "data"
+    port = _free_port()
+    process = subprocess.Popen(
+        [*SIMKNOT, "serve", "--data-dir", str(data_dir), "--port", str(port)],
+        cwd=ROOT,
+        env=_clean_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    _wait_live(port, process)
+    process.send_signal(signal.SIGKILL)  # no finally block runs
+    output, _ = process.communicate(timeout=30)
+    worker_pid = int(output.split("worker pid ")[1].split(",")[0])
+    deadline = time.monotonic() + 30
+    status = Path(f"/proc/{worker_pid}/status")
+    while time.monotonic() < deadline:
+        try:
+            if "\nState:\tZ" in status.read_text():  # dead, waiting for init to reap it
+                return
+        except FileNotFoundError:
+            return
+        time.sleep(0.2)
+    os.kill(worker_pid, signal.SIGKILL)
+    raise AssertionError("the worker outlived a SIGKILLed serve")

@@ -13,6 +13,7 @@ from tests.service.databases import (
     drop_postgres_database,
     new_postgres_database,
     unavailable,
+    worker_index,
 )
 from tests.workers.system.processes import System
 
@@ -39,7 +40,7 @@ def system(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[System]:
         import redis
 
         database = new_postgres_database("simknot_e2e")
-        broker = f"{REDIS_URL}/13"
+        broker = f"{REDIS_URL}/{13 + worker_index(request)}"  # one database per xdist worker
         try:
             redis.Redis.from_url(broker, socket_connect_timeout=2).flushdb()
         except Exception as exc:  # redis.ConnectionError and friends
