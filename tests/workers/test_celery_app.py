@@ -8,7 +8,6 @@ from service.jobs.kinds import QUEUES as SERVICE_QUEUES
 from service.jobs.kinds import TASK_NAMES
 from workers.broker import FastPollingSQLTransport, broker_options
 from workers.celery_app import QUEUES, TASK_QUEUES, create_celery
-from workers.jobs.sequence import total_reward_ratio
 from workers.settings import WorkerSettings
 
 
@@ -42,9 +41,3 @@ def test_the_embedded_broker_polls_fast_and_redis_gets_a_long_visibility(tmp_pat
         )
     )
     assert redis.conf.broker_transport_options["visibility_timeout"] > 600
-
-
-def test_total_reward_ratio_is_eq_6_1_and_undefined_near_zero() -> None:
-    assert total_reward_ratio(150.0, 100.0) == 0.5
-    assert total_reward_ratio(-50.0, -100.0) == 0.5  # better than a negative scratch area
-    assert total_reward_ratio(1.0, 0.0) is None

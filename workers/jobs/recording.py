@@ -5,8 +5,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import numpy as np
-
 from workers.core.run_info import run_metadata
 from workers.core.sac import EpisodeEvent, EvaluationEvent, ProgressEvent
 from workers.core.sac.events import TrainingEvent
@@ -84,10 +82,3 @@ class CurveRecorder:
                     run_id, "train_episode_return", list(unique), list(unique.values())
                 )
                 episodes.clear()
-
-
-def area_under_curve(steps: Sequence[int], values: Sequence[float]) -> float:
-    """The total reward of a learning curve: the trapezoid area under it."""
-    if len(steps) < 2:
-        return float(values[0]) if values else 0.0
-    return float(np.trapezoid(np.asarray(values, dtype=float), np.asarray(steps, dtype=float)))

@@ -12,19 +12,26 @@ from __future__ import annotations
 from typing import Any
 
 from workers.core.envs import describe_env
+from workers.core.metrics import compare_to_scratch, dominance_periods, sequence_score
 from workers.jobs.entries import consolidate, find_entry
 from workers.jobs.runner import JobRun
-from workers.jobs.transfer import resolve_budget, transfer_task
+from workers.jobs.transfer import TransferOutcome, resolve_budget, transfer_task
 
 
-def total_reward_ratio(transfer: float, scratch: float) -> float | None:
-    """Eq. 6.1, ``(TR_transfer - TR_scratch) / TR_scratch``.
-
-    ``None`` when the scratch area is too close to zero for a ratio to mean anything.
-    """
-    if abs(scratch) < 1e-9:
-        return None
-    return (transfer - scratch) / abs(scratch)
+def step_metrics(
+    transfer: TransferOutcome, scratch: TransferOutcome, threshold: Any
+) -> dict[str, Any]:
+    """SPEC §2's metrics of a step's transfer against its scratch baseline (same seeds)."""
+    steps, runs = transfer.curves()
+    scratch_steps, scratch_runs = scratch.curves()
+    report = compare_to_scratch(
+        steps, runs.mean(axis=0), scratch_steps, scratch_runs.mean(axis=0), threshold
+    )
+    metrics: dict[str, Any] = report.to_dict()
+    if runs.shape[0] >= 2 and steps == scratch_steps:  # Table 5.1 needs seeds to test
+        periods = dominance_periods(steps, {"transfer": runs, "scratch": scratch_runs})
+        metrics["significant_periods"] = [vars(p) for p in periods]
+    return metrics
 
 
 def sequence(run: JobRun) -> dict[str, Any]:
@@ -34,6 +41,7 @@ def sequence(run: JobRun) -> dict[str, Any]:
     steps = run.client.sequence(sequence_id)["steps"]
     n = len(spec["tasks"])
     entry_ids: list[int] = []
+    ratios: list[float | None] = []
     for position, task in enumerate(spec["tasks"]):
         run.check()
         key = f"sequence-{sequence_id}:step-{position}"
@@ -86,11 +94,10 @@ def sequence(run: JobRun) -> dict[str, Any]:
                     (middle, high),
                 )
                 scratch.result.trainer.close()
-                metrics["scratch_total_reward"] = scratch.total_reward
+                metrics.update(step_metrics(outcome, scratch, task.get("threshold")))
                 metrics["baseline_run_ids"] = scratch.run_ids
-                update["total_reward_ratio"] = total_reward_ratio(
-                    outcome.total_reward, scratch.total_reward
-                )
+                update["total_reward_ratio"] = metrics["total_reward_ratio"]
+                ratios.append(metrics["total_reward_ratio"])
             run.client.update_step(sequence_id, position, **update, metrics=metrics)
             entry = consolidate(
                 run,
@@ -107,4 +114,10 @@ def sequence(run: JobRun) -> dict[str, Any]:
         run.client.update_step(
             sequence_id, position, status="succeeded", phase="done", entry_id=entry["id"]
         )
-    return {"steps": n, "entry_ids": entry_ids}
+    score, undefined = sequence_score(ratios)
+    return {
+        "steps": n,
+        "entry_ids": entry_ids,
+        "total_reward_ratio_sum": score,  # over the steps this delivery ran
+        "undefined_ratios": undefined,
+    }

@@ -16,6 +16,7 @@ from workers.core.dataset import Dataset
 from workers.core.envs import make_env
 from workers.core.envs.rewards import env_family
 from workers.core.knowledge import prepare
+from workers.core.metrics import total_reward
 from workers.core.sac import SACTrainer
 from workers.core.transfer import TransferBudget, TransferResult, align_and_score, budget_for
 from workers.core.transfer import run_transfer as run_core_transfer
@@ -23,7 +24,7 @@ from workers.core.transfer.pairwise import train_target_models
 from workers.jobs.entries import local_entries, scratch_dir, service_ids
 from workers.jobs.fanout import FannedOutScoring, pack
 from workers.jobs.probe import task_spec
-from workers.jobs.recording import CurveRecorder, area_under_curve
+from workers.jobs.recording import CurveRecorder
 from workers.jobs.runner import JobRun
 
 
@@ -48,6 +49,11 @@ class TransferOutcome:
     run_ids: list[int]
     total_reward: float
     """Area under the mean learning curve."""
+
+    def curves(self) -> tuple[list[int], np.ndarray]:
+        """Evaluation steps, and the mean evaluation return per seed: ``(seeds, points)``."""
+        curve = self.result.trainer.curve
+        return list(curve.steps), curve.mean_returns().T
 
 
 def transfer_task(
@@ -98,7 +104,7 @@ def transfer_task(
         similarity={k: float(np.mean(v)) for k, v in scores.items()},
         chosen=to_service[chosen[0][0]] if chosen else None,
         run_ids=recorder.run_ids,
-        total_reward=area_under_curve(curve.steps, means.tolist()),
+        total_reward=total_reward(curve.steps, means.tolist()) if curve.steps else 0.0,
     )
 
 

@@ -6,6 +6,7 @@ Redis: a smoke sequence over HTTP, a worker SIGKILLed mid-training, and a cancel
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -24,10 +25,8 @@ LONGER = {"profile": "smoke", "total_steps": 6000}  # several seconds per step o
 
 
 def _submit(client: Any, tasks: list[dict[str, Any]], budget: Any, **extra: Any) -> dict:
-    response = client.post(
-        "/sequences",
-        json={"name": "e2e", "tasks": tasks, "budget": budget, "seeds": [0], **extra},
-    )
+    body = {"name": "e2e", "tasks": tasks, "budget": budget, "seeds": [0], **extra}
+    response = client.post("/sequences", json=body)
     assert response.status_code == 202, response.text
     body: dict[str, Any] = response.json()
     return body
@@ -40,7 +39,7 @@ def _finished(client: Any, sequence_id: int) -> dict[str, Any] | None:
 
 def test_a_smoke_sequence_runs_end_to_end(system: System) -> None:
     with system.client() as client:
-        created = _submit(client, SMOKE_TASKS, "smoke")
+        created = _submit(client, SMOKE_TASKS, "smoke", seeds=[0, 1])
         done = wait_for(lambda: _finished(client, created["id"]), 300, every=1)
         assert done is not None, system.logs()
         assert done["status"] == "succeeded", (done, system.logs())
@@ -49,6 +48,12 @@ def test_a_smoke_sequence_runs_end_to_end(system: System) -> None:
         assert len(entry_ids) == 3
         steps = done["steps"]
         assert [s["entry_id"] for s in steps] == entry_ids
+        for step in steps:  # SPEC §2's metrics against the scratch baseline, finite
+            metrics = step["metrics"]
+            for key in ("jumpstart", "asymptotic_return", "total_reward", "scratch_total_reward"):
+                assert math.isfinite(metrics[key]), (key, metrics)
+            assert step["total_reward_ratio"] == metrics["total_reward_ratio"]
+            assert isinstance(metrics["significant_periods"], list)
         for position, step in enumerate(steps):
             earlier = {str(e) for e in entry_ids[:position]}
             assert set(step["similarity"]) == earlier
