@@ -12,8 +12,9 @@ from __future__ import annotations
 from typing import Any
 
 from workers.core.envs import describe_env
+from workers.core.knowledge.forgetting import check_forgetting
 from workers.core.metrics import compare_to_scratch, dominance_periods, sequence_score
-from workers.jobs.entries import consolidate, find_entry
+from workers.jobs.entries import consolidate, find_entry, local_entries, service_ids
 from workers.jobs.runner import JobRun
 from workers.jobs.transfer import TransferOutcome, resolve_budget, transfer_task
 
@@ -32,6 +33,24 @@ def step_metrics(
         periods = dominance_periods(steps, {"transfer": runs, "scratch": scratch_runs})
         metrics["significant_periods"] = [vars(p) for p in periods]
     return metrics
+
+
+def forgetting(
+    run: JobRun, knowledge_base_id: int, episodes: int, seed: int
+) -> list[dict[str, Any]]:
+    """``P_i(T_j)`` of every entry now, next to the return stored with it (SPEC §1)."""
+    run.report(phase="evaluating")
+    entries = local_entries(run, knowledge_base_id)
+    to_service = service_ids(entries)
+    return [
+        {
+            "entry_id": to_service[record.entry_id],
+            "stored_return": record.stored_return,
+            "current_return": record.current_return,
+            "change": record.change,
+        }
+        for record in check_forgetting(list(entries.values()), episodes, seed)
+    ]
 
 
 def sequence(run: JobRun) -> dict[str, Any]:
@@ -111,8 +130,14 @@ def sequence(run: JobRun) -> dict[str, Any]:
         finally:
             outcome.result.trainer.close()
         entry_ids.append(entry["id"])
+        metrics["forgetting"] = forgetting(run, kb, budget.eval_episodes, spec["seeds"][0])
         run.client.update_step(
-            sequence_id, position, status="succeeded", phase="done", entry_id=entry["id"]
+            sequence_id,
+            position,
+            status="succeeded",
+            phase="done",
+            entry_id=entry["id"],
+            metrics=metrics,
         )
     score, undefined = sequence_score(ratios)
     return {

@@ -54,6 +54,11 @@ def test_a_smoke_sequence_runs_end_to_end(system: System) -> None:
                 assert math.isfinite(metrics[key]), (key, metrics)
             assert step["total_reward_ratio"] == metrics["total_reward_ratio"]
             assert isinstance(metrics["significant_periods"], list)
+            # forgetting: every entry so far re-evaluated on its own task
+            assert [f["entry_id"] for f in metrics["forgetting"]] == entry_ids[
+                : step["position"] + 1
+            ]
+            assert all(math.isfinite(f["current_return"]) for f in metrics["forgetting"])
         for position, step in enumerate(steps):
             earlier = {str(e) for e in entry_ids[:position]}
             assert set(step["similarity"]) == earlier

@@ -1,0 +1,83 @@
+"""Forgetting, measured: re-evaluate stored policies on their own tasks (SPEC §1's goal).
+
+After a lifelong step, every entry's stored policy is run again on the task it was learned
+on, and its return ``P_i(T_j)`` is reported next to the return stored with the entry. The
+entry's dataset is loaded too: an entry whose policy or data cannot be read fails loudly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from workers.core.envs import TaskSpec, make_env
+from workers.core.knowledge.base import KnowledgeEntry
+from workers.core.sac.policy import GaussianPolicy
+from workers.core.seeding import Stream, derive_seed
+
+FORGETTING_KEY = 1_000_003  # keeps these evaluation episodes apart from training's
+
+
+@dataclass(frozen=True)
+class ForgettingRecord:
+    """One stored policy, evaluated again."""
+
+    entry_id: str
+    stored_return: float | None
+    """The return the entry recorded when it was consolidated."""
+    current_return: float
+    """``P_i(T_j)``: the mean return of deterministic episodes now."""
+
+    @property
+    def change(self) -> float | None:
+        """``current - stored`` (``None`` if nothing was stored)."""
+        return None if self.stored_return is None else self.current_return - self.stored_return
+
+
+def evaluate_policy(policy: GaussianPolicy, task: TaskSpec, episodes: int, seed: int) -> float:
+    """The mean return of ``episodes`` deterministic episodes of ``policy`` on ``task``."""
+    returns = []
+    env = make_env(task)
+    try:
+        for episode in range(episodes):
+            obs, _ = env.reset(seed=derive_seed(seed, Stream.EVALUATION, FORGETTING_KEY, episode))
+            total, done = 0.0, False
+            while not done:
+                obs, reward, terminated, truncated, _ = env.step(policy.act(obs))
+                total += float(reward)
+                done = terminated or truncated
+            returns.append(total)
+    finally:
+        env.close()
+    return float(np.mean(returns))
+
+
+def check_forgetting(
+    entries: Sequence[KnowledgeEntry], episodes: int, seed: int = 0
+) -> list[ForgettingRecord]:
+    """Re-evaluate every entry's policy on its own task.
+
+    Raises:
+        RuntimeError: an entry's policy or dataset cannot be loaded.
+    """
+    records = []
+    for entry in entries:
+        try:
+            entry.dataset()  # loading it is the check
+            policy = entry.policy()
+        except Exception as exc:  # a missing or corrupt file of any kind
+            raise RuntimeError(
+                f"knowledge-base entry {entry.id} cannot be loaded: {type(exc).__name__}: {exc}"
+            ) from exc
+        task = TaskSpec(**entry.meta["task"])
+        stored = entry.meta.get("final_return")
+        records.append(
+            ForgettingRecord(
+                entry.id,
+                None if stored is None else float(stored),
+                evaluate_policy(policy, task, episodes, seed),
+            )
+        )
+    return records
