@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from workers.cli import align, kb, remote, service_commands, train, transfer
+from workers.cli import align, kb, lifelong, remote, service_commands, train, transfer
 from workers.cli.errors import CliError, OneLineParser, fail
 
 
@@ -21,6 +21,7 @@ def build_parser() -> OneLineParser:
     align.add_parsers(commands)
     transfer.add_parser(commands)
     kb.add_parser(commands)
+    lifelong.add_parser(commands)
     service_commands.add_parsers(commands)
     remote.add_parsers(commands)
     return parser

@@ -1,0 +1,86 @@
+"""``simknot lifelong``: a sequence offline, with its report, summary and figures."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[3]
+
+pytestmark = pytest.mark.slow
+
+
+def test_a_smoke_sequence_offline_writes_report_summary_and_figures(tmp_path: Path) -> None:
+    sequence = tmp_path / "two.yaml"
+    sequence.write_text(
+        "name: two\nmethod: simknot\nbudget: smoke\nseeds: [0, 1]\ntasks:\n"
+        "  - {name: ip-dense, env_id: InvertedPendulum-v5, reward: dense, threshold: 100}\n"
+        "  - {name: idp, env_id: InvertedDoublePendulum-v5}\n"
+    )
+    out = tmp_path / "run"
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "workers.cli.main",
+            "lifelong",
+            "--sequence",
+            str(sequence),
+            "--out",
+            str(out),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    last = json.loads(done.stdout.strip().splitlines()[-1])
+    assert [s["task"] for s in last["steps"]] == ["ip-dense", "idp"]
+    summary = json.loads((out / "summary.json").read_text())
+    first, second = summary["steps"]
+    assert first["chosen_entry"] is None and first["similarity"] == {}
+    assert second["chosen_entry"] == first["entry_id"]
+    assert set(second["similarity"]) == {first["entry_id"]}
+    for step in summary["steps"]:
+        metrics = step["metrics"]
+        assert all(math.isfinite(metrics[k]) for k in ("total_reward", "scratch_total_reward"))
+        assert isinstance(metrics["significant_periods"], list)
+        assert len(step["forgetting"]) == step["position"] + 1
+    assert math.isfinite(summary["total_reward_ratio_sum"])
+    names = sorted(p.name for p in (out / "figures").iterdir())
+    assert names == ["curves-0.png", "curves-1.png", "ratios.png", "similarity.png"]
+    assert all((out / "figures" / n).read_bytes()[:4] == b"\x89PNG" for n in names)
+    report = (out / "report.md").read_text()
+    assert "| 1 | idp | 0: ip-dense |" in report and "figures/similarity.png" in report
+    assert (out / "kb" / "entries").is_dir() and json.loads((out / "run.json").read_text())["git"]
+
+
+def test_a_bad_sequence_file_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\ntasks: []\n")
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "workers.cli.main",
+            "lifelong",
+            "--sequence",
+            str(bad),
+            "--out",
+            str(tmp_path / "out"),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()

@@ -1,0 +1,1 @@
+"""Reports of lifelong sequences: figures (matplotlib, object API) and a Markdown summary."""

@@ -1,0 +1,111 @@
+"""Writing a finished sequence as ``summary.json``, ``report.md`` and PNG figures."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from workers.core.lifelong import StepResult, sequence_summary
+from workers.reports.figures import learning_curves, ratio_bars, similarity_heatmap
+
+
+def _fmt(value: Any, digits: int = 3) -> str:
+    if value is None:
+        return "n/a"
+    if isinstance(value, float):
+        return f"{value:.{digits}g}"
+    return str(value)
+
+
+def write_report(
+    results: list[StepResult], out: Path, method: str, header: dict[str, Any]
+) -> dict[str, Any]:
+    """Write everything into ``out``; the summary."""
+    figures = out / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    summary = {**header, **sequence_summary(results)}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    names = {r.entry_id: f"{r.position}: {r.task.name}" for r in results}
+    columns = [r.entry_id for r in results[:-1]]
+    values = [[r.similarity.get(c) for c in columns] for r in results]
+    similarity_heatmap(
+        [f"{r.position}: {r.task.name}" for r in results],
+        [names[c] for c in columns],
+        values,
+        figures / "similarity.png",
+        f"{header.get('name', 'sequence')}: similarity",
+    )
+    for r in results:
+        curves = {method: r.curves}
+        if r.scratch_curves is not None:
+            curves["scratch (sac)"] = r.scratch_curves
+        phases = [(p["name"], p["start_step"]) for p in r.phases]
+        learning_curves(
+            r.steps,
+            curves,
+            figures / f"curves-{r.position}.png",
+            f"{r.position}: {r.task.name}",
+            phases,
+        )
+    ratio_bars(
+        [f"{r.position}: {r.task.name}" for r in results],
+        [r.metrics.get("total_reward_ratio") for r in results],
+        figures / "ratios.png",
+    )
+    (out / "report.md").write_text(_markdown(results, summary, method))
+    return summary
+
+
+def _markdown(results: list[StepResult], summary: dict[str, Any], method: str) -> str:
+    lines = [
+        f"# {summary.get('name', 'sequence')}: {method}",
+        "",
+        f"Budget `{json.dumps(summary.get('budget'))}`, seeds {summary.get('seeds')}. "
+        f"Sum of Eq. 6.1 ratios: **{summary['total_reward_ratio_sum']:.3f}** "
+        f"({summary['undefined_ratios']} undefined).",
+        "",
+        "| step | task | source | similarity | TR transfer | TR scratch | Eq. 6.1 | "
+        "jumpstart | asymptote | forgetting (now / stored) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    names = {r.entry_id: f"{r.position}: {r.task.name}" for r in results}
+    for r in results:
+        m = r.metrics
+        similarity = ", ".join(f"{names.get(k, k)} {v:.3g}" for k, v in r.similarity.items())
+        forgetting = "; ".join(
+            f"{names.get(f.entry_id, f.entry_id)} {f.current_return:.3g} / {_fmt(f.stored_return)}"
+            for f in r.forgetting
+        )
+        lines.append(
+            f"| {r.position} | {r.task.name} | {names.get(r.chosen, '—') if r.chosen else '—'} "
+            f"| {similarity or '—'} | {_fmt(m.get('total_reward'))} "
+            f"| {_fmt(m.get('scratch_total_reward'))} | {_fmt(m.get('total_reward_ratio'))} "
+            f"| {_fmt(m.get('jumpstart'))} | {_fmt(m.get('asymptotic_return'))} | {forgetting} |"
+        )
+    lines += ["", "![similarity](figures/similarity.png)", "", "![Eq. 6.1](figures/ratios.png)", ""]
+    for r in results:
+        final = float(np.mean(r.curves[:, -1])) if r.curves.size else float("nan")
+        lines += [
+            f"## {r.position}: {r.task.name}",
+            "",
+            f"Final mean return {final:.4g}; phases: "
+            + ", ".join(f"{p['name']} [{p['start_step']}, {p['end_step']})" for p in r.phases)
+            + ".",
+        ]
+        periods = r.metrics.get("significant_periods")
+        if periods is not None:
+            lines.append(
+                "Significant top periods (Table 5.1): "
+                + (
+                    ", ".join(
+                        f"{p['method']} {p['start_step']:.0f}–{p['end_step']:.0f}" for p in periods
+                    )
+                    or "none"
+                )
+                + "."
+            )
+        lines += ["", f"![curves](figures/curves-{r.position}.png)", ""]
+    return "\n".join(lines)
