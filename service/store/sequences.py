@@ -13,6 +13,7 @@ from sqlalchemy.orm import Session
 
 from service.db.base import utcnow
 from service.db.models import (
+    Artifact,
     Job,
     KnowledgeBase,
     KnowledgeBaseEntry,
@@ -24,6 +25,7 @@ from service.db.models import (
 )
 from service.errors import Conflict, InvalidInput, NotFound
 from service.jobs.kinds import TERMINAL_STATUSES
+from service.schemas.artifacts import ArtifactOut
 from service.schemas.common import Page
 from service.schemas.sequences import (
     SequenceCreate,
@@ -242,6 +244,24 @@ class SequenceStore:
                 step.similarity = {str(k): v for k, v in scores.items()}
             self._apply(step, changes, now)
             return StepOut.model_validate(step)
+
+    def figures(self, sequence_id: int) -> dict[str, ArtifactOut]:
+        """The newest figure artifact of each name its jobs uploaded."""
+        with self.ctx.reading() as session:
+            self._get(session, sequence_id)
+            job_ids = select(Job.id).where(Job.sequence_id == sequence_id)
+            artifacts = session.scalars(
+                select(Artifact)
+                .where(Artifact.job_id.in_(job_ids), Artifact.kind == "figure")
+                .order_by(Artifact.id)
+            )
+            newest: dict[str, ArtifactOut] = {}
+            for artifact in artifacts:
+                name = artifact.meta.get("figure")
+                if isinstance(name, str) and artifact.uri is not None:
+                    newest[name] = ArtifactOut.model_validate(artifact)
+                    newest[name].stored = True
+            return newest
 
     # ---- helpers -----------------------------------------------------------------------
 

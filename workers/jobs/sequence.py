@@ -14,9 +14,16 @@ from typing import Any
 from workers.core.envs import describe_env
 from workers.core.knowledge.forgetting import check_forgetting
 from workers.core.metrics import compare_to_scratch, dominance_periods, sequence_score
-from workers.jobs.entries import consolidate, find_entry, local_entries, service_ids
+from workers.jobs.entries import (
+    consolidate,
+    find_entry,
+    local_entries,
+    scratch_dir,
+    service_ids,
+)
 from workers.jobs.runner import JobRun
 from workers.jobs.transfer import TransferOutcome, resolve_budget, transfer_task
+from workers.reports.figures import learning_curves, ratio_bars, similarity_heatmap
 
 
 def step_metrics(
@@ -51,6 +58,54 @@ def forgetting(
         }
         for record in check_forgetting(list(entries.values()), episodes, seed)
     ]
+
+
+def publish_figures(
+    run: JobRun,
+    sequence_id: int,
+    position: int,
+    task: dict[str, Any],
+    transfer: TransferOutcome,
+    scratch: TransferOutcome | None,
+) -> None:
+    """Render the step's curves, and the sequence's heatmap and Eq. 6.1 bars so far.
+
+    They are uploaded as ``figure`` artifacts; the API serves the newest of each name.
+    """
+    work = scratch_dir(run, f"figures-{position}")
+    steps, runs = transfer.curves()
+    curves = {run.spec["method"]: runs}
+    if scratch is not None:
+        curves["scratch (sac)"] = scratch.curves()[1]
+    phases = [(p.name, p.start_step) for p in transfer.result.phases]
+    paths = {
+        f"curves-{position}": learning_curves(
+            steps, curves, work / f"curves-{position}.png", f"{position}: {task['name']}", phases
+        )
+    }
+    sequence = run.client.sequence(sequence_id)
+    done = [s for s in sequence["steps"] if s["position"] <= position]
+    labels = [f"{s['position']}: task {s['task_id']}" for s in done]
+    columns = sorted({int(k) for s in done for k in s["similarity"]})
+    paths["similarity"] = similarity_heatmap(
+        labels,
+        [f"entry {c}" for c in columns],
+        [[s["similarity"].get(str(c)) for c in columns] for s in done],
+        work / "similarity.png",
+        f"sequence {sequence_id}: similarity",
+    )
+    paths["ratios"] = ratio_bars(
+        labels, [s["total_reward_ratio"] for s in done], work / "ratios.png"
+    )
+    for name, path in paths.items():
+        run.client.upload(
+            path,
+            "figure",
+            f"sequence-{sequence_id}:figure-{name}:after-{position}",
+            run.id,
+            "image/png",
+            {"figure": name, "sequence_id": sequence_id, "after_step": position},
+        )
 
 
 def sequence(run: JobRun) -> dict[str, Any]:
@@ -100,9 +155,10 @@ def sequence(run: JobRun) -> dict[str, Any]:
             "transfer_run_ids": outcome.run_ids,
         }
         try:
+            scratch_outcome = None
             if baseline:
                 run.report(phase="baseline")
-                scratch = transfer_task(
+                scratch = scratch_outcome = transfer_task(
                     run,
                     task,
                     None,
@@ -131,6 +187,7 @@ def sequence(run: JobRun) -> dict[str, Any]:
             outcome.result.trainer.close()
         entry_ids.append(entry["id"])
         metrics["forgetting"] = forgetting(run, kb, budget.eval_episodes, spec["seeds"][0])
+        publish_figures(run, sequence_id, position, task, outcome, scratch_outcome)
         run.client.update_step(
             sequence_id,
             position,

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import json
 from typing import Literal
 
 from fastapi import APIRouter, Response, status
+from fastapi.responses import StreamingResponse
 
 from service.api.constants import API_PREFIX
 from service.api.deps import (
@@ -17,6 +19,8 @@ from service.api.deps import (
     UserDep,
 )
 from service.api.responses import created, json_body
+from service.errors import NotFound
+from service.schemas.artifacts import ArtifactOut
 from service.schemas.common import Page
 from service.schemas.sequences import SequenceCreate, SequenceCreated, SequenceOut, SequenceSummary
 
@@ -72,3 +76,29 @@ def delete_sequence(sequence_id: int, stores: StoresDep, _: UserDep) -> Response
     """Delete a finished sequence with its jobs, runs and matrix (its entries stay)."""
     stores.sequences.delete(sequence_id)
     return Response(status_code=status.HTTP_204_NO_CONTENT)
+
+
+@router.get("/{sequence_id}/figures", response_model=dict[str, ArtifactOut])
+async def list_figures(sequence_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
+    """The sequence's figures by name (``similarity``, ``ratios``, ``curves-<step>``)."""
+    figures = stores.sequences.figures(sequence_id)
+    return Response(
+        json.dumps({name: a.model_dump(mode="json") for name, a in figures.items()}),
+        media_type="application/json",
+    )
+
+
+@router.get(
+    "/{sequence_id}/figures/{name}",
+    response_class=StreamingResponse,
+    responses={200: {"content": {"image/png": {}}}},
+)
+def get_figure(
+    sequence_id: int, name: str, stores: StoresDep, _: PrincipalDep
+) -> StreamingResponse:
+    """One figure as PNG: the heatmap, the Eq. 6.1 bars, or a step's learning curves."""
+    figure = stores.sequences.figures(sequence_id).get(name.removesuffix(".png"))
+    if figure is None:
+        raise NotFound(f"figure of sequence {sequence_id}", repr(name))
+    _artifact, chunks = stores.artifacts.content(figure.id)
+    return StreamingResponse(chunks, media_type="image/png")

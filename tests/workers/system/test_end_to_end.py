@@ -71,6 +71,12 @@ def test_a_smoke_sequence_runs_end_to_end(system: System) -> None:
         assert curve.status_code == 200 and len(curve.json()["points"]) >= 2
         matrix = client.get(f"/similarity-matrices/{done['similarity_matrix_id']}").json()
         assert len(matrix["rows"]) == 3 and len(matrix["columns"]) == 2
+        figures = client.get(f"/sequences/{created['id']}/figures").json()
+        assert set(figures) == {"similarity", "ratios", "curves-0", "curves-1", "curves-2"}
+        assert figures["similarity"]["metadata"]["after_step"] == 2  # the newest version
+        png = client.get(f"/sequences/{created['id']}/figures/curves-1.png")
+        assert png.status_code == 200 and png.content[:4] == b"\x89PNG"
+        assert client.get(f"/sequences/{created['id']}/figures/nope").status_code == 404
 
 
 def test_a_killed_worker_is_replaced_without_duplicate_entries(system: System) -> None:
