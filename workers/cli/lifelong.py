@@ -32,6 +32,12 @@ def add_parser(commands: Any) -> None:
         help="knowledge base folder (default: <out>/kb, or the file's path)",
     )
     parser.add_argument("--out", type=Path, required=True, help="the run folder to create")
+    parser.add_argument(
+        "--guard",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="learn from scratch when no entry beats the null score (default: the file's)",
+    )
     parser.set_defaults(handler=run)
 
 
@@ -83,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
         "budget": budget,
         "seeds": seeds,
         "kb": str(kb_dir),
+        "guard": bool(document.get("guard", False) if args.guard is None else args.guard),
     }
     write_run_record(
         out,
@@ -112,6 +119,7 @@ def run(args: argparse.Namespace) -> int:
             baseline=document.get("baseline", True),
             callback=events,
             on_step=lambda _: bar.update(1),
+            guard=bool(document.get("guard", False) if args.guard is None else args.guard),
         )
     except ValueError as exc:
         raise CliError(str(exc)) from exc

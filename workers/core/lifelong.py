@@ -74,9 +74,12 @@ def sequence_summary(results: Sequence[StepResult]) -> dict[str, Any]:
     score, undefined = sequence_score(
         r.metrics.get("total_reward_ratio") for r in results if r.scratch_curves is not None
     )
+    guarded = [r.metrics["guard"] for r in results if r.metrics.get("guard") is not None]
     return {
         "total_reward_ratio_sum": score,
         "undefined_ratios": undefined,
+        "guard_fired": sum(bool(g["fired"]) for g in guarded),
+        "guard_asked": len(guarded),
         "steps": [r.summary() for r in results],
     }
 
@@ -91,6 +94,7 @@ def run_lifelong(
     callback: Callable[[int, str], Callback | None] | None = None,
     should_stop: Callable[[], bool] | None = None,
     on_step: Callable[[StepResult], None] | None = None,
+    guard: bool = False,
 ) -> list[StepResult]:
     """Learn ``tasks`` in order against ``knowledge_base``, consolidating each one.
 
@@ -104,6 +108,8 @@ def run_lifelong(
         callback: ``(position, run name) → callback`` for the core's training events.
         should_stop: Cooperative cancel.
         on_step: Called with each step's result as soon as it is done.
+        guard: Learn a task from scratch when no entry beats the null score
+            (``workers.core.transfer.guard``).
     """
     results: list[StepResult] = []
     for position, task in enumerate(tasks):
@@ -124,6 +130,7 @@ def run_lifelong(
             seeds,
             callback=events("transfer"),
             should_stop=should_stop,
+            guard=guard,
         )
         trainer = transfer.trainer
         steps = list(trainer.curve.steps)
@@ -134,7 +141,10 @@ def run_lifelong(
                 scores.setdefault(entry_id, []).append(pair.similarity.score)
         chosen_ids = [c for c in transfer.chosen if c is not None]
         chosen = max(set(chosen_ids), key=chosen_ids.count) if chosen_ids else None
-        metrics: dict[str, Any] = {"transferred": transfer.transferred}
+        metrics: dict[str, Any] = {
+            "transferred": transfer.transferred,
+            "guard": None if transfer.guard is None else vars(transfer.guard),
+        }
         scratch_curves = None
         if baseline and method != "sac":
             scratch = run_transfer(

@@ -144,6 +144,7 @@ def sequence(run: JobRun) -> dict[str, Any]:
             spec["seeds"],
             f"step-{position}:transfer",
             (low, middle),
+            guard=bool(spec.get("guard", False)),
         )
         update: dict[str, Any] = {"similarity": outcome.similarity, "phase": "consolidating"}
         if outcome.chosen is not None:
@@ -153,6 +154,7 @@ def sequence(run: JobRun) -> dict[str, Any]:
             "transferred": outcome.result.transferred,
             "phases": [vars(p) for p in outcome.result.phases],
             "transfer_run_ids": outcome.run_ids,
+            "guard": None if outcome.result.guard is None else vars(outcome.result.guard),
         }
         try:
             scratch_outcome = None

@@ -65,6 +65,7 @@ def transfer_task(
     seeds: list[int],
     name: str,
     progress_span: tuple[float, float] = (0.0, 1.0),
+    guard: bool = False,
 ) -> TransferOutcome:
     """Run Algorithm 1 (or a baseline) against the knowledge base as it is now."""
     entries = local_entries(run, knowledge_base_id) if knowledge_base_id else {}
@@ -89,6 +90,7 @@ def transfer_task(
         callback=recorder,
         should_stop=run.should_stop,
         score_entries=scorer,
+        guard=guard,
     )
     recorder.flush_episodes()
     run.check()

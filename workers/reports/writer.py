@@ -65,7 +65,8 @@ def _markdown(results: list[StepResult], summary: dict[str, Any], method: str) -
         "",
         f"Budget `{json.dumps(summary.get('budget'))}`, seeds {summary.get('seeds')}. "
         f"Sum of Eq. 6.1 ratios: **{summary['total_reward_ratio_sum']:.3f}** "
-        f"({summary['undefined_ratios']} undefined).",
+        f"({summary['undefined_ratios']} undefined). Guard against negative transfer: fired "
+        f"{summary['guard_fired']} of {summary['guard_asked']} times.",
         "",
         "| step | task | source | similarity | TR transfer | TR scratch | Eq. 6.1 | "
         "jumpstart | asymptote | forgetting (now / stored) |",

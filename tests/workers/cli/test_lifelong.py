@@ -54,6 +54,7 @@ def test_a_smoke_sequence_offline_writes_report_summary_and_figures(tmp_path: Pa
         assert isinstance(metrics["significant_periods"], list)
         assert len(step["forgetting"]) == step["position"] + 1
     assert math.isfinite(summary["total_reward_ratio_sum"])
+    assert (summary["guard_asked"], summary["guard_fired"]) == (0, 0)  # not asked for
     names = sorted(p.name for p in (out / "figures").iterdir())
     assert names == ["curves-0.png", "curves-1.png", "ratios.png", "similarity.png"]
     assert all((out / "figures" / n).read_bytes()[:4] == b"\x89PNG" for n in names)

@@ -33,6 +33,7 @@ from workers.core.models.regression import Regressors
 from workers.core.reba.config import ReBAConfig
 from workers.core.sac import Callback, ProgressEvent, SACConfig, SACTrainer
 from workers.core.transfer.budget import TransferBudget, budget_for
+from workers.core.transfer.guard import GuardDecision, decide, null_score
 from workers.core.transfer.mapping import PerSeedBehaviour, TransferredPolicy
 from workers.core.transfer.pairwise import PairResult, align_and_score, train_target_models
 
@@ -64,6 +65,8 @@ class TransferResult:
     chosen: list[str | None] = field(default_factory=list)
     """Per seed: the entry whose policy was transferred (``None``: none)."""
     stopped: bool = False
+    guard: GuardDecision | None = None
+    """The guard's decision, when it was asked (``run_transfer(guard=True)``)."""
 
     @property
     def transferred(self) -> bool:
@@ -88,6 +91,7 @@ class TransferResult:
             "transferred": self.transferred,
             "curve": {"steps": curve.steps, "mean_returns": curve.mean_returns().tolist()},
             "stopped": self.stopped,
+            "guard": None if self.guard is None else vars(self.guard),
         }
 
 
@@ -155,6 +159,7 @@ def run_transfer(
     callback: Callback | None = None,
     should_stop: Callable[[], bool] | None = None,
     score_entries: EntryScorer | None = None,
+    guard: bool = False,
 ) -> TransferResult:
     """Learn ``task`` with ``method`` against the knowledge-base ``entries``.
 
@@ -171,6 +176,7 @@ def run_transfer(
         score_entries: How the (target, entry) pairs are aligned and scored; by default
             here, one after the other (``score_locally``). A service worker passes one that
             fans the pairs out to other workers.
+        guard: Learn from scratch when no entry beats the null score (``transfer.guard``).
     """
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
@@ -236,12 +242,23 @@ def run_transfer(
             result.stopped = True
             result.chosen = [None] * len(trainer.seeds)
             return result
+        if guard:
+            report("guard", 0, len(trainer.seeds))
+            nulls = [
+                null_score(d, t, m, reba, models, budget.similarity_actions, seed, stop)
+                for d, t, m, seed in zip(
+                    datasets, targets, target_models, trainer.seeds, strict=True
+                )
+            ]
+            result.guard = decide(rows, nulls)
         source_bounds = {entry.id: entry.prepared().bounds for entry in entries}
         report("similarity", len(trainer.seeds), len(trainer.seeds))
         policies = []
         by_id = {entry.id: entry for entry in entries}
         for row, target in zip(rows, targets, strict=True):
             result.similarity.append(row)
+            if result.guard is not None and result.guard.fired:
+                continue  # learn from scratch: no source is better than none
             chosen = choose_entry({k: r.similarity.score for k, r in row.items()}, method)
             result.chosen.append(chosen)
             pair = row[chosen].alignment
@@ -254,7 +271,10 @@ def run_transfer(
                     target.bounds,
                 )
             )
-        behaviour = PerSeedBehaviour(policies)
+        if policies:
+            behaviour = PerSeedBehaviour(policies)
+        else:
+            result.chosen = [None] * len(trainer.seeds)
     else:
         result.chosen = [None] * len(trainer.seeds)
     if not result.stopped:
