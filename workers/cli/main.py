@@ -4,7 +4,16 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from workers.cli import align, kb, lifelong, remote, service_commands, train, transfer
+from workers.cli import (
+    align,
+    experiment,
+    kb,
+    lifelong,
+    remote,
+    service_commands,
+    train,
+    transfer,
+)
 from workers.cli.errors import CliError, OneLineParser, fail
 
 
@@ -22,6 +31,7 @@ def build_parser() -> OneLineParser:
     transfer.add_parser(commands)
     kb.add_parser(commands)
     lifelong.add_parser(commands)
+    experiment.add_parser(commands)
     service_commands.add_parsers(commands)
     remote.add_parsers(commands)
     return parser
