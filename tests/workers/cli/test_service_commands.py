@@ -41,6 +41,17 @@ def _start_api(data_dir: Path, port: int) -> subprocess.Popen[str]:
     )
 
 
+def _start_serve(data_dir: Path, port: int) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [*SIMKNOT, "serve", "--data-dir", str(data_dir), "--port", str(port)],
+        cwd=ROOT,
+        env=_clean_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+
+
 def _wait_live(port: int, process: subprocess.Popen[str]) -> None:
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
@@ -181,14 +192,7 @@ def test_serve_runs_a_worker_beside_the_api_and_stops_it(tmp_path: Path) -> None
 
     data_dir = tmp_path / "data"
     port = _free_port()
-    process = subprocess.Popen(
-        [*SIMKNOT, "serve", "--data-dir", str(data_dir), "--port", str(port)],
-        cwd=ROOT,
-        env=_clean_env(),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
+    process = _start_serve(data_dir, port)
     try:
         _wait_live(port, process)
         token = (data_dir / "api-token").read_text().strip()
@@ -220,14 +224,7 @@ def test_the_worker_of_serve_dies_with_it_even_on_sigkill(tmp_path: Path) -> Non
 
     data_dir = tmp_path / "data"
     port = _free_port()
-    process = subprocess.Popen(
-        [*SIMKNOT, "serve", "--data-dir", str(data_dir), "--port", str(port)],
-        cwd=ROOT,
-        env=_clean_env(),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
+    process = _start_serve(data_dir, port)
     _wait_live(port, process)
     process.send_signal(signal.SIGKILL)  # no finally block runs
     output, _ = process.communicate(timeout=30)
