@@ -164,6 +164,11 @@ class ServiceClient:
                 },
             )
 
+    def point(self, run_id: int, step: int, values: dict[str, float]) -> None:
+        """One step's value of several keys, in one request."""
+        series = [{"key": k, "steps": [step], "values": [v]} for k, v in values.items()]
+        self.request("POST", f"/worker/runs/{run_id}/metrics", json={"series": series})
+
     def upload(
         self,
         path: Path,

@@ -23,6 +23,8 @@ from workers.jobs.entries import scratch_dir
 from workers.jobs.runner import JobRun, run_job
 
 POLL_SECONDS = 0.5
+STEAL_AFTER_SECONDS = 2.0
+"""Idle workers get this long to take the children before the parent runs them itself."""
 
 
 def pack(directory: Path, archive: Path) -> Path:
@@ -96,10 +98,12 @@ class FannedOutScoring:
             children[child["id"]] = entry.id
         rows: list[dict[str, PairResult]] = [{} for _ in request.seeds]
         pending = dict(children)
+        steal_from = time.monotonic() + STEAL_AFTER_SECONDS
         while pending and not stop():
             for child_id, local_id in list(pending.items()):
                 job = run.client.job(child_id)
-                if job["status"] == "queued":  # nobody took it: run it here
+                if job["status"] == "queued" and time.monotonic() >= steal_from:
+                    # nobody took it: run it here
                     run_job(child_id, align, run.settings)
                     job = run.client.job(child_id)
                 if job["status"] == "succeeded":

@@ -48,11 +48,13 @@ class CurveRecorder:
             means = event.returns.mean(axis=1)
             stds = event.returns.std(axis=1)
             for index, run_id in enumerate(self.run_ids):
-                self.run.client.metrics(
-                    run_id, "episode_return", [event.step], [float(means[index])]
-                )
-                self.run.client.metrics(
-                    run_id, "episode_return_std", [event.step], [float(stds[index])]
+                self.run.client.point(
+                    run_id,
+                    event.step,
+                    {
+                        "episode_return": float(means[index]),
+                        "episode_return_std": float(stds[index]),
+                    },
                 )
             self.flush_episodes()
         elif isinstance(event, EpisodeEvent):
