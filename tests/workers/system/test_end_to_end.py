@@ -147,3 +147,56 @@ def test_a_failing_step_fails_the_sequence_and_keeps_what_was_stored(system: Sys
         assert "nope" in done["steps"][1]["error"]
         entries = client.get(f"/knowledge-bases/{created['knowledge_base_id']}/entries").json()
         assert [e["id"] for e in entries["items"]] == [done["steps"][0]["entry_id"]]
+
+
+def _ready_task(client: Any, body: dict[str, Any]) -> int:
+    response = client.post("/tasks", json=body)
+    assert response.status_code == 201, response.text
+    task_id: int = response.json()["id"]
+    task = wait_for(
+        lambda: (t := client.get(f"/tasks/{task_id}").json())["status"] != "probing" and t,
+        120,
+        every=0.5,
+    )
+    assert task and task["status"] == "ready", task
+    return task_id
+
+
+def test_a_knowledge_base_prefilled_by_train_jobs_serves_a_sequence(system: System) -> None:
+    """Table 6.1's setting over HTTP: one ``train`` job per task fills the KB first."""
+    with system.client() as client:
+        kb = client.post("/knowledge-bases", json={"name": "prefilled"})
+        assert kb.status_code == 201, kb.text
+        kb_id = kb.json()["id"]
+        task_ids = [_ready_task(client, task) for task in SMOKE_TASKS[:2]]
+        jobs = []
+        for task_id in task_ids:
+            body = {"kind": "train", "task_id": task_id, "knowledge_base_id": kb_id}
+            response = client.post("/jobs", json={**body, "budget": "smoke", "seeds": [0]})
+            assert response.status_code == 202, response.text
+            jobs.append(response.json()["id"])
+        for job_id in jobs:
+            job = wait_for(
+                lambda j=job_id: (b := client.get(f"/jobs/{j}").json())["status"]
+                in ("succeeded", "failed", "cancelled")
+                and b,
+                300,
+                every=1,
+            )
+            assert job and job["status"] == "succeeded", (job, system.logs())
+        entries = client.get(f"/knowledge-bases/{kb_id}/entries").json()["items"]
+        assert sorted(e["task_id"] for e in entries) == sorted(task_ids)
+        assert all(e["n_transitions"] > 0 and math.isfinite(e["final_return"]) for e in entries)
+        prefilled = {str(e["id"]) for e in entries}
+
+        created = _submit(
+            client, [SMOKE_TASKS[2]], "smoke", knowledge_base_id=kb_id, baseline=False
+        )
+        assert created["knowledge_base_id"] == kb_id
+        done = wait_for(lambda: _finished(client, created["id"]), 300, every=1)
+        assert done is not None and done["status"] == "succeeded", (done, system.logs())
+        (step,) = done["steps"]
+        assert set(step["similarity"]) == prefilled  # scored against every pre-filled entry
+        assert str(step["source_entry_id"]) in prefilled
+        after = client.get(f"/knowledge-bases/{kb_id}/entries").json()["items"]
+        assert len(after) == 3 and step["entry_id"] in {e["id"] for e in after}
