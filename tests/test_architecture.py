@@ -8,7 +8,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 # What the algorithm core may import besides the standard library and itself.
-CORE_ALLOWED = {"numpy", "torch", "gymnasium", "mujoco", "scipy", "sklearn", "workers"}
+CORE_ALLOWED = {"numpy", "torch", "gymnasium", "mujoco", "scipy", "sklearn", "numba", "workers"}
 SERVICE_FORBIDDEN = {"torch", "mujoco", "workers", "gymnasium.envs.mujoco"}
 
 

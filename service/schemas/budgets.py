@@ -27,6 +27,10 @@ BUDGET_FIELDS: Final[frozenset[str]] = frozenset(
 """The numbers a budget object may override (the fields of the workers' ``TransferBudget``;
 ``tests/service/test_contract_with_workers.py`` keeps the two in step)."""
 NULLABLE_FIELDS: Final[frozenset[str]] = frozenset({"model_patience"})
+DISCRETE_BUDGET_FIELDS: Final[frozenset[str]] = frozenset(
+    {"episodes", "sampling_episodes", "eval_every", "eval_episodes", "gamma"}
+)
+"""What ``budget.discrete`` may override for discrete tasks (the workers' ``TabularBudget``)."""
 PROFILES: Final[tuple[str, ...]] = ("smoke", "cpu", "paper")
 
 
@@ -43,6 +47,9 @@ def _check_budget(value: Any) -> Any:
     for key, number in value.items():
         if key == "profile":
             continue
+        if key == "discrete":
+            _check_discrete(number)
+            continue
         if key not in BUDGET_FIELDS:
             raise ValueError(
                 f"unknown budget field {key!r}; known: {', '.join(sorted(BUDGET_FIELDS))}"
@@ -54,9 +61,32 @@ def _check_budget(value: Any) -> Any:
     return {"profile": profile, **{k: v for k, v in value.items() if k != "profile"}}
 
 
+def _check_discrete(value: Any) -> None:
+    """``budget.discrete``: episodes of discrete tasks (Chapter 4's Q-learning)."""
+    if not isinstance(value, dict):
+        raise ValueError("budget.discrete is an object {episodes, sampling_episodes, ...}")
+    for key, number in value.items():
+        if key not in DISCRETE_BUDGET_FIELDS:
+            known = ", ".join(sorted(DISCRETE_BUDGET_FIELDS))
+            raise ValueError(f"unknown budget.discrete field {key!r}; known: {known}")
+        if key == "gamma":
+            if isinstance(number, bool) or not isinstance(number, int | float):
+                raise ValueError("budget.discrete.gamma must be a number in [0, 1]")
+            if not 0.0 <= float(number) <= 1.0:
+                raise ValueError("budget.discrete.gamma must be a number in [0, 1]")
+        elif isinstance(number, bool) or not isinstance(number, int) or number < 0:
+            raise ValueError(f"budget.discrete field {key!r} must be a non-negative integer")
+        elif key in ("episodes", "eval_every", "eval_episodes") and number < 1:
+            raise ValueError(f"budget.discrete field {key!r} must be positive")
+    episodes, sampling = value.get("episodes"), value.get("sampling_episodes")
+    if episodes is not None and sampling is not None and sampling >= episodes:
+        raise ValueError("budget.discrete.sampling_episodes must be below its episodes")
+
+
 Budget = Annotated[
     Profile | dict[str, Any],
     BeforeValidator(_check_budget),
     Field(examples=["smoke", {"profile": "cpu", "total_steps": 30000}]),
 ]
-"""``"smoke"`` | ``"cpu"`` | ``"paper"`` | ``{"profile": ..., "<field>": int, ...}``."""
+"""``"smoke"`` | ``"cpu"`` | ``"paper"`` | ``{"profile": ..., "<field>": int, ...,
+"discrete": {...}}``."""

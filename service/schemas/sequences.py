@@ -12,6 +12,7 @@ from service.schemas.common import Input, Name, Output, ResourceId, Seed
 from service.schemas.tasks import TaskCreate
 
 Method = Literal["simknot", "simknot-lss", "sac", "sac-fbo"]
+DiscreteSimilarity = Literal["state", "action"]
 
 
 class SequenceCreate(Input):
@@ -31,6 +32,9 @@ class SequenceCreate(Input):
     """Also train each task from scratch with ``sac`` on the same seeds (Eq. 6.1 needs it)."""
     guard: bool = False
     """Learn from scratch when no entry is similar enough (guard against negative transfer)."""
+    discrete_similarity: DiscreteSimilarity = "state"
+    """Which of Chapter 4's scores picks the source of a discrete target: the mean of the
+    state similarities I^S (``state``) or of the action similarities I^A (``action``)."""
 
     @field_validator("seeds")
     @classmethod

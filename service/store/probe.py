@@ -43,4 +43,5 @@ def task_spec(task: Task) -> dict[str, Any]:
         "env_kwargs": task.env_kwargs,
         "reward": task.reward,
         "threshold": task.threshold,
+        "discretize": task.discretize,
     }

@@ -121,7 +121,11 @@ class SequenceStore:
                     kb = get_knowledge_base(session, body.knowledge_base_id)
                 except NotFound as exc:
                     raise InvalidInput("knowledge_base_id", exc.detail) from exc
-            options = {"baseline": body.baseline, "guard": body.guard}
+            options = {
+                "baseline": body.baseline,
+                "guard": body.guard,
+                "discrete_similarity": body.discrete_similarity,
+            }
             sequence = Sequence(
                 name=body.name,
                 knowledge_base_id=kb.id,

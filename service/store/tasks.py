@@ -9,7 +9,7 @@ from service.db.models import Job, KnowledgeBaseEntry, SequenceStep, Task
 from service.envcheck import check_env_id, check_env_kwargs
 from service.errors import Conflict, NotFound
 from service.schemas.common import Page
-from service.schemas.tasks import TaskCreate, TaskOut
+from service.schemas.tasks import TaskCreate, TaskOut, discretize_json
 from service.store.context import StoreContext
 from service.store.idempotency import IdempotencyKey, find_replay, remember, request_hash
 from service.store.jobs import dispatch_new_jobs, new_job
@@ -44,6 +44,7 @@ def add_task(session: Session, body: TaskCreate) -> tuple[Task, Job]:
         env_kwargs=body.env_kwargs,
         reward=body.reward,
         threshold=body.threshold,
+        discretize=discretize_json(body.discretize),
         status="probing",
     )
     session.add(task)

@@ -6,10 +6,12 @@ import dataclasses
 from typing import get_args
 
 from service.jobs.kinds import JOB_KINDS, TASK_NAMES
-from service.schemas.budgets import BUDGET_FIELDS, PROFILES
+from service.schemas.budgets import BUDGET_FIELDS, DISCRETE_BUDGET_FIELDS, PROFILES
 from service.schemas.sequences import Method
 from service.schemas.tasks import Reward
 from workers.core.envs import REWARD_VARIANTS
+from workers.core.tabular.budget import PROFILES as TABULAR_PROFILES
+from workers.core.tabular.budget import TabularBudget
 from workers.core.transfer.budget import PROFILES as WORKER_PROFILES
 from workers.core.transfer.budget import TransferBudget
 from workers.core.transfer.simknot import METHODS
@@ -19,6 +21,12 @@ def test_budget_fields_match_the_transfer_budget() -> None:
     fields = {f.name for f in dataclasses.fields(TransferBudget)} - {"profile"}
     assert fields == BUDGET_FIELDS
     assert tuple(PROFILES) == tuple(WORKER_PROFILES)
+
+
+def test_discrete_budget_fields_match_the_tabular_budget() -> None:
+    fields = {f.name for f in dataclasses.fields(TabularBudget)} - {"profile"}
+    assert fields == DISCRETE_BUDGET_FIELDS
+    assert tuple(PROFILES) == tuple(TABULAR_PROFILES)
 
 
 def test_methods_and_rewards_match_the_core() -> None:

@@ -7,12 +7,14 @@ from pathlib import Path
 import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
-from sqlalchemy import inspect
+from sqlalchemy import inspect, select
+from sqlalchemy.orm import Session
 
 import service.db.models  # noqa: F401  (every table on the metadata)
 from service.db.base import Base
 from service.db.engine import make_engine
 from service.db.migrate import current_revision, downgrade, head_revision, upgrade
+from service.db.models import Job, Task
 from tests.service.databases import drop_postgres_database, new_postgres_database
 
 
@@ -59,3 +61,51 @@ def test_upgrade_downgrade_upgrade(empty_database: str) -> None:
     upgrade(empty_database)
     assert _tables(empty_database) == set(Base.metadata.tables)
     assert _differences(empty_database) == []
+
+
+def _task_and_job(url: str) -> tuple[tuple[int, str], int | None]:
+    engine = make_engine(url)
+    try:
+        with engine.connect() as connection:
+            task = connection.execute(select(Task.id, Task.name)).one()
+            job_task = connection.execute(select(Job.task_id)).scalar_one()
+            return (task.id, task.name), job_task
+    finally:
+        engine.dispose()
+
+
+def test_task_discretize_revision_keeps_rows_both_ways(empty_database: str) -> None:
+    """0002 adds ``tasks.discretize``; taking it back keeps the tasks and what points at them."""
+    upgrade(empty_database)
+    engine = make_engine(empty_database)
+    try:
+        with Session(engine) as session, session.begin():
+            task = Task(name="mc", env_id="MountainCar-v0", env_kwargs={}, discretize="seed")
+            session.add(task)
+            session.flush()
+            session.add(Job(kind="probe", queue="probe", task_id=task.id))
+    finally:
+        engine.dispose()
+
+    downgrade(empty_database, "0001")
+    assert current_revision(empty_database) == "0001"
+    assert "discretize" not in {c["name"] for c in _columns(empty_database, "tasks")}
+    assert _task_and_job(empty_database) == ((1, "mc"), 1)
+
+    upgrade(empty_database)
+    assert _task_and_job(empty_database) == ((1, "mc"), 1)
+    engine = make_engine(empty_database)
+    try:
+        with Session(engine) as session:
+            assert session.scalars(select(Task.discretize)).one() is None
+    finally:
+        engine.dispose()
+    assert _differences(empty_database) == []
+
+
+def _columns(url: str, table: str) -> list:
+    engine = make_engine(url)
+    try:
+        return list(inspect(engine).get_columns(table))
+    finally:
+        engine.dispose()

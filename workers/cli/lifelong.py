@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         tasks = [
             LifelongTask(
                 t.get("name", t["env_id"]),
-                TaskSpec(t["env_id"], t.get("env_kwargs") or {}, t.get("reward", "default")),
+                TaskSpec.from_dict(t),
                 t.get("threshold"),
             )
             for t in document["tasks"]

@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from workers.core.envs import TaskSpec, describe_env, make_env
@@ -20,6 +21,9 @@ from workers.core.knowledge import KnowledgeBase
 from workers.core.knowledge.forgetting import ForgettingRecord, check_forgetting
 from workers.core.metrics import compare_to_scratch, dominance_periods, sequence_score
 from workers.core.sac import Callback
+from workers.core.tabular.budget import tabular_budget
+from workers.core.tabular.qlearning import curve_of, learn_from_scratch
+from workers.core.tabular.transfer import Score, ValueSource, run_value_transfer
 from workers.core.transfer import budget_for, run_transfer
 
 
@@ -84,6 +88,17 @@ def sequence_summary(results: Sequence[StepResult]) -> dict[str, Any]:
     }
 
 
+def is_discrete(spec: TaskSpec) -> bool:
+    """Whether a task's (possibly discretised) spaces are both discrete: Chapter 4's kind."""
+    env = make_env(spec)
+    try:
+        return isinstance(env.observation_space, gym.spaces.Discrete) and isinstance(
+            env.action_space, gym.spaces.Discrete
+        )
+    finally:
+        env.close()
+
+
 def run_lifelong(
     tasks: Sequence[LifelongTask],
     knowledge_base: KnowledgeBase,
@@ -95,13 +110,17 @@ def run_lifelong(
     should_stop: Callable[[], bool] | None = None,
     on_step: Callable[[StepResult], None] | None = None,
     guard: bool = False,
+    discrete_similarity: Score = "state",
 ) -> list[StepResult]:
     """Learn ``tasks`` in order against ``knowledge_base``, consolidating each one.
+
+    Continuous tasks run ``method`` (Chapter 5); discrete ones, Chapter 4's value-based
+    similarity and Q transfer, against the discrete entries only.
 
     Args:
         tasks: The sequence.
         knowledge_base: Grows by one entry per task (it may start filled: Table 6.1).
-        method: ``simknot``, ``simknot-lss``, ``sac`` or ``sac-fbo``.
+        method: ``simknot``, ``simknot-lss``, ``sac`` or ``sac-fbo`` (continuous tasks).
         budget: A profile or an override object (phases follow each task's env family).
         seeds: Stacked target seeds, the same for the transfer and its scratch baseline.
         baseline: Also learn each task from scratch (``sac``) for Eq. 6.1.
@@ -110,89 +129,200 @@ def run_lifelong(
         on_step: Called with each step's result as soon as it is done.
         guard: Learn a task from scratch when no entry beats the null score
             (``workers.core.transfer.guard``).
+        discrete_similarity: ``"state"`` (mean of I^S) or ``"action"`` (mean of I^A) chooses
+            a discrete target's source.
     """
     results: list[StepResult] = []
     for position, task in enumerate(tasks):
         if should_stop is not None and should_stop():
             break
-        env = make_env(task.spec)
-        resolved = budget_for(budget, env_family(env))
-        env.close()
-
-        def events(name: str, position: int = position) -> Callback | None:
-            return callback(position, name) if callback is not None else None
-
-        transfer = run_transfer(
-            task.spec,
-            knowledge_base.entries(),
-            method,
-            resolved,
-            seeds,
-            callback=events("transfer"),
-            should_stop=should_stop,
-            guard=guard,
-        )
-        trainer = transfer.trainer
-        steps = list(trainer.curve.steps)
-        curves = trainer.curve.mean_returns().T
-        scores: dict[str, list[float]] = {}
-        for row in transfer.similarity:
-            for entry_id, pair in row.items():
-                scores.setdefault(entry_id, []).append(pair.similarity.score)
-        chosen_ids = [c for c in transfer.chosen if c is not None]
-        chosen = max(set(chosen_ids), key=chosen_ids.count) if chosen_ids else None
-        metrics: dict[str, Any] = {
-            "transferred": transfer.transferred,
-            "guard": None if transfer.guard is None else vars(transfer.guard),
-        }
-        scratch_curves = None
-        if baseline and method != "sac":
-            scratch = run_transfer(
-                task.spec,
-                [],
-                "sac",
-                resolved,
-                seeds,
-                callback=events("baseline"),
-                should_stop=should_stop,
-            )
-            scratch_curves = scratch.trainer.curve.mean_returns().T
-            scratch.trainer.close()
-            report = compare_to_scratch(
-                steps, curves.mean(axis=0), steps, scratch_curves.mean(axis=0), task.threshold
-            )
-            metrics.update(report.to_dict())
-            if len(seeds) >= 2:
-                periods = dominance_periods(steps, {method: curves, "scratch": scratch_curves})
-                metrics["significant_periods"] = [vars(p) for p in periods]
-        final = float(curves[0, -1]) if curves.size else None
-        entry = knowledge_base.add(
-            trainer.dataset(0),
-            trainer.policy(0),
-            task.spec,
-            describe_env(trainer.envs[0]),
-            final,
-            resolved.model_config(),
-            seed=seeds[0],
-            extra={"name": task.name},
-        )
-        trainer.close()
-        result = StepResult(
-            position,
-            task,
-            {k: float(np.mean(v)) for k, v in scores.items()},
-            chosen,
-            steps,
-            curves,
-            scratch_curves,
-            [vars(p) for p in transfer.phases],
-            metrics,
-            entry.id,
-        )
-        result.forgetting = check_forgetting(
-            knowledge_base.entries(), resolved.eval_episodes, seeds[0]
-        )
+        if is_discrete(task.spec):
+            result = _discrete_step(
+                position, task, knowledge_base, budget, seeds, baseline, discrete_similarity,
+                should_stop,
+            )  # fmt: skip
+        else:
+            result = _continuous_step(
+                position, task, knowledge_base, method, budget, seeds, baseline, callback,
+                should_stop, guard,
+            )  # fmt: skip
         results.append(result)
         if on_step is not None:
             on_step(result)
     return results
+
+
+def _discrete_step(
+    position: int,
+    task: LifelongTask,
+    knowledge_base: KnowledgeBase,
+    budget: str | dict[str, Any],
+    seeds: Sequence[int],
+    baseline: bool,
+    score: Score,
+    should_stop: Callable[[], bool] | None,
+) -> StepResult:
+    """One discrete task: Chapter 4's transfer, its Q-learning baseline, the Q table stored."""
+    resolved = tabular_budget(budget)
+    sources = [ValueSource(e.id, e.q_table()) for e in knowledge_base.entries("discrete")]
+    transfer = run_value_transfer(
+        task.spec, sources, resolved, seeds, score, should_stop=should_stop
+    )
+    learner = transfer.learner
+    try:
+        episodes, curves = curve_of(learner)
+        steps = episodes.tolist()
+        similarity = {
+            source.id: float(
+                np.mean([getattr(row[source.id], f"{score}_score") for row in transfer.similarity])
+            )
+            for source in sources
+        }
+        chosen_ids = [c for c in transfer.chosen if c is not None]
+        chosen = max(set(chosen_ids), key=chosen_ids.count) if chosen_ids else None
+        metrics: dict[str, Any] = {
+            "transferred": transfer.transferred,
+            "guard": None,
+            "value_similarity": {
+                source.id: {
+                    "state": float(
+                        np.mean([r[source.id].state_score for r in transfer.similarity])
+                    ),
+                    "action": float(
+                        np.mean([r[source.id].action_score for r in transfer.similarity])
+                    ),
+                }
+                for source in sources
+            },
+        }
+        scratch_curves = None
+        if baseline:
+            scratch = learn_from_scratch(
+                task.spec, seeds, resolved.q_learning(), should_stop=should_stop
+            )
+            scratch_curves = scratch.curve
+            metrics.update(
+                scratch_metrics(
+                    steps, curves, scratch.episodes.tolist(), scratch_curves, task.threshold
+                )
+            )
+        env = make_env(task.spec)
+        try:
+            env_info = describe_env(env)
+        finally:
+            env.close()
+        entry = knowledge_base.add_q_table(
+            learner.q[0], task.spec, env_info, float(curves[0, -1]), int(learner.env_steps[0]),
+            seed=seeds[0], extra={"name": task.name},
+        )  # fmt: skip
+    finally:
+        learner.close()
+    result = StepResult(
+        position, task, similarity, chosen, steps, curves, scratch_curves,
+        [vars(p) for p in transfer.phases], metrics, entry.id,
+    )  # fmt: skip
+    result.forgetting = check_forgetting(knowledge_base.entries(), resolved.eval_episodes, seeds[0])
+    return result
+
+
+def scratch_metrics(
+    steps: list[int],
+    curves: np.ndarray,
+    scratch_steps: list[int],
+    scratch_curves: np.ndarray,
+    threshold: float | None,
+) -> dict[str, Any]:
+    """SPEC §2's metrics against the scratch baseline, and Table 5.1's periods (2+ seeds)."""
+    report = compare_to_scratch(
+        steps, curves.mean(axis=0), scratch_steps, scratch_curves.mean(axis=0), threshold
+    )
+    metrics: dict[str, Any] = report.to_dict()
+    if curves.shape[0] >= 2 and steps == scratch_steps:
+        periods = dominance_periods(steps, {"transfer": curves, "scratch": scratch_curves})
+        metrics["significant_periods"] = [vars(p) for p in periods]
+    return metrics
+
+
+def _continuous_step(
+    position: int,
+    task: LifelongTask,
+    knowledge_base: KnowledgeBase,
+    method: str,
+    budget: str | dict[str, Any],
+    seeds: Sequence[int],
+    baseline: bool,
+    callback: Callable[[int, str], Callback | None] | None,
+    should_stop: Callable[[], bool] | None,
+    guard: bool,
+) -> StepResult:
+    """One continuous task: ``method`` against the continuous entries (Chapters 5-6)."""
+    env = make_env(task.spec)
+    resolved = budget_for(budget, env_family(env))
+    env.close()
+
+    def events(name: str) -> Callback | None:
+        return callback(position, name) if callback is not None else None
+
+    transfer = run_transfer(
+        task.spec,
+        knowledge_base.entries("continuous"),
+        method,
+        resolved,
+        seeds,
+        callback=events("transfer"),
+        should_stop=should_stop,
+        guard=guard,
+    )
+    trainer = transfer.trainer
+    steps = list(trainer.curve.steps)
+    curves = trainer.curve.mean_returns().T
+    scores: dict[str, list[float]] = {}
+    for row in transfer.similarity:
+        for entry_id, pair in row.items():
+            scores.setdefault(entry_id, []).append(pair.similarity.score)
+    chosen_ids = [c for c in transfer.chosen if c is not None]
+    chosen = max(set(chosen_ids), key=chosen_ids.count) if chosen_ids else None
+    metrics: dict[str, Any] = {
+        "transferred": transfer.transferred,
+        "guard": None if transfer.guard is None else vars(transfer.guard),
+    }
+    scratch_curves = None
+    if baseline and method != "sac":
+        scratch = run_transfer(
+            task.spec,
+            [],
+            "sac",
+            resolved,
+            seeds,
+            callback=events("baseline"),
+            should_stop=should_stop,
+        )
+        scratch_curves = scratch.trainer.curve.mean_returns().T
+        scratch.trainer.close()
+        metrics.update(scratch_metrics(steps, curves, steps, scratch_curves, task.threshold))
+    final = float(curves[0, -1]) if curves.size else None
+    entry = knowledge_base.add(
+        trainer.dataset(0),
+        trainer.policy(0),
+        task.spec,
+        describe_env(trainer.envs[0]),
+        final,
+        resolved.model_config(),
+        seed=seeds[0],
+        extra={"name": task.name},
+    )
+    trainer.close()
+    result = StepResult(
+        position,
+        task,
+        {k: float(np.mean(v)) for k, v in scores.items()},
+        chosen,
+        steps,
+        curves,
+        scratch_curves,
+        [vars(p) for p in transfer.phases],
+        metrics,
+        entry.id,
+    )
+    result.forgetting = check_forgetting(knowledge_base.entries(), resolved.eval_episodes, seeds[0])
+    return result

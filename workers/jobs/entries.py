@@ -35,7 +35,7 @@ def consolidate(
 ) -> dict[str, Any]:
     """Store seed 0's policy and replay data as an entry (keyed by ``key``: once only)."""
     run.report(phase="consolidating")
-    spec = TaskSpec(task["env_id"], task["env_kwargs"], task["reward"])
+    spec = TaskSpec.from_dict(task)
     final = trainer.curve.mean_returns()[-1] if trainer.curve.steps else None
     scratch = run.settings.resolved_cache_dir() / "consolidating" / key
     shutil.rmtree(scratch, ignore_errors=True)
@@ -89,19 +89,23 @@ def find_entry(run: JobRun, knowledge_base_id: int, key: str) -> dict[str, Any] 
 
 
 def local_entries(
-    run: JobRun, knowledge_base_id: int, only: set[int] | None = None
+    run: JobRun,
+    knowledge_base_id: int,
+    only: set[int] | None = None,
+    kind: str | None = "continuous",
 ) -> dict[int, KnowledgeEntry]:
     """The knowledge base's entries by service id, downloaded into the cache once.
 
-    ``only``: just these ids.
+    ``only``: just these ids. ``kind``: only entries of this kind (a target is only compared
+    with entries of its own kind); ``None``: all of them.
     """
     found: dict[int, KnowledgeEntry] = {}
     cache = run.settings.resolved_cache_dir() / "entries"
     for entry in run.client.entries(knowledge_base_id):
         if only is not None and entry["id"] not in only:
             continue
-        if entry["kind"] != "continuous":
-            continue  # a target is only compared with entries of its own kind
+        if kind is not None and entry["kind"] != kind:
+            continue
         folder = cache / str(entry["id"])
         if not (folder / "entry.json").exists():
             bundle_id = entry["metadata"].get("bundle_artifact_id")

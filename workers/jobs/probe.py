@@ -10,7 +10,7 @@ from workers.jobs.runner import JobRun
 
 def task_spec(task: dict[str, Any]) -> TaskSpec:
     """The core's spec of a service task."""
-    return TaskSpec(task["env_id"], task.get("env_kwargs") or {}, task.get("reward", "default"))
+    return TaskSpec.from_dict(task)
 
 
 def probe(run: JobRun) -> dict[str, Any]:

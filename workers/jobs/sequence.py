@@ -9,11 +9,16 @@ so the knowledge base never gets it twice.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from workers.core.envs import describe_env
 from workers.core.knowledge.forgetting import check_forgetting
-from workers.core.metrics import compare_to_scratch, dominance_periods, sequence_score
+from workers.core.lifelong import is_discrete, scratch_metrics
+from workers.core.metrics import sequence_score
+from workers.core.tabular.budget import tabular_budget
 from workers.jobs.entries import (
     consolidate,
     find_entry,
@@ -21,8 +26,15 @@ from workers.jobs.entries import (
     scratch_dir,
     service_ids,
 )
+from workers.jobs.probe import task_spec
 from workers.jobs.runner import JobRun
 from workers.jobs.transfer import TransferOutcome, resolve_budget, transfer_task
+from workers.jobs.values import (
+    consolidate_q_table,
+    curve_total_reward,
+    value_baseline,
+    value_transfer,
+)
 from workers.reports.figures import learning_curves, ratio_bars, similarity_heatmap
 
 
@@ -32,14 +44,7 @@ def step_metrics(
     """SPEC §2's metrics of a step's transfer against its scratch baseline (same seeds)."""
     steps, runs = transfer.curves()
     scratch_steps, scratch_runs = scratch.curves()
-    report = compare_to_scratch(
-        steps, runs.mean(axis=0), scratch_steps, scratch_runs.mean(axis=0), threshold
-    )
-    metrics: dict[str, Any] = report.to_dict()
-    if runs.shape[0] >= 2 and steps == scratch_steps:  # Table 5.1 needs seeds to test
-        periods = dominance_periods(steps, {"transfer": runs, "scratch": scratch_runs})
-        metrics["significant_periods"] = [vars(p) for p in periods]
-    return metrics
+    return scratch_metrics(steps, runs, scratch_steps, scratch_runs, threshold)
 
 
 def forgetting(
@@ -47,7 +52,7 @@ def forgetting(
 ) -> list[dict[str, Any]]:
     """``P_i(T_j)`` of every entry now, next to the return stored with it (SPEC §1)."""
     run.report(phase="evaluating")
-    entries = local_entries(run, knowledge_base_id)
+    entries = local_entries(run, knowledge_base_id, kind=None)
     to_service = service_ids(entries)
     return [
         {
@@ -60,27 +65,33 @@ def forgetting(
     ]
 
 
+@dataclass
+class StepCurves:
+    """What a step's curve figure shows."""
+
+    steps: list[int]
+    curves: dict[str, np.ndarray]
+    """Label → mean evaluation return per seed, ``(seeds, points)``."""
+    phases: list[tuple[str, int]]
+    x_label: str = "environment steps"
+
+
 def publish_figures(
-    run: JobRun,
-    sequence_id: int,
-    position: int,
-    task: dict[str, Any],
-    transfer: TransferOutcome,
-    scratch: TransferOutcome | None,
+    run: JobRun, sequence_id: int, position: int, task: dict[str, Any], shown: StepCurves
 ) -> None:
     """Render the step's curves, and the sequence's heatmap and Eq. 6.1 bars so far.
 
     They are uploaded as ``figure`` artifacts; the API serves the newest of each name.
     """
     work = scratch_dir(run, f"figures-{position}")
-    steps, runs = transfer.curves()
-    curves = {run.spec["method"]: runs}
-    if scratch is not None:
-        curves["scratch (sac)"] = scratch.curves()[1]
-    phases = [(p.name, p.start_step) for p in transfer.result.phases]
     paths = {
         f"curves-{position}": learning_curves(
-            steps, curves, work / f"curves-{position}.png", f"{position}: {task['name']}", phases
+            shown.steps,
+            shown.curves,
+            work / f"curves-{position}.png",
+            f"{position}: {task['name']}",
+            shown.phases,
+            shown.x_label,
         )
     }
     sequence = run.client.sequence(sequence_id)
@@ -108,6 +119,136 @@ def publish_figures(
         )
 
 
+@dataclass
+class StepOutcome:
+    """What a step hands back to the loop once its entry is stored."""
+
+    entry: dict[str, Any]
+    metrics: dict[str, Any]
+    ratio: float | None
+    eval_episodes: int
+    shown: StepCurves
+
+
+def continuous_step(
+    run: JobRun, position: int, task: dict[str, Any], key: str, span: tuple[float, float]
+) -> StepOutcome:
+    """SimKnoT (or a baseline method) and its SAC baseline; the policy and data stored."""
+    spec = run.spec
+    sequence_id, kb = spec["sequence_id"], spec["knowledge_base_id"]
+    budget = resolve_budget(task, spec["budget"])
+    baseline = spec.get("baseline", True) and spec["method"] != "sac"
+    low, high = span
+    middle = low + (high - low) * (0.6 if baseline else 1.0)  # the transfer, then the baseline
+    outcome = transfer_task(
+        run,
+        task,
+        kb,
+        spec["method"],
+        budget,
+        spec["seeds"],
+        f"step-{position}:transfer",
+        (low, middle),
+        guard=bool(spec.get("guard", False)),
+    )
+    update: dict[str, Any] = {"similarity": outcome.similarity, "phase": "consolidating"}
+    if outcome.chosen is not None:
+        update["source_entry_id"] = outcome.chosen
+    metrics: dict[str, Any] = {
+        "total_reward": outcome.total_reward,
+        "transferred": outcome.result.transferred,
+        "phases": [vars(p) for p in outcome.result.phases],
+        "transfer_run_ids": outcome.run_ids,
+        "guard": None if outcome.result.guard is None else vars(outcome.result.guard),
+    }
+    steps, runs = outcome.curves()
+    shown = StepCurves(
+        steps, {spec["method"]: runs}, [(p.name, p.start_step) for p in outcome.result.phases]
+    )
+    ratio = None
+    try:
+        if baseline:
+            run.report(phase="baseline")
+            scratch = transfer_task(
+                run,
+                task,
+                None,
+                "sac",
+                budget,
+                spec["seeds"],
+                f"step-{position}:baseline",
+                (middle, high),
+            )
+            scratch.result.trainer.close()
+            metrics.update(step_metrics(outcome, scratch, task.get("threshold")))
+            metrics["baseline_run_ids"] = scratch.run_ids
+            update["total_reward_ratio"] = ratio = metrics["total_reward_ratio"]
+            shown.curves["scratch (sac)"] = scratch.curves()[1]
+        run.client.update_step(sequence_id, position, **update, metrics=metrics)
+        entry = consolidate(
+            run,
+            kb,
+            outcome.result.trainer,
+            task,
+            describe_env(outcome.result.trainer.envs[0]),
+            budget.model_config(),
+            key,
+        )
+    finally:
+        outcome.result.trainer.close()
+    return StepOutcome(entry, metrics, ratio, budget.eval_episodes, shown)
+
+
+def discrete_step(
+    run: JobRun, position: int, task: dict[str, Any], key: str, span: tuple[float, float]
+) -> StepOutcome:
+    """Chapter 4's transfer and its Q-learning baseline; the Q table stored."""
+    spec = run.spec
+    sequence_id, kb = spec["sequence_id"], spec["knowledge_base_id"]
+    budget = tabular_budget(spec["budget"])
+    score = spec.get("discrete_similarity") or "state"
+    baseline = bool(spec.get("baseline", True))
+    low, high = span
+    middle = low + (high - low) * (0.5 if baseline else 1.0)
+    name = f"step-{position}:transfer"
+    outcome = value_transfer(run, task, kb, budget, spec["seeds"], score, name, (low, middle))
+    learner = outcome.result.learner
+    try:
+        update: dict[str, Any] = {"similarity": outcome.similarity, "phase": "consolidating"}
+        if outcome.chosen is not None:
+            update["source_entry_id"] = outcome.chosen
+        steps, runs = outcome.curves()
+        metrics: dict[str, Any] = {
+            "total_reward": curve_total_reward(steps, runs),
+            "transferred": outcome.result.transferred,
+            "phases": [vars(p) for p in outcome.result.phases],
+            "transfer_run_ids": outcome.run_ids,
+            "guard": None,  # the guard is a continuous-task option
+            "similarity_score": score,
+            "value_similarity": outcome.value_similarity,
+        }
+        phases = [(p.name, p.start_episode) for p in outcome.result.phases]
+        shown = StepCurves(steps, {f"value transfer (I^{score[0].upper()})": runs}, phases,
+                           "training episodes")  # fmt: skip
+        ratio = None
+        if baseline:
+            name = f"step-{position}:baseline"
+            scratch_steps, scratch_runs, run_ids = value_baseline(
+                run, task, budget, spec["seeds"], name, (middle, high)
+            )
+            metrics.update(
+                scratch_metrics(steps, runs, scratch_steps, scratch_runs, task.get("threshold"))
+            )
+            metrics["baseline_run_ids"] = run_ids
+            update["total_reward_ratio"] = ratio = metrics["total_reward_ratio"]
+            shown.curves["scratch (Q-learning)"] = scratch_runs
+        run.client.update_step(sequence_id, position, **update, metrics=metrics)
+        entry = consolidate_q_table(run, kb, learner, task, key)
+    finally:
+        learner.close()
+    return StepOutcome(entry, metrics, ratio, budget.eval_episodes, shown)
+
+
 def sequence(run: JobRun) -> dict[str, Any]:
     """Run every unfinished step in order."""
     spec = run.spec
@@ -131,72 +272,21 @@ def sequence(run: JobRun) -> dict[str, Any]:
             sequence_id, position, status="running", job_id=run.id, phase="sampling"
         )
         run.report(phase="sampling")  # building the env is the first thing a step does
-        budget = resolve_budget(task, spec["budget"])
-        baseline = spec.get("baseline", True) and spec["method"] != "sac"
-        low, high = position / n, (position + 1) / n
-        middle = low + (high - low) * (0.6 if baseline else 1.0)  # the transfer, then the baseline
-        outcome = transfer_task(
-            run,
-            task,
-            kb,
-            spec["method"],
-            budget,
-            spec["seeds"],
-            f"step-{position}:transfer",
-            (low, middle),
-            guard=bool(spec.get("guard", False)),
-        )
-        update: dict[str, Any] = {"similarity": outcome.similarity, "phase": "consolidating"}
-        if outcome.chosen is not None:
-            update["source_entry_id"] = outcome.chosen
-        metrics: dict[str, Any] = {
-            "total_reward": outcome.total_reward,
-            "transferred": outcome.result.transferred,
-            "phases": [vars(p) for p in outcome.result.phases],
-            "transfer_run_ids": outcome.run_ids,
-            "guard": None if outcome.result.guard is None else vars(outcome.result.guard),
-        }
-        try:
-            scratch_outcome = None
-            if baseline:
-                run.report(phase="baseline")
-                scratch = scratch_outcome = transfer_task(
-                    run,
-                    task,
-                    None,
-                    "sac",
-                    budget,
-                    spec["seeds"],
-                    f"step-{position}:baseline",
-                    (middle, high),
-                )
-                scratch.result.trainer.close()
-                metrics.update(step_metrics(outcome, scratch, task.get("threshold")))
-                metrics["baseline_run_ids"] = scratch.run_ids
-                update["total_reward_ratio"] = metrics["total_reward_ratio"]
-                ratios.append(metrics["total_reward_ratio"])
-            run.client.update_step(sequence_id, position, **update, metrics=metrics)
-            entry = consolidate(
-                run,
-                kb,
-                outcome.result.trainer,
-                task,
-                describe_env(outcome.result.trainer.envs[0]),
-                budget.model_config(),
-                key,
-            )
-        finally:
-            outcome.result.trainer.close()
-        entry_ids.append(entry["id"])
-        metrics["forgetting"] = forgetting(run, kb, budget.eval_episodes, spec["seeds"][0])
-        publish_figures(run, sequence_id, position, task, outcome, scratch_outcome)
+        span = (position / n, (position + 1) / n)
+        kind_step = discrete_step if is_discrete(task_spec(task)) else continuous_step
+        outcome = kind_step(run, position, task, key, span)
+        if "total_reward_ratio" in outcome.metrics:
+            ratios.append(outcome.ratio)
+        entry_ids.append(outcome.entry["id"])
+        outcome.metrics["forgetting"] = forgetting(run, kb, outcome.eval_episodes, spec["seeds"][0])
+        publish_figures(run, sequence_id, position, task, outcome.shown)
         run.client.update_step(
             sequence_id,
             position,
             status="succeeded",
             phase="done",
-            entry_id=entry["id"],
-            metrics=metrics,
+            entry_id=outcome.entry["id"],
+            metrics=outcome.metrics,
         )
     score, undefined = sequence_score(ratios)
     return {

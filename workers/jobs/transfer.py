@@ -16,8 +16,10 @@ from workers.core.dataset import Dataset
 from workers.core.envs import make_env
 from workers.core.envs.rewards import env_family
 from workers.core.knowledge import prepare
+from workers.core.lifelong import is_discrete
 from workers.core.metrics import total_reward
 from workers.core.sac import SACTrainer
+from workers.core.tabular.budget import tabular_budget
 from workers.core.transfer import TransferBudget, TransferResult, align_and_score, budget_for
 from workers.core.transfer import run_transfer as run_core_transfer
 from workers.core.transfer.pairwise import train_target_models
@@ -26,6 +28,7 @@ from workers.jobs.fanout import FannedOutScoring, pack
 from workers.jobs.probe import task_spec
 from workers.jobs.recording import CurveRecorder
 from workers.jobs.runner import JobRun
+from workers.jobs.values import value_transfer
 
 
 def resolve_budget(task: dict[str, Any], budget: Any) -> TransferBudget:
@@ -113,6 +116,24 @@ def transfer_task(
 def transfer(run: JobRun) -> dict[str, Any]:
     """A standalone transfer job (no consolidation: sequences do that)."""
     spec = run.spec
+    if is_discrete(task_spec(spec["task"])):
+        value = value_transfer(
+            run, spec["task"], spec["knowledge_base_id"], tabular_budget(spec["budget"]),
+            spec["seeds"],
+            spec.get("discrete_similarity") or "state", "transfer", (0.0, 1.0),
+        )  # fmt: skip
+        try:
+            steps, runs = value.curves()
+            return {
+                "similarity": value.similarity,
+                "value_similarity": value.value_similarity,
+                "chosen_entry_id": value.chosen,
+                "run_ids": value.run_ids,
+                "total_reward": total_reward(steps, runs.mean(axis=0).tolist()),
+                "phases": [vars(p) for p in value.result.phases],
+            }
+        finally:
+            value.result.learner.close()
     budget = resolve_budget(spec["task"], spec["budget"])
     outcome = transfer_task(
         run,

@@ -47,6 +47,7 @@ def learning_curves(
     path: Path,
     title: str,
     phases: Sequence[tuple[str, int]] = (),
+    x_label: str = "environment steps",
 ) -> Path:
     """Mean ± std over seeds per method, with the phase boundaries as vertical lines."""
     figure = Figure(figsize=(6.5, 3.8))
@@ -59,7 +60,7 @@ def learning_curves(
     for name, step in phases:
         axes.axvline(step, color="grey", linestyle=":", linewidth=1)
         axes.text(step, axes.get_ylim()[1], f" {name}", rotation=90, va="top", fontsize=7)
-    axes.set_xlabel("environment steps")
+    axes.set_xlabel(x_label)
     axes.set_ylabel("evaluation return")
     axes.set_title(title)
     axes.legend(loc="lower right")

@@ -1,4 +1,4 @@
-"""Tasks: a Gymnasium env id, its kwargs, a reward variant, and the spaces a worker probed."""
+"""Tasks: an env id, its kwargs, a reward variant, a discretisation, and the probed spaces."""
 
 from __future__ import annotations
 
@@ -22,6 +22,8 @@ class Task(Base):
     env_kwargs: Mapped[dict[str, Any]] = mapped_column(JSONType, default=dict)
     reward: Mapped[str] = mapped_column(String(20), default="default")
     threshold: Mapped[float | None] = mapped_column(Float, default=None)
+    discretize: Mapped[str | dict[str, Any] | None] = mapped_column(JSONType, default=None)
+    """``None`` (as it is), ``"seed"`` (the seed's grids) or ``{bins, low, high, actions}``."""
     status: Mapped[str] = mapped_column(String(20), default="probing")
     kind: Mapped[str | None] = mapped_column(String(20), default=None)
     spaces: Mapped[dict[str, Any] | None] = mapped_column(JSONType, default=None)

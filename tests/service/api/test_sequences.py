@@ -49,7 +49,11 @@ def test_submit_with_task_ids_makes_a_knowledge_base(
     assert sequence["method"] == "simknot"
     assert sequence["budget"] == "smoke"
     assert sequence["seeds"] == [0]
-    assert sequence["options"] == {"baseline": True, "guard": False}
+    assert sequence["options"] == {
+        "baseline": True,
+        "guard": False,
+        "discrete_similarity": "state",
+    }
     assert sequence["job_id"] == created["job_id"]
     assert sequence["similarity_matrix_id"] == created["similarity_matrix_id"]
     assert sequence["knowledge_base_id"] == created["knowledge_base_id"]
@@ -102,7 +106,11 @@ def test_submit_with_inline_tasks_into_an_existing_kb(api: Any, ip_task: dict) -
     assert sequence["method"] == "sac-fbo"
     assert sequence["budget"] == {"profile": "smoke", "total_steps": 300}
     assert sequence["seeds"] == [0, 1, 2]
-    assert sequence["options"] == {"baseline": False, "guard": True}
+    assert sequence["options"] == {
+        "baseline": False,
+        "guard": True,
+        "discrete_similarity": "state",
+    }
 
     idp = api.as_user("GET", f"{API}/tasks/{new_ids[0]}").json()
     assert (idp["name"], idp["env_id"], idp["threshold"]) == (
@@ -142,6 +150,59 @@ def test_one_bad_inline_task_creates_nothing(api: Any, ip_task: dict, problem: A
         assert snapshot(api) == before, field
 
 
+def test_inline_tasks_with_discretize(api: Any, fake_worker: Any) -> None:
+    grid = {"bins": [8, 8], "low": [-1.2, -0.07], "high": [0.6, 0.07], "actions": None}
+    tasks_before = ids(api, "/tasks")
+    created = submit(
+        api,
+        name="discrete",
+        tasks=[
+            {"name": "mc-seed", "env_id": "MountainCar-v0", "discretize": "seed"},
+            {"name": "mc-grid", "env_id": "MountainCar-v0", "discretize": grid},
+            {"name": "pend", "env_id": "Pendulum-v1", "discretize": {**grid, "actions": 9}},
+            {"name": "lake", "env_id": "FrozenLake-v1"},
+        ],
+        budget="smoke",
+    )
+    new_ids = ids(api, "/tasks")[len(tasks_before) :]
+    expected = ["seed", grid, {**grid, "actions": 9}, None]
+    assert len(new_ids) == 4
+    for task_id, discretize in zip(new_ids, expected, strict=True):
+        task = api.as_user("GET", f"{API}/tasks/{task_id}").json()
+        assert task["discretize"] == discretize
+        probe = api.as_user("GET", f"{API}/jobs/{task['probe_job_id']}").json()
+        assert probe["spec"]["task"]["discretize"] == discretize
+    claimed = fake_worker.start(created["job_id"])["job"]
+    assert [t["discretize"] for t in claimed["spec"]["tasks"]] == expected
+    assert claimed["spec"]["discrete_similarity"] == "state"
+
+
+def test_discrete_similarity_round_trips(api: Any, ip_task: dict) -> None:
+    for value in ("state", "action"):
+        created = submit(api, tasks=[ip_task["id"]], discrete_similarity=value)
+        sequence = get_sequence(api, created["id"])
+        assert sequence["options"]["discrete_similarity"] == value
+        job = api.as_user("GET", f"{API}/jobs/{created['job_id']}").json()
+        assert job["spec"]["discrete_similarity"] == value
+        assert job["spec"]["guard"] is False and job["spec"]["baseline"] is True
+    default = get_sequence(api, submit(api, tasks=[ip_task["id"]])["id"])
+    assert default["options"]["discrete_similarity"] == "state"
+
+
+def test_bad_inline_discretize_creates_nothing(api: Any, ip_task: dict, problem: Any) -> None:
+    good = {"name": "mc", "env_id": "MountainCar-v0", "discretize": "seed"}
+    before = snapshot(api)
+    for discretize in ("grid", 3, {"bins": [2], "low": [1.0], "high": [0.0]}, {"bins": [0]}):
+        bad = {"name": "bad", "env_id": "MountainCar-v0", "discretize": discretize}
+        body = {"name": "s", "tasks": [ip_task["id"], good, bad]}
+        response = problem(api.as_user("POST", f"{API}/sequences", json=body), 422, "discretize")
+        assert any(
+            e["field"].startswith("tasks[2]") and "discretize" in e["field"]
+            for e in response["errors"]
+        ), response
+        assert snapshot(api) == before, discretize
+
+
 def test_bad_sequences_are_422_and_change_nothing(api: Any, ip_task: dict, problem: Any) -> None:
     task_id = ip_task["id"]
     before = snapshot(api)
@@ -160,6 +221,11 @@ def test_bad_sequences_are_422_and_change_nothing(api: Any, ip_task: dict, probl
         ({"tasks": [task_id], "seeds": []}, "seeds"),
         ({"tasks": [task_id], "seeds": [-1]}, "seeds[0]"),
         ({"tasks": [task_id], "priority": "high"}, "priority"),
+        ({"tasks": [task_id], "discrete_similarity": "both"}, "discrete_similarity"),
+        ({"tasks": [task_id], "discrete_similarity": "State"}, "discrete_similarity"),
+        ({"tasks": [task_id], "discrete_similarity": None}, "discrete_similarity"),
+        ({"tasks": [task_id], "discrete_similarity": True}, "discrete_similarity"),
+        ({"tasks": [task_id], "discrete_similarity": ["state"]}, "discrete_similarity"),
     ]
     for body, field in cases:
         response = api.as_user("POST", f"{API}/sequences", json={"name": "s", **body})

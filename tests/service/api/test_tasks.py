@@ -320,3 +320,145 @@ def test_tasks_pagination(api: Any, problem: Any) -> None:
     problem(api.as_user("GET", f"{API}/tasks", params={"limit": 501}), 422, "limit")
     problem(api.as_user("GET", f"{API}/tasks", params={"cursor": "garbage!"}), 422, "cursor")
     assert api.as_user("GET", f"{API}/tasks", params={"limit": 500}).status_code == 200
+
+
+GRID = {"bins": [6, 6, 1, 1], "low": [-1.0, -1.0, -2.5, -0.5], "high": [1.0, 1.0, 2.5, 0.5]}
+DISCRETIZE_FORMS: list[tuple[dict[str, Any], Any]] = [
+    ({}, None),
+    ({"discretize": None}, None),
+    ({"discretize": "seed"}, "seed"),
+    ({"discretize": GRID}, {**GRID, "actions": None}),
+    ({"discretize": {**GRID, "actions": 5}}, {**GRID, "actions": 5}),
+    # integer bounds come back as the floats they are
+    (
+        {"discretize": {"bins": [2], "low": [-1], "high": [3], "actions": None}},
+        {"bins": [2], "low": [-1.0], "high": [3.0], "actions": None},
+    ),
+]
+
+
+def test_discretize_round_trips_and_reaches_the_worker(api: Any, fake_worker: Any) -> None:
+    created = []
+    for extra, expected in DISCRETIZE_FORMS:
+        task = register(api, name="d", env_id="MountainCar-v0", **extra)
+        assert task["discretize"] == expected, extra
+        created.append((task, expected))
+
+    listed = {t["id"]: t for t in api.as_user("GET", f"{API}/tasks").json()["items"]}
+    for task, expected in created:
+        got = api.as_user("GET", f"{API}/tasks/{task['id']}")
+        assert got.status_code == 200 and got.json() == task
+        assert listed[task["id"]]["discretize"] == expected
+        # workers read tasks with their own token, and get the task in every job's spec
+        as_worker = api.as_worker("GET", f"{API}/tasks/{task['id']}")
+        assert as_worker.json()["discretize"] == expected
+        job = api.as_user("GET", f"{API}/jobs/{task['probe_job_id']}").json()
+        assert job["spec"]["task"]["discretize"] == expected
+    claimed = fake_worker.start(created[3][0]["probe_job_id"])
+    assert claimed["job"]["spec"]["task"]["discretize"] == {**GRID, "actions": None}
+
+    # a train job (and so every job built from the task) carries it too
+    seed_task = created[2][0]
+    train = api.as_user("POST", f"{API}/jobs", json={"kind": "train", "task_id": seed_task["id"]})
+    assert train.status_code == 202, train.text
+    assert train.json()["spec"]["task"]["discretize"] == "seed"
+
+
+def _grid(**changes: Any) -> dict[str, Any]:
+    return {**GRID, **changes}
+
+
+BAD_DISCRETIZE: list[Any] = [
+    "Seed",
+    "table-4.1",
+    "",
+    True,
+    1,
+    4.5,
+    [6, 6],
+    {},
+    {"bins": [6], "low": [0.0]},
+    _grid(colour="red"),
+    _grid(bins=[6, 6, 1]),
+    _grid(low=[-1.0]),
+    _grid(bins=[], low=[], high=[]),
+    _grid(bins=[0, 6, 1, 1]),
+    _grid(bins=[-3, 6, 1, 1]),
+    _grid(bins=[True, 6, 1, 1]),
+    _grid(bins=[6.0, 6, 1, 1]),
+    _grid(bins=["6", 6, 1, 1]),
+    _grid(bins=6),
+    _grid(low=[1.0, -1.0, -2.5, -0.5]),
+    _grid(low=[1.0, 1.0, 2.5, 0.5]),
+    _grid(low=["-1", -1.0, -2.5, -0.5]),
+    _grid(high=[None, 1.0, 2.5, 0.5]),
+    _grid(high=[True, 1.0, 2.5, 0.5]),
+    _grid(actions=1),
+    _grid(actions=0),
+    _grid(actions=True),
+    _grid(actions=3.0),
+    _grid(actions="3"),
+    {"bins": [1] * 33, "low": [0.0] * 33, "high": [1.0] * 33},
+    {"bins": [10, 10, 10, 10, 10, 10, 10, 10], "low": [0.0] * 8, "high": [1.0] * 8},
+]
+
+
+def test_bad_discretize_is_422_naming_it_and_changes_nothing(api: Any, problem: Any) -> None:
+    # the largest grid allowed is fine
+    limit = {"bins": [10] * 7, "low": [0.0] * 7, "high": [1.0] * 7}
+    assert register(api, env_id="CartPole-v1", discretize=limit)["discretize"]["bins"] == [10] * 7
+    before = snapshot(api)
+
+    for value in BAD_DISCRETIZE:
+        body = {"name": "x", "env_id": "MountainCar-v0", "discretize": value}
+        body_out = problem(api.as_user("POST", f"{API}/tasks", json=body), 422, "discretize")
+        fields = [e["field"] for e in body_out["errors"]]
+        assert fields and all(f.startswith("discretize") for f in fields), (value, fields)
+        assert snapshot(api) == before, value
+
+    for literal in ("NaN", "Infinity", "-Infinity"):
+        raw = (
+            '{"name": "x", "env_id": "MountainCar-v0", "discretize": '
+            '{"bins": [2], "low": [' + literal + '], "high": [1.0]}}'
+        )
+        response = api.as_user(
+            "POST",
+            f"{API}/tasks",
+            content=raw.encode(),
+            headers={"Content-Type": "application/json"},
+        )
+        problem(response, 422, "discretize.low[0]")
+    assert snapshot(api) == before
+
+
+def test_bad_discretize_names_the_variable(api: Any, problem: Any) -> None:
+    cases = [
+        (_grid(bins=[6, 0, 1, 1]), "discretize.bins[1]"),
+        (_grid(high=[1.0, 1.0, "x", 0.5]), "discretize.high[2]"),
+        (_grid(actions=1), "discretize.actions"),
+        (_grid(extra=1), "discretize.extra"),
+    ]
+    for value, field in cases:
+        body = {"name": "x", "env_id": "MountainCar-v0", "discretize": value}
+        response = problem(api.as_user("POST", f"{API}/tasks", json=body), 422)
+        assert [e["field"] for e in response["errors"]] == [field]
+    body = {"name": "x", "env_id": "MountainCar-v0", "discretize": _grid(low=[1.0, 0, 0, 0])}
+    response = problem(api.as_user("POST", f"{API}/tasks", json=body), 422, "discretize")
+    assert "low[0]" in response["detail"] and "high[0]" in response["detail"]
+
+
+def test_idempotency_key_tells_discretizations_apart(api: Any, problem: Any) -> None:
+    body = {"name": "mc", "env_id": "MountainCar-v0", "discretize": "seed"}
+    headers = {"Idempotency-Key": "d-1"}
+    first = api.as_user("POST", f"{API}/tasks", json=body, headers=headers)
+    assert first.status_code == 201, first.text
+    again = api.as_user("POST", f"{API}/tasks", json=body, headers=headers)
+    assert again.headers["idempotent-replayed"] == "true"
+    assert again.json() == first.json()
+    before = snapshot(api)
+    for other in (None, GRID):
+        response = api.as_user(
+            "POST", f"{API}/tasks", json={**body, "discretize": other}, headers=headers
+        )
+        problem(response, 422, "Idempotency-Key")
+    assert snapshot(api) == before

@@ -177,9 +177,11 @@ def test_a_knowledge_base_prefilled_by_train_jobs_serves_a_sequence(system: Syst
             jobs.append(response.json()["id"])
         for job_id in jobs:
             job = wait_for(
-                lambda j=job_id: (b := client.get(f"/jobs/{j}").json())["status"]
-                in ("succeeded", "failed", "cancelled")
-                and b,
+                lambda j=job_id: (
+                    (b := client.get(f"/jobs/{j}").json())["status"]
+                    in ("succeeded", "failed", "cancelled")
+                    and b
+                ),
                 300,
                 every=1,
             )
@@ -200,3 +202,56 @@ def test_a_knowledge_base_prefilled_by_train_jobs_serves_a_sequence(system: Syst
         assert str(step["source_entry_id"]) in prefilled
         after = client.get(f"/knowledge-bases/{kb_id}/entries").json()["items"]
         assert len(after) == 3 and step["entry_id"] in {e["id"] for e in after}
+
+
+DISCRETE_TASKS = [
+    {"name": "fl", "env_id": "FrozenLake-v1", "env_kwargs": {"is_slippery": False}},
+    {"name": "ip-dense", "env_id": "InvertedPendulum-v5", "reward": "dense"},
+    {"name": "mc", "env_id": "MountainCar-v0", "discretize": "seed"},
+    {"name": "fl-again", "env_id": "FrozenLake-v1", "env_kwargs": {"is_slippery": False}},
+]
+
+
+def test_a_discrete_sequence_compares_targets_with_entries_of_their_own_kind(
+    system: System,
+) -> None:
+    """Chapter 4 over HTTP: Q-learning steps next to a SAC step in one knowledge base."""
+    with system.client() as client:
+        created = _submit(client, DISCRETE_TASKS, "smoke", seeds=[0, 1])
+        done = wait_for(lambda: _finished(client, created["id"]), 300, every=1)
+        assert done is not None and done["status"] == "succeeded", (done, system.logs())
+        entries = client.get(f"/knowledge-bases/{created['knowledge_base_id']}/entries").json()
+        kinds = [e["kind"] for e in entries["items"]]
+        assert kinds == ["discrete", "continuous", "discrete", "discrete"]
+        fl, ip, mc, _ = (e["id"] for e in entries["items"])
+        steps = done["steps"]
+        assert [set(s["similarity"]) for s in steps] == [
+            set(),
+            set(),  # the continuous target has no continuous entry to compare with
+            {str(fl)},
+            {str(fl), str(mc)},
+        ]
+        assert steps[0]["source_entry_id"] is None and steps[1]["source_entry_id"] is None
+        assert steps[2]["source_entry_id"] == fl
+        assert steps[3]["source_entry_id"] in (fl, mc)
+        for step in steps:
+            metrics = step["metrics"]
+            assert math.isfinite(metrics["total_reward"]), metrics
+            assert math.isfinite(metrics["scratch_total_reward"]), metrics
+            assert [f["entry_id"] for f in metrics["forgetting"]] == [
+                e["id"] for e in entries["items"][: step["position"] + 1]
+            ]
+        assert set(steps[3]["metrics"]["value_similarity"]) == {str(fl), str(mc)}
+        assert steps[3]["metrics"]["similarity_score"] == "state"
+        for score in steps[3]["metrics"]["value_similarity"].values():
+            assert 0.0 <= score["state"] <= 1.0 and 0.0 <= score["action"] <= 1.0
+        runs = client.get("/runs", params={"sequence_id": created["id"]}).json()["items"]
+        transfer = next(r for r in runs if r["name"] == "step-3:transfer")
+        curve = client.get(f"/runs/{transfer['id']}/metrics", params={"key": "episode_return"})
+        points = curve.json()["points"]
+        assert [p["step"] for p in points][:3] == [0, 50, 100]  # evaluations every 50 episodes
+        assert points[-1]["step"] == 400
+        matrix = client.get(f"/similarity-matrices/{done['similarity_matrix_id']}").json()
+        assert len(matrix["rows"]) == 4
+        png = client.get(f"/sequences/{created['id']}/figures/curves-3.png")
+        assert png.status_code == 200 and png.content[:4] == b"\x89PNG"

@@ -8,6 +8,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from workers.core.envs.discretize import discretize_env
 from workers.core.envs.rewards import wrap_reward
 from workers.core.envs.spec import TaskSpec
 
@@ -31,7 +32,8 @@ def make_env(spec: TaskSpec, seed: int | None = None) -> gym.Env[Any, Any]:
             by its first ``reset(seed=...)``, which is the caller's to make).
 
     Raises:
-        TaskSpecError: for an unknown id, bad kwargs, or a reward variant the env lacks.
+        TaskSpecError: for an unknown id, bad kwargs, a reward variant the env lacks, or a
+            grid that does not fit the env.
     """
     try:
         gym.spec(spec.env_id)  # imports "module:" prefixes; unknown or deprecated ids fail
@@ -55,6 +57,12 @@ def make_env(spec: TaskSpec, seed: int | None = None) -> gym.Env[Any, Any]:
     except ValueError as exc:
         env.close()
         raise TaskSpecError("reward", str(exc)) from exc
+    if spec.discretize is not None:
+        try:
+            env = discretize_env(env, spec.discretize)
+        except (ValueError, TypeError) as exc:
+            env.close()
+            raise TaskSpecError("discretize", str(exc)) from exc
     if seed is not None:
         env.action_space.seed(seed)
         env.observation_space.seed(seed)

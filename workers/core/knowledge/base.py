@@ -11,6 +11,10 @@
         neighbours_actions.npz   k-NN index of the normalised actions
         models.pt, models.json   R̂_X ("reward") and Φ̂_X ("transition") of Eq. 5.12
 
+A discrete task's entry (Chapter 4, ``"kind": "discrete"`` in ``entry.json``) holds its learned
+Q table instead, ``q_table.npy`` (``|S| × |A|``). A target is only compared with entries of its
+own kind.
+
 An entry is written into a temporary folder and renamed into place, so a reader never sees a
 half-written entry. Everything an entry needs as a *source* (neighbours, models) is computed
 once, when it is consolidated, not once per target.
@@ -39,6 +43,8 @@ from workers.core.reba.neighbours import NeighbourIndex
 from workers.core.sac.policy import GaussianPolicy
 
 SOURCE_MODELS = "models"
+Q_TABLE = "q_table.npy"
+ENTRY_KINDS = ("continuous", "discrete")
 
 
 @dataclass(frozen=True)
@@ -57,6 +63,16 @@ class KnowledgeEntry:
     def id(self) -> str:
         """The entry's id (its folder name)."""
         return str(self.meta["id"])
+
+    @property
+    def kind(self) -> str:
+        """``"continuous"`` (a policy and its data) or ``"discrete"`` (a Q table)."""
+        return str(self.meta.get("kind", "continuous"))
+
+    def q_table(self) -> np.ndarray:
+        """The stored Q table of a discrete entry, ``(|S|, |A|)``."""
+        table: np.ndarray = np.load(self.directory / Q_TABLE, allow_pickle=False)
+        return table
 
     def dataset(self) -> Dataset:
         """The stored replay data."""
@@ -93,8 +109,8 @@ class KnowledgeBase:
     def __init__(self, directory: str | Path) -> None:
         self.directory = Path(directory)
 
-    def entries(self) -> list[KnowledgeEntry]:
-        """Every complete entry, oldest first."""
+    def entries(self, kind: str | None = None) -> list[KnowledgeEntry]:
+        """Every complete entry (of ``kind``, if given), oldest first."""
         root = self.directory / "entries"
         if not root.is_dir():
             return []
@@ -103,7 +119,64 @@ class KnowledgeBase:
             for p in root.iterdir()
             if p.is_dir() and (p / "entry.json").exists() and not p.name.startswith(".")
         ]
+        if kind is not None:
+            found = [e for e in found if e.kind == kind]
         return sorted(found, key=lambda e: (e.meta["ordinal"], e.id))
+
+    def _store(self, meta: dict[str, Any], write: Any) -> KnowledgeEntry:
+        """Write an entry into a temporary folder (``write(folder)``), then rename it in."""
+        ordinal = len(self.entries())
+        entry_id = f"{ordinal:03d}-{uuid.uuid4().hex[:8]}"
+        root = self.directory / "entries"
+        tmp = root / f".{entry_id}.tmp"
+        tmp.mkdir(parents=True)
+        try:
+            write(tmp)
+            meta = {"id": entry_id, "ordinal": ordinal, **meta}
+            meta.setdefault("created_at", datetime.now(UTC).isoformat())
+            (tmp / "entry.json").write_text(json.dumps(meta, indent=2))
+            os.replace(tmp, root / entry_id)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        return KnowledgeEntry(root / entry_id)
+
+    def add_q_table(
+        self,
+        q: np.ndarray,
+        task: TaskSpec,
+        env_info: EnvInfo,
+        final_return: float | None,
+        n_transitions: int,
+        seed: int = 0,
+        extra: dict[str, Any] | None = None,
+    ) -> KnowledgeEntry:
+        """Consolidate a learned discrete task: its Q table (Chapter 4).
+
+        Args:
+            q: The learned table, ``(|S|, |A|)``, finite.
+            task: Its spec (kept for people; selection never uses it).
+            env_info: Its spaces.
+            final_return: The greedy policy's evaluation return when stored.
+            n_transitions: Env steps the table was learned from.
+            seed: The seed that learned it.
+            extra: More JSON-able facts to keep in ``entry.json``.
+        """
+        table = np.asarray(q, dtype=np.float64)
+        if table.ndim != 2 or not np.isfinite(table).all():
+            raise ValueError("a Q table is a finite |S| x |A| matrix")
+        meta = {
+            "kind": "discrete",
+            "task": task.to_dict(),
+            "env": env_info.to_dict(),
+            "n_states": int(table.shape[0]),
+            "n_actions": int(table.shape[1]),
+            "n_transitions": int(n_transitions),
+            "final_return": None if final_return is None else float(final_return),
+            "seed": int(seed),
+            **(extra or {}),
+        }
+        return self._store(meta, lambda folder: np.save(folder / Q_TABLE, table))
 
     def entry(self, entry_id: str) -> KnowledgeEntry:
         """The entry with ``entry_id``."""
@@ -139,32 +212,22 @@ class KnowledgeBase:
         """
         data = prepare(dataset, k)
         models = train_source_models(data, model_config or ModelConfig(), seed)
-        ordinal = len(self.entries())
-        entry_id = f"{ordinal:03d}-{uuid.uuid4().hex[:8]}"
-        root = self.directory / "entries"
-        tmp = root / f".{entry_id}.tmp"
-        tmp.mkdir(parents=True)
-        try:
-            dataset.save(tmp / "dataset.npz")
-            policy.save(tmp)
+
+        def write(folder: Path) -> None:
+            dataset.save(folder / "dataset.npz")
+            policy.save(folder)
             assert data.state_neighbours is not None and data.action_neighbours is not None
-            data.state_neighbours.save(tmp / "neighbours_states.npz")
-            data.action_neighbours.save(tmp / "neighbours_actions.npz")
-            models.save(tmp, SOURCE_MODELS)
-            meta = {
-                "id": entry_id,
-                "ordinal": ordinal,
-                "task": task.to_dict(),
-                "env": env_info.to_dict(),
-                "n_transitions": len(dataset),
-                "final_return": None if final_return is None else float(final_return),
-                "mean_reward": float(np.mean(dataset.rewards)) if len(dataset) else None,
-                "created_at": datetime.now(UTC).isoformat(),
-                **(extra or {}),
-            }
-            (tmp / "entry.json").write_text(json.dumps(meta, indent=2))
-            os.replace(tmp, root / entry_id)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
-        return KnowledgeEntry(root / entry_id)
+            data.state_neighbours.save(folder / "neighbours_states.npz")
+            data.action_neighbours.save(folder / "neighbours_actions.npz")
+            models.save(folder, SOURCE_MODELS)
+
+        meta = {
+            "kind": "continuous",
+            "task": task.to_dict(),
+            "env": env_info.to_dict(),
+            "n_transitions": len(dataset),
+            "final_return": None if final_return is None else float(final_return),
+            "mean_reward": float(np.mean(dataset.rewards)) if len(dataset) else None,
+            **(extra or {}),
+        }
+        return self._store(meta, write)

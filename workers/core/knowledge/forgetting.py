@@ -3,6 +3,7 @@
 After a lifelong step, every entry's stored policy is run again on the task it was learned
 on, and its return ``P_i(T_j)`` is reported next to the return stored with the entry. The
 entry's dataset is loaded too: an entry whose policy or data cannot be read fails loudly.
+A discrete entry's greedy policy (its Q table's argmax) is evaluated the same way.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from workers.core.envs import TaskSpec, make_env
 from workers.core.knowledge.base import KnowledgeEntry
 from workers.core.sac.policy import GaussianPolicy
 from workers.core.seeding import Stream, derive_seed
+from workers.core.tabular.qlearning import QLearningConfig, make_learner
 
 FORGETTING_KEY = 1_000_003  # keeps these evaluation episodes apart from training's
 
@@ -54,6 +56,15 @@ def evaluate_policy(policy: GaussianPolicy, task: TaskSpec, episodes: int, seed:
     return float(np.mean(returns))
 
 
+def evaluate_q_table(q: np.ndarray, task: TaskSpec, episodes: int, seed: int) -> float:
+    """The mean return of ``episodes`` greedy episodes of a Q table on ``task``."""
+    learner = make_learner(task, [seed], QLearningConfig(eval_episodes=episodes), q_init=q)
+    try:
+        return float(learner.evaluate().returns[0])
+    finally:
+        learner.close()
+
+
 def check_forgetting(
     entries: Sequence[KnowledgeEntry], episodes: int, seed: int = 0
 ) -> list[ForgettingRecord]:
@@ -64,20 +75,23 @@ def check_forgetting(
     """
     records = []
     for entry in entries:
+        task = TaskSpec.from_dict(entry.meta["task"])
         try:
-            entry.dataset()  # loading it is the check
-            policy = entry.policy()
+            if entry.kind == "discrete":
+                q = entry.q_table()
+            else:
+                entry.dataset()  # loading it is the check
+                policy = entry.policy()
         except Exception as exc:  # a missing or corrupt file of any kind
             raise RuntimeError(
                 f"knowledge-base entry {entry.id} cannot be loaded: {type(exc).__name__}: {exc}"
             ) from exc
-        task = TaskSpec(**entry.meta["task"])
+        if entry.kind == "discrete":
+            current = evaluate_q_table(q, task, episodes, seed)
+        else:
+            current = evaluate_policy(policy, task, episodes, seed)
         stored = entry.meta.get("final_return")
         records.append(
-            ForgettingRecord(
-                entry.id,
-                None if stored is None else float(stored),
-                evaluate_policy(policy, task, episodes, seed),
-            )
+            ForgettingRecord(entry.id, None if stored is None else float(stored), current)
         )
     return records

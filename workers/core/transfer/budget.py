@@ -177,6 +177,7 @@ def budget_for(budget: str | dict[str, Any], env_family: str) -> TransferBudget:
     """The budget named ``budget`` (or an object ``{"profile": ..., <overrides>}``)."""
     overrides = {"profile": budget} if isinstance(budget, str) else dict(budget)
     profile = str(overrides.pop("profile", "cpu"))
+    overrides.pop("discrete", None)  # discrete tasks' episodes (workers.core.tabular.budget)
     values = _defaults(profile, env_family)
     unknown = sorted(set(overrides) - set(values))
     if unknown:

@@ -1,0 +1,1 @@
+"""Discrete tasks (seed Chapter 4): compiled Q-learning, its budgets and Q-value transfer."""
