@@ -32,6 +32,26 @@ def add_parser(commands: Any) -> None:
     selection.add_argument("--seed", type=int, default=0)
     selection.add_argument("--out", type=Path, required=True)
     selection.set_defaults(handler=run_source_selection)
+    tables = kinds.add_parser(
+        "value-tables",
+        help="Tables 4.2-4.4: Chapter 4's similarity and Q transfer on the six discrete tasks",
+        description="Learn two Q tables per task (Table 4.1's six tasks), score every target "
+        "twin against every source (Table 4.2), rank the sources (Table 4.3), and transfer "
+        "from every other source against learning from scratch (Table 4.4). Writes "
+        "tables.json and tables.md (the seed's numbers beside ours) into --out.",
+    )
+    tables.add_argument(
+        "--episodes", type=positive, default=300_000, help="per run (the seed: 300,000)"
+    )
+    tables.add_argument("--eval-every", type=positive, default=100)
+    tables.add_argument("--eval-episodes", type=positive, default=10)
+    tables.add_argument("--twin-seeds", default="0,1", help="the two seeds of each task's twins")
+    tables.add_argument("--seeds", default="2", help="seeds of the transfer and scratch runs")
+    tables.add_argument(
+        "--tasks", default="FL,F8,TA,AC,MC,PE", help="a subset of FL,F8,TA,AC,MC,PE"
+    )
+    tables.add_argument("--out", type=Path, required=True)
+    tables.set_defaults(handler=run_value_tables)
 
 
 def run_source_selection(args: argparse.Namespace) -> int:
@@ -89,4 +109,58 @@ def run_source_selection(args: argparse.Namespace) -> int:
         )
     (out / "table.md").write_text("\n".join(lines) + "\n")
     print(json.dumps({"out": str(out), "counts": counts, "names": names}))
+    return 0
+
+
+def _seed_list(text: str, option: str) -> list[int]:
+    try:
+        seeds = [int(part) for part in text.split(",") if part.strip()]
+    except ValueError as exc:
+        raise CliError(f"{option} must be comma-separated integers, not {text!r}") from exc
+    if not seeds:
+        raise CliError(f"{option} needs at least one seed")
+    return seeds
+
+
+def run_value_tables(args: argparse.Namespace) -> int:
+    """Execute ``simknot experiment value-tables``."""
+    from tqdm import tqdm
+
+    from workers.core.run_info import write_run_record
+    from workers.core.tabular.qlearning import QLearningConfig
+    from workers.core.value_tables import SEED_TASKS, runs_in, value_tables
+    from workers.reports.value_tables import render_value_tables
+
+    names = [n.strip() for n in args.tasks.split(",") if n.strip()]
+    if unknown := [n for n in names if n not in SEED_TASKS]:
+        raise CliError(f"unknown tasks {', '.join(unknown)}; use {', '.join(SEED_TASKS)}")
+    if len(names) < 2:
+        raise CliError("--tasks needs at least two tasks")
+    twins = _seed_list(args.twin_seeds, "--twin-seeds")
+    if len(twins) != 2 or twins[0] == twins[1]:
+        raise CliError("--twin-seeds takes two different seeds")
+    seeds = _seed_list(args.seeds, "--seeds")
+    config = QLearningConfig(
+        episodes=args.episodes, eval_every=args.eval_every, eval_episodes=args.eval_episodes
+    )
+    out = new_run_folder(args.out)
+    write_run_record(
+        out, kind="value-tables", tasks=names, config=config.to_dict(), twin_seeds=twins,
+        seeds=seeds,
+    )  # fmt: skip
+    bar = tqdm(total=runs_in(names), unit="run", file=sys.stderr, desc="value tables")
+
+    def advance(label: str) -> None:
+        bar.set_postfix_str(label)
+        bar.update(1)
+
+    try:
+        tables = value_tables(
+            {n: SEED_TASKS[n] for n in names}, config, (twins[0], twins[1]), seeds, advance
+        )
+    finally:
+        bar.close()
+    (out / "tables.json").write_text(json.dumps(tables.to_dict(), indent=2))
+    (out / "tables.md").write_text(render_value_tables(tables))
+    print(json.dumps({"out": str(out), "rankings": tables.to_dict()["rankings"]}))
     return 0

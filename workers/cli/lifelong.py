@@ -38,6 +38,13 @@ def add_parser(commands: Any) -> None:
         default=None,
         help="learn from scratch when no entry beats the null score (default: the file's)",
     )
+    parser.add_argument(
+        "--discrete-similarity",
+        choices=("state", "action"),
+        default=None,
+        help="which Chapter 4 score chooses a discrete target's source (default: the "
+        "file's, else state)",
+    )
     parser.set_defaults(handler=run)
 
 
@@ -90,7 +97,12 @@ def run(args: argparse.Namespace) -> int:
         "seeds": seeds,
         "kb": str(kb_dir),
         "guard": bool(document.get("guard", False) if args.guard is None else args.guard),
+        "discrete_similarity": args.discrete_similarity
+        or document.get("discrete_similarity")
+        or "state",
     }
+    if header["discrete_similarity"] not in ("state", "action"):
+        raise CliError("discrete_similarity must be 'state' or 'action'")
     write_run_record(
         out,
         kind="lifelong",
@@ -119,7 +131,8 @@ def run(args: argparse.Namespace) -> int:
             baseline=document.get("baseline", True),
             callback=events,
             on_step=lambda _: bar.update(1),
-            guard=bool(document.get("guard", False) if args.guard is None else args.guard),
+            guard=header["guard"],
+            discrete_similarity=header["discrete_similarity"],
         )
     except ValueError as exc:
         raise CliError(str(exc)) from exc

@@ -26,6 +26,7 @@ SEQUENCE_KEYS = {
     "tasks",
     "baseline",
     "guard",
+    "discrete_similarity",
 }
 TERMINAL = ("succeeded", "failed", "cancelled")
 

@@ -8,6 +8,7 @@ forgetting check of every entry. Selection uses data only: task names never reac
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -54,11 +55,14 @@ class StepResult:
     metrics: dict[str, Any]
     entry_id: str
     forgetting: list[ForgettingRecord] = field(default_factory=list)
+    kind: str = "continuous"
+    """``"continuous"`` (curves over env steps) or ``"discrete"`` (over training episodes)."""
 
     def summary(self) -> dict[str, Any]:
         """Plain-JSON form."""
         return {
             "position": self.position,
+            "kind": self.kind,
             "task": {"name": self.task.name, **self.task.spec.to_dict()},
             "similarity": self.similarity,
             "chosen_entry": self.chosen,
@@ -86,6 +90,12 @@ def sequence_summary(results: Sequence[StepResult]) -> dict[str, Any]:
         "guard_asked": len(guarded),
         "steps": [r.summary() for r in results],
     }
+
+
+def most_chosen(chosen: Sequence[str | None]) -> str | None:
+    """The source most seeds chose (ties: the one the lowest seed chose); ``None``: none."""
+    found = Counter(c for c in chosen if c is not None).most_common(1)
+    return found[0][0] if found else None
 
 
 def is_discrete(spec: TaskSpec) -> bool:
@@ -178,8 +188,7 @@ def _discrete_step(
             )
             for source in sources
         }
-        chosen_ids = [c for c in transfer.chosen if c is not None]
-        chosen = max(set(chosen_ids), key=chosen_ids.count) if chosen_ids else None
+        chosen = most_chosen(transfer.chosen)
         metrics: dict[str, Any] = {
             "transferred": transfer.transferred,
             "guard": None,
@@ -219,7 +228,7 @@ def _discrete_step(
         learner.close()
     result = StepResult(
         position, task, similarity, chosen, steps, curves, scratch_curves,
-        [vars(p) for p in transfer.phases], metrics, entry.id,
+        [vars(p) for p in transfer.phases], metrics, entry.id, kind="discrete",
     )  # fmt: skip
     result.forgetting = check_forgetting(knowledge_base.entries(), resolved.eval_episodes, seeds[0])
     return result
@@ -280,8 +289,7 @@ def _continuous_step(
     for row in transfer.similarity:
         for entry_id, pair in row.items():
             scores.setdefault(entry_id, []).append(pair.similarity.score)
-    chosen_ids = [c for c in transfer.chosen if c is not None]
-    chosen = max(set(chosen_ids), key=chosen_ids.count) if chosen_ids else None
+    chosen = most_chosen(transfer.chosen)
     metrics: dict[str, Any] = {
         "transferred": transfer.transferred,
         "guard": None if transfer.guard is None else vars(transfer.guard),

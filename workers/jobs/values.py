@@ -17,6 +17,7 @@ import numpy as np
 
 from workers.core.envs import describe_env, make_env
 from workers.core.knowledge import KnowledgeBase
+from workers.core.lifelong import most_chosen
 from workers.core.metrics import total_reward
 from workers.core.run_info import run_metadata
 from workers.core.tabular.budget import TabularBudget
@@ -136,8 +137,7 @@ def value_transfer(
             np.mean([getattr(row[source_id], f"{which}_score") for row in result.similarity])
         )
 
-    chosen = [c for c in result.chosen if c is not None]
-    most = max(set(chosen), key=chosen.count) if chosen else None
+    most = most_chosen(result.chosen)
     return ValueStep(
         result=result,
         similarity={str(to_service[s.id]): mean(s.id, score) for s in sources},

@@ -39,16 +39,18 @@ def write_report(
         f"{header.get('name', 'sequence')}: similarity",
     )
     for r in results:
-        curves = {method: r.curves}
+        discrete = r.kind == "discrete"
+        curves = {"value transfer" if discrete else method: r.curves}
         if r.scratch_curves is not None:
-            curves["scratch (sac)"] = r.scratch_curves
-        phases = [(p["name"], p["start_step"]) for p in r.phases]
+            curves["scratch (Q-learning)" if discrete else "scratch (sac)"] = r.scratch_curves
+        start = "start_episode" if discrete else "start_step"
         learning_curves(
             r.steps,
             curves,
             figures / f"curves-{r.position}.png",
             f"{r.position}: {r.task.name}",
-            phases,
+            [(p["name"], p[start]) for p in r.phases],
+            "training episodes" if discrete else "environment steps",
         )
     ratio_bars(
         [f"{r.position}: {r.task.name}" for r in results],
@@ -89,11 +91,12 @@ def _markdown(results: list[StepResult], summary: dict[str, Any], method: str) -
     lines += ["", "![similarity](figures/similarity.png)", "", "![Eq. 6.1](figures/ratios.png)", ""]
     for r in results:
         final = float(np.mean(r.curves[:, -1])) if r.curves.size else float("nan")
+        unit = "episode" if r.kind == "discrete" else "step"
         lines += [
             f"## {r.position}: {r.task.name}",
             "",
-            f"Final mean return {final:.4g}; phases: "
-            + ", ".join(f"{p['name']} [{p['start_step']}, {p['end_step']})" for p in r.phases)
+            f"Final mean return {final:.4g}; phases ({unit}s): "
+            + ", ".join(f"{p['name']} [{p[f'start_{unit}']}, {p[f'end_{unit}']})" for p in r.phases)
             + ".",
         ]
         periods = r.metrics.get("significant_periods")

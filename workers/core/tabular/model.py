@@ -114,6 +114,8 @@ def tabular_model(env: gym.Env[Any, Any]) -> TabularModel | None:
     if grid is None:
         if not (hasattr(inner, "P") and hasattr(inner, "initial_state_distrib")):
             return None
+        if getattr(inner, "fickle_passenger", False):
+            return None  # Taxi's fickle passenger changes the destination outside ``P``
         family, params = kernels.TABLE, empty_f
         table = _transition_table(inner)
         isd = np.cumsum(np.asarray(inner.initial_state_distrib, dtype=np.float64))
