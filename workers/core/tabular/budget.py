@@ -40,6 +40,7 @@ class TabularBudget:
     def __post_init__(self) -> None:
         if not 0 <= self.sampling_episodes < self.episodes:
             raise ValueError("sampling_episodes must be in [0, episodes)")
+        self.q_learning()  # the ranges of eval_every, eval_episodes and gamma
 
     def q_learning(self) -> QLearningConfig:
         """The Q-learning settings (the seed's schedules)."""

@@ -101,14 +101,15 @@ def run_value_transfer(
     def phase(name: str, start: int, end: int, began: float) -> None:
         result.phases.append(EpisodePhase(name, start, end, time.perf_counter() - began))
 
-    if pre:
-        began = time.perf_counter()
-        if on_phase is not None:
-            on_phase("sampling")
-        if not learner.train(scratch_lr[:pre], scratch_eps[:pre], on_eval, should_stop):
-            result.completed = False
-            return result
-        phase("sampling", 0, pre, began)
+    if sources:
+        if pre:
+            began = time.perf_counter()
+            if on_phase is not None:
+                on_phase("sampling")
+            if not learner.train(scratch_lr[:pre], scratch_eps[:pre], on_eval, should_stop):
+                result.completed = False
+                return result
+            phase("sampling", 0, pre, began)
         began = time.perf_counter()
         if on_phase is not None:
             on_phase("similarity")
