@@ -10,6 +10,7 @@ import pytest
 from workers.core.envs import TaskSpec, make_env
 from workers.core.tabular import kernels
 from workers.core.tabular.model import DEFAULT_MAX_STEPS, TabularModel, tabular_model
+from workers.core.tabular.qlearning import run_compiled
 
 STEPS = 400
 
@@ -113,7 +114,7 @@ def test_pendulum_keeps_its_unbounded_angle_and_rewards_use_the_float32_torque()
         ("CliffWalking-v1", {}),
     ],
 )
-def test_the_table_model_is_env_P_with_cumulative_rows_ending_at_one(
+def test_the_table_model_is_env_p_with_cumulative_rows_ending_at_one(
     env_id: str, kwargs: dict[str, Any]
 ) -> None:
     env = make_env(TaskSpec(env_id, kwargs))
@@ -210,7 +211,7 @@ def test_resets_draw_from_gymnasium_initial_distributions() -> None:
         kernels.reset(kernels.PENDULUM, x, none, rng)
         assert -math.pi <= x[0] < math.pi and -1.0 <= x[1] < 1.0
         kernels.reset(kernels.ACROBOT, x, none, rng)
-        assert ((-0.1 <= x) & (x < 0.1)).all()
+        assert ((x >= -0.1) & (x < 0.1)).all()
 
 
 def test_uniform_is_reproducible_and_roughly_uniform_in_0_1() -> None:
@@ -262,7 +263,7 @@ def test_run_episodes_counts_steps_and_returns() -> None:
         q = np.zeros((model.n_states, model.n_actions))
         returns = np.empty(4)
         none = np.zeros(4)
-        steps = kernels.run_episodes(
+        steps = run_compiled(
             *model.kernel_args(), q, np.array([1], np.uint64), none, none, 0.99,
             model.max_steps, False, returns,
         )  # fmt: skip
@@ -307,7 +308,7 @@ def test_no_model_for_acrobot_with_torque_noise_or_nips_dynamics() -> None:
 
 
 def test_no_model_under_a_wrapper_that_changes_rewards() -> None:
-    env = gym.wrappers.TransformReward(make_env(TaskSpec("FrozenLake-v1")), lambda r: 2 * r)
+    env = gym.wrappers.TransformReward(make_env(TaskSpec("FrozenLake-v1")), lambda r: 2 * float(r))
     try:
         assert tabular_model(env) is None
     finally:

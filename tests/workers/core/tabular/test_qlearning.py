@@ -188,7 +188,7 @@ def test_q_init_is_broadcast_to_every_seed() -> None:
     np.testing.assert_array_equal(learner.q, np.broadcast_to(table, (3, 16, 4)))
     learner.q[0, 0, 0] = -1.0
     assert table[0, 0] == 0.0  # copied, not aliased
-    assert (make_learner(LAKE, [0, 1], SMALL, q_init=np.float64(0.5)).q == 0.5).all()
+    assert (make_learner(LAKE, [0, 1], SMALL, q_init=np.array(0.5)).q == 0.5).all()
     per_seed = np.stack([table, -table])
     np.testing.assert_array_equal(make_learner(LAKE, [0, 1], SMALL, q_init=per_seed).q, per_seed)
     with pytest.raises(ValueError):
