@@ -33,6 +33,8 @@ class WorkerSettings(BaseSettings):
     fan_out: bool = True
     """Align a target with each entry in child ``align`` jobs that other workers can take
     (this one runs those nobody took); off: align them all here."""
+    fan_out_grace_seconds: float = Field(default=2.0, ge=0)
+    """How long idle workers get to take a step's child jobs before its parent runs them."""
     cache_dir: Path | None = None
     """Downloaded knowledge-base entries; ``None`` means ``<data_dir>/worker-cache``."""
 

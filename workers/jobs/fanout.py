@@ -23,8 +23,6 @@ from workers.jobs.entries import scratch_dir
 from workers.jobs.runner import JobRun, run_job
 
 POLL_SECONDS = 0.5
-STEAL_AFTER_SECONDS = 2.0
-"""Idle workers get this long to take the children before the parent runs them itself."""
 
 
 def pack(directory: Path, archive: Path) -> Path:
@@ -98,7 +96,8 @@ class FannedOutScoring:
             children[child["id"]] = entry.id
         rows: list[dict[str, PairResult]] = [{} for _ in request.seeds]
         pending = dict(children)
-        steal_from = time.monotonic() + STEAL_AFTER_SECONDS
+        # Idle workers get the grace to take the children before the parent runs them itself.
+        steal_from = time.monotonic() + run.settings.fan_out_grace_seconds
         while pending and not stop():
             for child_id, local_id in list(pending.items()):
                 job = run.client.job(child_id)

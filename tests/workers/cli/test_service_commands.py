@@ -121,7 +121,10 @@ def test_migrate_reports_the_revision(tmp_path: Path) -> None:
     )
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout.strip().splitlines()[-1])
-    assert report["from"] is None and report["to"] == "0001"
+    head = sorted(p.stem.split("_")[0] for p in (ROOT / "migrations" / "versions").glob("0*.py"))[
+        -1
+    ]
+    assert report["from"] is None and report["to"] == head
 
 
 @pytest.mark.parametrize(

@@ -123,7 +123,12 @@ def test_cancelling_a_running_sequence_stops_it_within_ten_seconds(system: Syste
 
 
 def test_alignments_fan_out_to_other_workers(system: System) -> None:
-    system.start_worker()  # two workers
+    # Two fresh workers whose parent waits long enough for the other to poll, even on a
+    # loaded machine (the default 2 s grace is a lone worker's cost per step).
+    system.kill(system.workers[0])
+    system.env["SIMKNOT_FAN_OUT_GRACE_SECONDS"] = "30"
+    system.start_worker()
+    system.start_worker()
     with system.client() as client:
         created = _submit(client, SMOKE_TASKS, "smoke", baseline=False)
         done = wait_for(lambda: _finished(client, created["id"]), 300, every=1)
@@ -223,7 +228,7 @@ def test_a_discrete_sequence_compares_targets_with_entries_of_their_own_kind(
         entries = client.get(f"/knowledge-bases/{created['knowledge_base_id']}/entries").json()
         kinds = [e["kind"] for e in entries["items"]]
         assert kinds == ["discrete", "continuous", "discrete", "discrete"]
-        fl, ip, mc, _ = (e["id"] for e in entries["items"])
+        fl, _, mc, _ = (e["id"] for e in entries["items"])
         steps = done["steps"]
         assert [set(s["similarity"]) for s in steps] == [
             set(),
