@@ -49,9 +49,6 @@ def consolidate(
         seed=trainer.seeds[0],
         extra={"service_task_id": task["id"]},
     )
-    bundle = scratch / BUNDLE
-    with tarfile.open(bundle, "w:gz") as archive:
-        archive.add(local.directory, arcname="entry")
     dataset_id = run.client.upload(
         local.directory / "dataset.npz", "dataset", f"{key}:dataset", run.id
     )
@@ -59,25 +56,45 @@ def consolidate(
     policy_id = run.client.upload(
         local.directory / "policy.pt", "policy", f"{key}:policy", run.id, metadata=policy_config
     )
+    fields = {
+        "task_id": task["id"],
+        "kind": "continuous",
+        "policy_artifact_id": policy_id,
+        "dataset_artifact_id": dataset_id,
+    }
+    entry = publish_entry(run, knowledge_base_id, local, key, fields, {"seed": trainer.seeds[0]})
+    shutil.rmtree(scratch, ignore_errors=True)
+    return entry
+
+
+def publish_entry(
+    run: JobRun,
+    knowledge_base_id: int,
+    local: KnowledgeEntry,
+    key: str,
+    fields: dict[str, Any],
+    metadata: dict[str, Any],
+) -> dict[str, Any]:
+    """Upload a consolidated entry's folder as the bundle workers cache, and register it.
+
+    ``fields`` are the entry's own (task, kind, artifact ids); the bundle, the key and the
+    job are added here. Keyed by ``key``, so a redelivery registers it once only.
+    """
+    bundle = local.directory.parent / f".{local.id}.{BUNDLE}"
+    with tarfile.open(bundle, "w:gz") as archive:
+        archive.add(local.directory, arcname="entry")
     bundle_id = run.client.upload(
         bundle, "entry", f"{key}:bundle", run.id, "application/gzip", {"format": "tar.gz"}
     )
-    entry = run.client.add_entry(
-        knowledge_base_id,
-        {
-            "task_id": task["id"],
-            "kind": "continuous",
-            "n_transitions": int(local.meta["n_transitions"]),
-            "final_return": local.meta["final_return"],
-            "policy_artifact_id": policy_id,
-            "dataset_artifact_id": dataset_id,
-            "job_id": run.id,
-            "metadata": {"bundle_artifact_id": bundle_id, "seed": trainer.seeds[0], "key": key},
-        },
-        key,
-    )
-    shutil.rmtree(scratch, ignore_errors=True)
-    return entry
+    bundle.unlink()
+    body = {
+        **fields,
+        "n_transitions": int(local.meta["n_transitions"]),
+        "final_return": local.meta["final_return"],
+        "job_id": run.id,
+        "metadata": {**metadata, "bundle_artifact_id": bundle_id, "key": key},
+    }
+    return run.client.add_entry(knowledge_base_id, body, key)
 
 
 def find_entry(run: JobRun, knowledge_base_id: int, key: str) -> dict[str, Any] | None:

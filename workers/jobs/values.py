@@ -9,7 +9,6 @@ bundle other workers cache.
 from __future__ import annotations
 
 import shutil
-import tarfile
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,7 +27,7 @@ from workers.core.tabular.qlearning import (
     learn_from_scratch,
 )
 from workers.core.tabular.transfer import ValueSource, ValueTransferResult, run_value_transfer
-from workers.jobs.entries import BUNDLE, local_entries, service_ids
+from workers.jobs.entries import local_entries, publish_entry, service_ids
 from workers.jobs.probe import task_spec
 from workers.jobs.runner import JobRun
 
@@ -195,9 +194,6 @@ def consolidate_q_table(
         seed=learner.seeds[0],
         extra={"service_task_id": task["id"]},
     )
-    bundle = scratch / BUNDLE
-    with tarfile.open(bundle, "w:gz") as archive:
-        archive.add(local.directory, arcname="entry")
     table_id = run.client.upload(
         local.directory / "q_table.npy",
         "policy",
@@ -205,28 +201,13 @@ def consolidate_q_table(
         run.id,
         metadata={"format": "npy", "content": "Q table", "shape": list(learner.q[0].shape)},
     )
-    bundle_id = run.client.upload(
-        bundle, "entry", f"{key}:bundle", run.id, "application/gzip", {"format": "tar.gz"}
-    )
-    entry = run.client.add_entry(
-        knowledge_base_id,
-        {
-            "task_id": task["id"],
-            "kind": "discrete",
-            "n_transitions": int(local.meta["n_transitions"]),
-            "final_return": local.meta["final_return"],
-            "policy_artifact_id": table_id,
-            "job_id": run.id,
-            "metadata": {
-                "bundle_artifact_id": bundle_id,
-                "seed": learner.seeds[0],
-                "key": key,
-                "n_states": local.meta["n_states"],
-                "n_actions": local.meta["n_actions"],
-            },
-        },
-        key,
-    )
+    fields = {"task_id": task["id"], "kind": "discrete", "policy_artifact_id": table_id}
+    metadata = {
+        "seed": learner.seeds[0],
+        "n_states": local.meta["n_states"],
+        "n_actions": local.meta["n_actions"],
+    }
+    entry = publish_entry(run, knowledge_base_id, local, key, fields, metadata)
     shutil.rmtree(scratch, ignore_errors=True)
     return entry
 
