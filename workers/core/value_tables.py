@@ -15,6 +15,9 @@ Protocol (seed Section 4.3):
    reported too: with negative returns (Taxi, Acrobot, Mountain Car, Pendulum) a ratio of
    areas above 1 means *more* negative reward, so only Eq. 6.1's sign reads the same for
    every task.
+5. A control the seed does not run: each target learns from a zero table with the *transfer*
+   schedules (lr 0.5 → 0.01, ε 0.25 → 0.01). A transfer that beats scratch but not this
+   control owes its gain to the schedules, not to the copied Q values.
 """
 
 from __future__ import annotations
@@ -27,9 +30,11 @@ import numpy as np
 
 from workers.core.envs import TaskSpec
 from workers.core.metrics import compare_to_scratch, total_reward
+from workers.core.metrics.ratios import RatioReport
 from workers.core.similarity.values import ValueSimilarity, value_similarity
 from workers.core.tabular.qlearning import (
     QLearningConfig,
+    QLearningResult,
     curve_of,
     learn_from_scratch,
     linear_schedule,
@@ -68,6 +73,8 @@ class ValueTables:
     """Task → the twins' final greedy returns (how well each table was learned)."""
     reports: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
     """Target → source → SPEC §2's metrics against scratch (Eq. 6.1's ratio included)."""
+    control_reports: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Target → the zero table with the transfer schedules, against scratch."""
 
     def ranking(self, target: str, score: str = "state") -> list[str]:
         """Table 4.3: the sources of ``target``, most similar first (ties: table order)."""
@@ -111,11 +118,37 @@ class ValueTables:
             },
             "final_returns": self.final_returns,
             "reports": self.reports,
+            "control_reports": self.control_reports,
         }
 
 
 def _area(episodes: np.ndarray, curves: np.ndarray) -> float:
     return float(total_reward(episodes.tolist(), curves.mean(axis=0).tolist()))
+
+
+def _transfer_run(
+    task: TaskSpec,
+    seeds: list[int],
+    config: QLearningConfig,
+    q_init: np.ndarray | None,
+    scratch: QLearningResult,
+) -> RatioReport:
+    """Learn from ``q_init`` with the transfer schedules; SPEC §2's metrics against scratch."""
+    learner = make_learner(task, seeds, config, q_init)
+    try:
+        learner.train(
+            linear_schedule(*config.transfer_learning_rate, config.episodes),
+            linear_schedule(*config.transfer_epsilon, config.episodes),
+        )
+        episodes, curves = curve_of(learner)
+    finally:
+        learner.close()
+    return compare_to_scratch(
+        episodes.tolist(),
+        curves.mean(axis=0).tolist(),
+        scratch.episodes.tolist(),
+        scratch.curve.mean(axis=0).tolist(),
+    )
 
 
 def value_tables(
@@ -127,8 +160,8 @@ def value_tables(
 ) -> ValueTables:
     """Run the protocol (see the module docstring); ``on_run(label)`` after each learning run.
 
-    Runs: 1 twin pair per task, then per target 1 scratch run and 1 transfer run per other
-    source, every run on ``transfer_seeds`` at once.
+    Runs: 1 twin pair per task, then per target 1 scratch run, 1 control run and 1 transfer
+    run per other source, every run on ``transfer_seeds`` at once.
     """
     tasks = dict(tasks or SEED_TASKS)
     config = config or QLearningConfig()
@@ -146,32 +179,25 @@ def value_tables(
         similarity[target] = {s: value_similarity(twins[s][0], twins[target][1]) for s in names}
         result.state_scores[target] = {s: v.state_score for s, v in similarity[target].items()}
         result.action_scores[target] = {s: v.action_score for s, v in similarity[target].items()}
-    transfer_lr = linear_schedule(*config.transfer_learning_rate, config.episodes)
-    transfer_eps = linear_schedule(*config.transfer_epsilon, config.episodes)
+    seeds = list(transfer_seeds)
     for target in names:
-        scratch = learn_from_scratch(tasks[target], list(transfer_seeds), config)
+        scratch = learn_from_scratch(tasks[target], seeds, config)
         result.scratch_area[target] = _area(scratch.episodes, scratch.curve)
         if on_run is not None:
             on_run(f"{target} scratch")
         result.transfer_area[target] = {}
         result.reports[target] = {}
+
+        control = _transfer_run(tasks[target], seeds, config, None, scratch)
+        result.control_reports[target] = control.to_dict()
+        if on_run is not None:
+            on_run(f"{target} control")
         for source in names:
             if source == target:
                 continue
             q_init = transfer_q_values(twins[source][0], similarity[target][source])
-            learner = make_learner(tasks[target], list(transfer_seeds), config, q_init)
-            try:
-                learner.train(transfer_lr, transfer_eps)
-                episodes, curves = curve_of(learner)
-            finally:
-                learner.close()
-            result.transfer_area[target][source] = _area(episodes, curves)
-            report = compare_to_scratch(
-                episodes.tolist(),
-                curves.mean(axis=0).tolist(),
-                scratch.episodes.tolist(),
-                scratch.curve.mean(axis=0).tolist(),
-            )
+            report = _transfer_run(tasks[target], seeds, config, q_init, scratch)
+            result.transfer_area[target][source] = report.total_reward
             result.reports[target][source] = report.to_dict()
             if on_run is not None:
                 on_run(f"{source} -> {target}")
@@ -181,4 +207,4 @@ def value_tables(
 def runs_in(names: Sequence[str]) -> int:
     """How many learning runs :func:`value_tables` makes for these tasks."""
     n = len(names)
-    return n + n + n * (n - 1)
+    return n + 2 * n + n * (n - 1)

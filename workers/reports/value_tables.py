@@ -73,6 +73,11 @@ def _score_table(
     return [*lines, ""]
 
 
+def _relative(eq_6_1: float | None) -> str:
+    """``1 + r`` of an Eq. 6.1 ratio (``n/a`` when undefined)."""
+    return "n/a" if eq_6_1 is None else f"{1.0 + eq_6_1:.2f}"
+
+
 def _seed_symmetric(seed: Mapping[str, tuple[float | None, ...]], a: str, b: str) -> float | None:
     if a not in seed or b not in seed:
         return None
@@ -103,11 +108,16 @@ def render_value_tables(tables: ValueTables) -> str:
         )
     lines += [
         "",
-        "### Table 4.4: transfer ratio TR_transfer / TR_scratch (ours / the seed's), "
-        "and Eq. 6.1 in brackets",
+        "### Table 4.4: transfer over scratch, 1 + Eq. 6.1 = 1 + (TR - TR_scratch) / "
+        "|TR_scratch| (ours / the seed's)",
         "",
-        "| target \\ source | " + " | ".join(names) + " |",
-        "|" + " --- |" * (len(names) + 1),
+        "Above 1 is better than learning from scratch. For a task with positive returns this "
+        "is TR_transfer / TR_scratch, Section 2.4's transfer ratio; with negative returns the "
+        "plain ratio of areas inverts (tables.json keeps it as `transfer_ratio`). The last "
+        "column is the control: a zero table with the transfer schedules.",
+        "",
+        "| target \\ source | " + " | ".join(names) + " | control |",
+        "|" + " --- |" * (len(names) + 2),
     ]
     for target in names:
         cells = []
@@ -117,10 +127,11 @@ def render_value_tables(tables: ValueTables) -> str:
                 continue
             theirs = SEED_TRANSFER_RATIOS.get(target, ())
             seed_value = theirs[NAMES.index(source)] if source in NAMES and theirs else None
-            ratio = tables.transfer_ratio(target, source)
-            eq = tables.eq_6_1(target, source)
             digits = 4 if seed_value and abs(seed_value) < 0.01 else 2
-            eq_text = "n/a" if eq is None else f"{eq:+.2f}"
-            cells.append(f"{_cell(ratio)} / {_cell(seed_value, digits)} ({eq_text})")
+            cells.append(
+                f"{_relative(tables.eq_6_1(target, source))} / {_cell(seed_value, digits)}"
+            )
+        control = tables.control_reports.get(target, {}).get("total_reward_ratio")
+        cells.append(_relative(control))
         lines.append(f"| {target} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
