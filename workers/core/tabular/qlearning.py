@@ -106,12 +106,17 @@ class QLearner:
     q: np.ndarray
     """``(n_seeds, n_states, n_actions)``."""
     model: TabularModel | None
+    """The compiled kernels' model of the task (``None``: the plain Gymnasium loop)."""
     train_rng: np.ndarray
+    """SplitMix64 state of each seed's training stream (``uint64``, advanced in place)."""
     eval_rng: np.ndarray
+    """SplitMix64 state of each seed's evaluation stream."""
     episodes_done: int = 0
     env_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    """Training env steps per seed."""
     curve: list[CurvePoint] = field(default_factory=list)
     train_returns: list[np.ndarray] = field(default_factory=list)
+    """Blocks of training-episode returns, ``(n_seeds, block)`` each."""
     _envs: list[tuple[gym.Env[Any, Any], gym.Env[Any, Any]]] = field(default_factory=list)
 
     @property
@@ -192,7 +197,7 @@ class QLearner:
         if learn:
             self.env_steps[i] += steps
 
-    def mean_train_returns(self) -> np.ndarray:
+    def training_returns(self) -> np.ndarray:
         """Every training episode's return, ``(n_seeds, episodes_done)``."""
         if not self.train_returns:
             return np.zeros((len(self.seeds), 0))

@@ -132,7 +132,7 @@ def test_phases_keep_the_learners_evaluation_rhythm() -> None:
         episodes, returns = curve_of(learner)
         assert episodes.tolist() == [0, 100, 150, 200, 300]
         assert returns.shape == (1, 5)
-        assert learner.mean_train_returns().shape == (1, 300)
+        assert learner.training_returns().shape == (1, 300)
         with pytest.raises(ValueError, match="one learning rate and one"):
             learner.train(lr, eps[:-1])
     finally:
@@ -153,7 +153,7 @@ def test_the_generic_loop_runs_a_task_without_a_kernel_model() -> None:
         episodes = SMALL.episodes
         learner.train(linear_schedule(0.95, 0.01, episodes), linear_schedule(0.95, 0.01, episodes))
         # CartPole pays 1 per step: the training returns count the steps
-        np.testing.assert_array_equal(learner.env_steps, learner.mean_train_returns().sum(axis=1))
+        np.testing.assert_array_equal(learner.env_steps, learner.training_returns().sum(axis=1))
         assert (learner.env_steps >= episodes).all() and (learner.env_steps <= 500 * episodes).all()
         assert learner.q.any()
         _, returns = curve_of(learner)
@@ -170,7 +170,7 @@ def test_the_kernel_counts_env_steps() -> None:
         assert learner.model is not None
         learner.train(linear_schedule(0.95, 0.01, 20), linear_schedule(0.95, 0.01, 20))
         # MountainCar pays -1 per step
-        assert learner.env_steps[0] == -learner.mean_train_returns().sum() == 20 * 200
+        assert learner.env_steps[0] == -learner.training_returns().sum() == 20 * 200
     finally:
         learner.close()
 
