@@ -13,6 +13,12 @@ from workers.jobs.runner import JobRun
 TRAINING_PHASES = ("sampling", "transfer", "training")
 
 
+def create_runs(run: JobRun, name: str, seeds: Sequence[int], config: dict[str, Any]) -> list[int]:
+    """One service run per seed (get or create), each recording its seed, config and versions."""
+    info = run_metadata(kind=run.job["kind"], job_id=run.id, attempt=run.attempt)
+    return [run.client.run(run.id, name, seed, {**config, "seed": seed}, info) for seed in seeds]
+
+
 class CurveRecorder:
     """Posts one service run per seed: evaluations as they happen, episodes in batches.
 
@@ -32,10 +38,7 @@ class CurveRecorder:
         progress_span: tuple[float, float] = (0.0, 1.0),
     ) -> None:
         self.run = run
-        info = run_metadata(kind=run.job["kind"], job_id=run.id, attempt=run.attempt)
-        self.run_ids = [
-            run.client.run(run.id, name, seed, {**config, "seed": seed}, info) for seed in seeds
-        ]
+        self.run_ids = create_runs(run, name, seeds, config)
         self.total_steps = max(total_steps, 1)
         self.span = progress_span
         self._finished = 0  # env steps of the training segments already over

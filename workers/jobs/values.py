@@ -18,7 +18,6 @@ from workers.core.envs import describe_env, make_env
 from workers.core.knowledge import KnowledgeBase
 from workers.core.lifelong import most_chosen
 from workers.core.metrics import total_reward
-from workers.core.run_info import run_metadata
 from workers.core.tabular.budget import TabularBudget
 from workers.core.tabular.qlearning import (
     CurvePoint,
@@ -29,6 +28,7 @@ from workers.core.tabular.qlearning import (
 from workers.core.tabular.transfer import ValueSource, ValueTransferResult, run_value_transfer
 from workers.jobs.entries import local_entries, publish_entry, service_ids
 from workers.jobs.probe import task_spec
+from workers.jobs.recording import create_runs
 from workers.jobs.runner import JobRun
 
 POINTS_PER_POST = 50
@@ -48,10 +48,7 @@ class EpisodeCurveRecorder:
         progress_span: tuple[float, float],
     ) -> None:
         self.run = run
-        info = run_metadata(kind=run.job["kind"], job_id=run.id, attempt=run.attempt)
-        self.run_ids = [
-            run.client.run(run.id, name, seed, {**config, "seed": seed}, info) for seed in seeds
-        ]
+        self.run_ids = create_runs(run, name, seeds, config)
         self.total = max(total_episodes, 1)
         self.span = progress_span
         self.phase = "sampling"
