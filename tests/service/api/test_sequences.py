@@ -203,6 +203,16 @@ def test_bad_inline_discretize_creates_nothing(api: Any, ip_task: dict, problem:
         assert snapshot(api) == before, discretize
 
 
+def test_a_budget_carries_the_numbers_of_discrete_tasks(api: Any, ip_task: dict) -> None:
+    budget = {
+        "profile": "smoke",
+        "total_steps": 300,
+        "discrete": {"episodes": 500, "sampling_episodes": 50, "gamma": 0.9},
+    }
+    created = submit(api, name="mixed", tasks=[ip_task["id"]], budget=budget)
+    assert get_sequence(api, created["id"])["budget"] == budget
+
+
 def test_bad_sequences_are_422_and_change_nothing(api: Any, ip_task: dict, problem: Any) -> None:
     task_id = ip_task["id"]
     before = snapshot(api)
@@ -217,6 +227,15 @@ def test_bad_sequences_are_422_and_change_nothing(api: Any, ip_task: dict, probl
         ({"tasks": [task_id], "budget": {"warp_factor": 9}}, "budget"),
         ({"tasks": [task_id], "budget": {"profile": "cpu", "total_steps": -1}}, "budget"),
         ({"tasks": [task_id], "budget": {"profile": "gpu"}}, "budget"),
+        ({"tasks": [task_id], "budget": {"discrete": {"episodes": 0}}}, "budget"),
+        ({"tasks": [task_id], "budget": {"discrete": {"total_steps": 9}}}, "budget"),
+        ({"tasks": [task_id], "budget": {"discrete": {"gamma": 1.5}}}, "budget"),
+        ({"tasks": [task_id], "budget": {"discrete": {"gamma": True}}}, "budget"),
+        ({"tasks": [task_id], "budget": {"discrete": []}}, "budget"),
+        (
+            {"tasks": [task_id], "budget": {"discrete": {"episodes": 10, "sampling_episodes": 10}}},
+            "budget",
+        ),
         ({"tasks": [task_id], "seeds": [1, 1]}, "seeds"),
         ({"tasks": [task_id], "seeds": []}, "seeds"),
         ({"tasks": [task_id], "seeds": [-1]}, "seeds[0]"),
