@@ -32,6 +32,7 @@ from workers.jobs.transfer import TransferOutcome, resolve_budget, transfer_task
 from workers.jobs.values import (
     consolidate_q_table,
     curve_total_reward,
+    similarity_score,
     value_baseline,
     value_transfer,
 )
@@ -206,7 +207,7 @@ def discrete_step(
     spec = run.spec
     sequence_id, kb = spec["sequence_id"], spec["knowledge_base_id"]
     budget = tabular_budget(spec["budget"])
-    score = spec.get("discrete_similarity") or "state"
+    score = similarity_score(spec)
     baseline = bool(spec.get("baseline", True))
     low, high = span
     middle = low + (high - low) * (0.5 if baseline else 1.0)

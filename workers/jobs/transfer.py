@@ -28,7 +28,7 @@ from workers.jobs.fanout import FannedOutScoring, pack
 from workers.jobs.probe import task_spec
 from workers.jobs.recording import CurveRecorder
 from workers.jobs.runner import JobRun
-from workers.jobs.values import value_transfer
+from workers.jobs.values import similarity_score, value_transfer
 
 
 def resolve_budget(task: dict[str, Any], budget: Any) -> TransferBudget:
@@ -120,7 +120,7 @@ def transfer(run: JobRun) -> dict[str, Any]:
         value = value_transfer(
             run, spec["task"], spec["knowledge_base_id"], tabular_budget(spec["budget"]),
             spec["seeds"],
-            spec.get("discrete_similarity") or "state", "transfer", (0.0, 1.0),
+            similarity_score(spec), "transfer", (0.0, 1.0),
         )  # fmt: skip
         try:
             steps, runs = value.curves()

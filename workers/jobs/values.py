@@ -25,7 +25,12 @@ from workers.core.tabular.qlearning import (
     curve_of,
     learn_from_scratch,
 )
-from workers.core.tabular.transfer import ValueSource, ValueTransferResult, run_value_transfer
+from workers.core.tabular.transfer import (
+    Score,
+    ValueSource,
+    ValueTransferResult,
+    run_value_transfer,
+)
 from workers.jobs.entries import local_entries, publish_entry, service_ids
 from workers.jobs.probe import task_spec
 from workers.jobs.recording import create_runs
@@ -103,7 +108,7 @@ def value_transfer(
     knowledge_base_id: int,
     budget: TabularBudget,
     seeds: list[int],
-    score: str,
+    score: Score,
     name: str,
     progress_span: tuple[float, float],
 ) -> ValueStep:
@@ -120,7 +125,7 @@ def value_transfer(
         sources,
         budget,
         seeds,
-        "action" if score == "action" else "state",
+        score,
         on_eval=recorder,
         on_phase=recorder.on_phase,
         should_stop=run.should_stop,
@@ -144,6 +149,11 @@ def value_transfer(
         chosen=None if most is None else to_service[most],
         run_ids=recorder.run_ids,
     )
+
+
+def similarity_score(spec: dict[str, Any]) -> Score:
+    """The job's ``discrete_similarity`` (``"state"`` unless it says ``"action"``)."""
+    return "action" if spec.get("discrete_similarity") == "action" else "state"
 
 
 def value_baseline(
