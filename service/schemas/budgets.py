@@ -32,6 +32,8 @@ DISCRETE_BUDGET_FIELDS: Final[frozenset[str]] = frozenset(
 )
 """What ``budget.discrete`` may override for discrete tasks (the workers' ``TabularBudget``)."""
 PROFILES: Final[tuple[str, ...]] = ("smoke", "cpu", "paper")
+REBA_VARIANTS: Final[tuple[str, ...]] = ("informative", "seed-literal")
+"""``budget.reba_variant``: the workers' ``ReBAConfig.variant`` names."""
 
 
 def _check_budget(value: Any) -> Any:
@@ -49,6 +51,12 @@ def _check_budget(value: Any) -> Any:
             continue
         if key == "discrete":
             _check_discrete(number)
+            continue
+        if key == "reba_variant":
+            if number not in REBA_VARIANTS:
+                raise ValueError(
+                    f"unknown budget.reba_variant {number!r}; use one of {', '.join(REBA_VARIANTS)}"
+                )
             continue
         if key not in BUDGET_FIELDS:
             raise ValueError(

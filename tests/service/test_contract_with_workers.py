@@ -6,10 +6,16 @@ import dataclasses
 from typing import get_args
 
 from service.jobs.kinds import JOB_KINDS, TASK_NAMES
-from service.schemas.budgets import BUDGET_FIELDS, DISCRETE_BUDGET_FIELDS, PROFILES
+from service.schemas.budgets import (
+    BUDGET_FIELDS,
+    DISCRETE_BUDGET_FIELDS,
+    PROFILES,
+    REBA_VARIANTS,
+)
 from service.schemas.sequences import Method
 from service.schemas.tasks import Reward
 from workers.core.envs import REWARD_VARIANTS
+from workers.core.reba.config import VARIANTS
 from workers.core.tabular.budget import PROFILES as TABULAR_PROFILES
 from workers.core.tabular.budget import TabularBudget
 from workers.core.transfer.budget import PROFILES as WORKER_PROFILES
@@ -18,8 +24,9 @@ from workers.core.transfer.simknot import METHODS
 
 
 def test_budget_fields_match_the_transfer_budget() -> None:
-    fields = {f.name for f in dataclasses.fields(TransferBudget)} - {"profile"}
+    fields = {f.name for f in dataclasses.fields(TransferBudget)} - {"profile", "reba_variant"}
     assert fields == BUDGET_FIELDS
+    assert REBA_VARIANTS == VARIANTS
     assert tuple(PROFILES) == tuple(WORKER_PROFILES)
 
 

@@ -133,6 +133,8 @@ class FannedOutScoring:
                 pair["alignment_artifact_id"], work / f"alignment-{job['id']}-{seed}.tar.gz"
             )
             folder = unpack(archive, work / f"alignment-{job['id']}-{seed}")
+            alignment = PairAlignment.load(folder)
+            alignment.diagnostics = pair.get("diagnostics", {})
             rows[index][local_id] = PairResult(
-                local_id, SimilarityResult(**pair["similarity"]), PairAlignment.load(folder)
+                local_id, SimilarityResult.from_dict(pair["similarity"]), alignment
             )

@@ -218,6 +218,7 @@ def align(run: JobRun) -> dict[str, Any]:
                 {
                     "seed": seed,
                     "similarity": pair.similarity.to_dict(),
+                    "diagnostics": pair.alignment.diagnostics,
                     "alignment_artifact_id": artifact,
                 }
             )

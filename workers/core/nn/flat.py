@@ -10,17 +10,21 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Mapping, Sequence
+from typing import Literal
 
 import torch
 from torch import Tensor
+
+Init = Literal["torch", "he"]
+"""``"torch"``: as ``torch.nn.Linear``, U(±1/√fan_in) on weights and biases. ``"he"``: He et
+al. (2015) for ReLU, U(±√(6/fan_in)) on weights (variance 2/fan_in), zero biases."""
 
 
 class FlatMLPSet:
     """ReLU MLPs with linear outputs, e.g. ``{"f": [17, 64, 64, 18], "g": [...]}``.
 
-    Weights are ``(in, out)`` (``y = x W + b``) and initialised as ``torch.nn.Linear``
-    (U(±1/√fan_in) for weights and biases) from ``generator``, network by network in the
-    mapping's order.
+    Weights are ``(in, out)`` (``y = x W + b``) and initialised from ``generator``, network by
+    network in the mapping's order, as ``init`` says (:data:`Init`).
 
     Attributes:
         flat: Every parameter, concatenated (weights row-major, then the layer's bias).
@@ -29,7 +33,14 @@ class FlatMLPSet:
         n_units: Number of units.
     """
 
-    def __init__(self, sizes: Mapping[str, Sequence[int]], generator: torch.Generator) -> None:
+    def __init__(
+        self,
+        sizes: Mapping[str, Sequence[int]],
+        generator: torch.Generator,
+        init: Init = "torch",
+    ) -> None:
+        if init not in ("torch", "he"):
+            raise ValueError(f"unknown init {init!r}; use 'torch' or 'he'")
         self.sizes = {name: list(s) for name, s in sizes.items()}
         total = sum(a * b + b for s in self.sizes.values() for a, b in itertools.pairwise(s))
         self.flat = torch.empty(total)
@@ -40,7 +51,7 @@ class FlatMLPSet:
         for name, layer_sizes in self.sizes.items():
             layers = []
             for fan_in, fan_out in itertools.pairwise(layer_sizes):
-                bound = 1.0 / math.sqrt(fan_in)
+                bound = math.sqrt((6.0 if init == "he" else 1.0) / fan_in)
                 n_weights = fan_in * fan_out
                 weight = self.flat[offset : offset + n_weights].view(fan_in, fan_out)
                 weight.uniform_(-bound, bound, generator=generator)
@@ -48,7 +59,10 @@ class FlatMLPSet:
                 self.unit_ids[offset : offset + n_weights] = unit + columns
                 unit, offset = unit + fan_out, offset + n_weights
                 bias = self.flat[offset : offset + fan_out]
-                bias.uniform_(-bound, bound, generator=generator)
+                if init == "he":
+                    bias.zero_()
+                else:
+                    bias.uniform_(-bound, bound, generator=generator)
                 self.unit_ids[offset : offset + fan_out] = unit
                 unit, offset = unit + 1, offset + fan_out
                 leaves = (weight.detach().requires_grad_(True), bias.detach().requires_grad_(True))

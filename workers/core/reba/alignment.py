@@ -1,9 +1,10 @@
 """Train and use one ReBA alignment between a source space X and a target space Y.
 
 ``train_alignment`` minimises the approximated ReBA loss (Eq. 5.14) over the matched pairs of
-Eq. 5.10, with the geometry term over precomputed neighbours (Eq. 5.11), reconstruction
-(Eq. 5.7), cycle consistency (Eq. 5.8) and the latent norm, Adam + unit-wise AGC. States and
-actions are aligned separately (§5.1.1), each with its own :class:`SpaceAlignment`.
+Eq. 5.10, with the geometry term (Eq. 5.4 over all pairs of a uniform sub-batch, or Eq. 5.11
+over precomputed neighbours: ``ReBAConfig.geometry``), reconstruction (Eq. 5.7), cycle
+consistency (Eq. 5.8) and the latent norm, Adam + unit-wise AGC. States and actions are
+aligned separately (§5.1.1), each with its own :class:`SpaceAlignment`.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from workers.core.nn.optim import FusedAdam
 from workers.core.reba.config import ReBAConfig
 from workers.core.reba.losses import (
     alignment_loss,
+    all_pairs_geometry_loss,
     geometry_loss,
     latent_norm,
     reconstruction_loss,
@@ -34,6 +36,8 @@ from workers.core.reba.neighbours import NeighbourIndex
 from workers.core.seeding import Stream, torch_generator
 
 LOSS_TERMS = ("alignment", "geometry", "reconstruction", "cycle", "latent_norm", "total")
+SEED_LITERAL_CHOICES = {"init": "torch", "geometry": "neighbours", "unit_codes": False}
+"""What an alignment saved without these settings was trained with."""
 
 
 class AlignmentSide(NamedTuple):
@@ -44,7 +48,32 @@ class AlignmentSide(NamedTuple):
     rewards: NDArray[np.float32]
     """``(n,)`` in [0, 1]."""
     neighbours: NeighbourIndex | None
-    """k nearest neighbours in the original space (needed by the geometry term)."""
+    """k nearest neighbours in the original space (needed by ``geometry="neighbours"``)."""
+
+
+class NeighbourBatch(NamedTuple):
+    """Eq. 5.11's inputs for one batch: each point's k neighbours and their target cosines."""
+
+    x_neighbours: Tensor
+    """``(B, k, |X|)``."""
+    y_neighbours: Tensor
+    """``(B, k, |Y|)``."""
+    cos_x: Tensor
+    """``cos_d`` of each x to its neighbours, ``(B, k)``."""
+    cos_y: Tensor
+    """``cos_d`` of each y to its neighbours, ``(B, k)``."""
+
+
+class PointSample(NamedTuple):
+    """Eq. 5.4's inputs for one update: points drawn uniformly from each dataset."""
+
+    x: Tensor
+    """``(G, |X|)``."""
+    y: Tensor
+    """``(G, |Y|)``."""
+
+
+GeometryBatch = NeighbourBatch | PointSample
 
 
 class SpaceAlignment:
@@ -62,13 +91,27 @@ class SpaceAlignment:
                 "g_inv": [self.latent, *hidden, y_dim],
             },
             torch_generator(seed, Stream.NETWORK_INIT),
+            config.init,
         )
+
+    def encode(self, name: str, points: Tensor) -> Tensor:
+        """Encoder ``name`` (``"f"`` or ``"g"``) on ``points``: the codes the losses see."""
+        return self.nets.forward(name, points)
+
+    def decode(self, name: str, codes: Tensor) -> Tensor:
+        """Decoder ``name`` (``"f_inv"`` or ``"g_inv"``) on ``codes``.
+
+        With ``config.unit_codes`` the decoder reads each code's direction only.
+        """
+        if self.config.unit_codes:
+            codes = torch.nn.functional.normalize(codes, dim=-1, eps=1e-8)
+        return self.nets.forward(name, codes)
 
     def _apply(self, names: tuple[str, ...], data: NDArray[np.floating]) -> NDArray[np.float32]:
         with torch.no_grad():
             out = torch.as_tensor(np.asarray(data, dtype=np.float32))
             for name in names:
-                out = self.nets.forward(name, out)
+                out = self.encode(name, out) if name in ("f", "g") else self.decode(name, out)
             result: NDArray[np.float32] = out.numpy()
             return result
 
@@ -103,9 +146,10 @@ class SpaceAlignment:
 
     @classmethod
     def load(cls, directory: str | Path, name: str) -> SpaceAlignment:
-        """Rebuild what :meth:`save` wrote."""
+        """Rebuild what :meth:`save` wrote (files from before the variants were the seed's)."""
         state, meta = load_network(directory, name)
-        alignment = cls(meta["x_dim"], meta["y_dim"], ReBAConfig.from_dict(meta["config"]))
+        values = {**SEED_LITERAL_CHOICES, **meta["config"]}
+        alignment = cls(meta["x_dim"], meta["y_dim"], ReBAConfig.from_dict(values))
         alignment.nets.load_state_dict(state)
         return alignment
 
@@ -123,16 +167,39 @@ class AlignmentHistory:
         return self.epochs[-1] if self.epochs else {}
 
 
+def geometry_term(
+    alignment: SpaceAlignment,
+    z_x: Tensor,
+    z_y: Tensor,
+    geometry: GeometryBatch,
+) -> Tensor:
+    """The geometry-preserving term of both sides (Eq. 5.11 or Eq. 5.4 on a sample).
+
+    Args:
+        alignment: The networks.
+        z_x: ``f(x)`` of the batch's x, ``(B, m)`` (used by Eq. 5.11).
+        z_y: ``g(y)`` of the batch's y, ``(B, m)``.
+        geometry: Neighbours of the batch points, or a uniform sample of each dataset.
+    """
+    if isinstance(geometry, PointSample):
+        return all_pairs_geometry_loss(
+            geometry.x, alignment.encode("f", geometry.x)
+        ) + all_pairs_geometry_loss(geometry.y, alignment.encode("g", geometry.y))
+    batch, k = z_x.shape[0], geometry.x_neighbours.shape[1]
+    zn_x = alignment.encode("f", geometry.x_neighbours.reshape(batch * k, -1))
+    zn_y = alignment.encode("g", geometry.y_neighbours.reshape(batch * k, -1))
+    return geometry_loss(z_x, zn_x.view(batch, k, -1), geometry.cos_x) + geometry_loss(
+        z_y, zn_y.view(batch, k, -1), geometry.cos_y
+    )
+
+
 def reba_batch_loss(
     alignment: SpaceAlignment,
     x: Tensor,
     y: Tensor,
     rewards_x: Tensor,
     rewards_y: Tensor,
-    x_neighbours: Tensor | None,
-    y_neighbours: Tensor | None,
-    cos_x: Tensor | None,
-    cos_y: Tensor | None,
+    geometry: GeometryBatch | None,
 ) -> Tensor:
     """The terms of Eq. 5.14 on one batch of matched pairs, ``(6,)``: see ``LOSS_TERMS``.
 
@@ -142,42 +209,30 @@ def reba_batch_loss(
         y: The pairs' target points, ``(B, |Y|)``.
         rewards_x: Rewards of ``x``, ``(B,)``.
         rewards_y: Rewards of ``y``, ``(B,)``.
-        x_neighbours: The k neighbours of each x, ``(B, k, |X|)``; ``None`` without the
-            geometry term (then also ``y_neighbours``, ``cos_x``, ``cos_y``).
-        y_neighbours: The k neighbours of each y, ``(B, k, |Y|)``.
-        cos_x: ``cos_d`` of each x to its neighbours, ``(B, k)``.
-        cos_y: ``cos_d`` of each y to its neighbours, ``(B, k)``.
+        geometry: The geometry term's inputs; ``None`` without the term.
     """
-    config, nets, batch = alignment.config, alignment.nets, x.shape[0]
-    use_geometry = config.geometry_loss and x_neighbours is not None
+    config, batch = alignment.config, x.shape[0]
     zero = x.new_zeros(())
-    if use_geometry:
-        assert x_neighbours is not None and y_neighbours is not None
-        k = x_neighbours.shape[1]
-        z_x_all = nets.forward("f", torch.cat([x, x_neighbours.reshape(-1, x.shape[1])]))
-        z_y_all = nets.forward("g", torch.cat([y, y_neighbours.reshape(-1, y.shape[1])]))
-        z_x, z_y = z_x_all[:batch], z_y_all[:batch]
-        assert cos_x is not None and cos_y is not None
-        l_geometry = geometry_loss(z_x, z_x_all[batch:].view(batch, k, -1), cos_x) + geometry_loss(
-            z_y, z_y_all[batch:].view(batch, k, -1), cos_y
-        )
-    else:
-        z_x, z_y = nets.forward("f", x), nets.forward("g", y)
-        l_geometry = zero
+    z_x, z_y = alignment.encode("f", x), alignment.encode("g", y)
+    l_geometry = (
+        geometry_term(alignment, z_x, z_y, geometry)
+        if config.geometry_loss and geometry is not None
+        else zero
+    )
     l_align = (
         alignment_loss(z_x, z_y, reward_weight(rewards_x, rewards_y, config.delta))
         if config.alignment_loss
         else zero
     )
     # Decode each code into both spaces: reconstructions and the first half of each cycle.
-    decoded_x = nets.forward("f_inv", torch.cat([z_x, z_y]))
-    decoded_y = nets.forward("g_inv", torch.cat([z_y, z_x]))
+    decoded_x = alignment.decode("f_inv", torch.cat([z_x, z_y]))
+    decoded_y = alignment.decode("g_inv", torch.cat([z_y, z_x]))
     x_rec, x_from_y = decoded_x[:batch], decoded_x[batch:]
     y_rec, y_from_x = decoded_y[:batch], decoded_y[batch:]
     l_rec = reconstruction_loss(x, x_rec) + reconstruction_loss(y, y_rec)
     # Cycles (Eq. 5.8): x → Z → Y → Z → X and y → Z → X → Z → Y.
-    x_cycle = nets.forward("f_inv", nets.forward("g", y_from_x))
-    y_cycle = nets.forward("g_inv", nets.forward("f", x_from_y))
+    x_cycle = alignment.decode("f_inv", alignment.encode("g", y_from_x))
+    y_cycle = alignment.decode("g_inv", alignment.encode("f", x_from_y))
     l_cycle = reconstruction_loss(x, x_cycle) + reconstruction_loss(y, y_cycle)
     l_norm = latent_norm(z_x) + latent_norm(z_y)
     lam = config.lambdas
@@ -188,6 +243,34 @@ def reba_batch_loss(
 
 
 EpochCallback = Callable[[int, dict[str, float]], None]
+
+
+def geometry_batch(
+    config: ReBAConfig,
+    source: AlignmentSide,
+    target: AlignmentSide,
+    x: Tensor,
+    y: Tensor,
+    ix: Tensor,
+    iy: Tensor,
+    generator: torch.Generator,
+) -> GeometryBatch | None:
+    """What the geometry term needs for the batch ``(ix, iy)`` (``None`` without the term)."""
+    if not config.geometry_loss:
+        return None
+    if config.geometry == "all_pairs":
+        gx = torch.randint(len(x), (min(config.geometry_points, len(x)),), generator=generator)
+        gy = torch.randint(len(y), (min(config.geometry_points, len(y)),), generator=generator)
+        return PointSample(x[gx], y[gy])
+    assert source.neighbours is not None and target.neighbours is not None
+    kx = torch.from_numpy(source.neighbours.indices[ix.numpy(), : config.k])
+    ky = torch.from_numpy(target.neighbours.indices[iy.numpy(), : config.k])
+    return NeighbourBatch(
+        x[kx.reshape(-1)].view(len(ix), -1, x.shape[1]),
+        y[ky.reshape(-1)].view(len(iy), -1, y.shape[1]),
+        torch.from_numpy(source.neighbours.cos_d[ix.numpy(), : config.k]),
+        torch.from_numpy(target.neighbours.cos_d[iy.numpy(), : config.k]),
+    )
 
 
 def train_alignment(
@@ -215,16 +298,8 @@ def train_alignment(
     rx = torch.from_numpy(np.ascontiguousarray(source.rewards, dtype=np.float32))
     ry = torch.from_numpy(np.ascontiguousarray(target.rewards, dtype=np.float32))
     alignment = SpaceAlignment(x.shape[1], y.shape[1], config, seed)
-    use_geometry = config.geometry_loss
-    if use_geometry and (source.neighbours is None or target.neighbours is None):
-        raise ValueError("the geometry term needs both sides' neighbour indices")
-    nx = ny = cx = cy = None
-    if use_geometry:
-        assert source.neighbours is not None and target.neighbours is not None
-        nx = torch.from_numpy(source.neighbours.indices[:, : config.k].copy())
-        ny = torch.from_numpy(target.neighbours.indices[:, : config.k].copy())
-        cx = torch.from_numpy(source.neighbours.cos_d[:, : config.k].copy())
-        cy = torch.from_numpy(target.neighbours.cos_d[:, : config.k].copy())
+    if config.needs_neighbours and (source.neighbours is None or target.neighbours is None):
+        raise ValueError("the geometry term over neighbours needs both sides' neighbour indices")
     pair_x, pair_y = torch.from_numpy(pairs[0]), torch.from_numpy(pairs[1])
     n_pairs = len(pair_x)
     optimizer = FusedAdam([alignment.nets.flat], config.lr)
@@ -239,17 +314,8 @@ def train_alignment(
         for start in range(0, n_pairs, config.batch_size):
             chosen = order[start : start + config.batch_size]
             ix, iy = pair_x[chosen], pair_y[chosen]
-            batch_neighbours: tuple[Tensor | None, ...] = (None, None, None, None)
-            if use_geometry:
-                assert nx is not None and ny is not None and cx is not None and cy is not None
-                kx, ky = nx[ix], ny[iy]
-                batch_neighbours = (
-                    x[kx.reshape(-1)].view(len(ix), -1, x.shape[1]),
-                    y[ky.reshape(-1)].view(len(iy), -1, y.shape[1]),
-                    cx[ix],
-                    cy[iy],
-                )
-            terms = reba_batch_loss(alignment, x[ix], y[iy], rx[ix], ry[iy], *batch_neighbours)
+            geometry = geometry_batch(config, source, target, x, y, ix, iy, generator)
+            terms = reba_batch_loss(alignment, x[ix], y[iy], rx[ix], ry[iy], geometry)
             grad = alignment.nets.flat_gradient(terms[-1])
             grad = adaptive_gradient_clip(
                 alignment.nets.flat,

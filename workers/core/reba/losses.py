@@ -42,6 +42,27 @@ def geometry_loss(z: Tensor, z_neighbours: Tensor, target_cos: Tensor) -> Tensor
     return (target_cos - latent_cos).square().mean()
 
 
+def all_pairs_geometry_loss(points: Tensor, z: Tensor) -> Tensor:
+    """One side of Eq. 5.4 on a sample, over all its ordered pairs i ≠ j.
+
+    The mean of ``[cos_d(x_i, x_j) - cos(f(x_i), f(x_j))]²`` with
+    ``cos_d = 1 - 2 ‖x_i - x_j‖ / √N`` (Eq. 5.5-5.6).
+
+    On points drawn uniformly from D_X this is an unbiased estimate of Eq. 5.4's first sum,
+    whose normaliser is exactly the number of ordered pairs, ``|D_X|² - |D_X|``.
+
+    Args:
+        points: The sample in its original (normalised) space, ``(G, N)``.
+        z: Their latent codes, ``(G, m)``.
+    """
+    n = points.shape[0]
+    target_cos = 1.0 - 2.0 * torch.cdist(points, points) / points.shape[1] ** 0.5
+    unit = F.normalize(z, dim=-1, eps=1e-8)
+    squared = (target_cos - unit @ unit.T).square()
+    loss: Tensor = (squared.sum() - squared.diagonal().sum()) / (n * n - n)
+    return loss
+
+
 def reconstruction_loss(original: Tensor, reconstructed: Tensor) -> Tensor:
     """Eq. 5.7 (and Eq. 5.8 for a cycle): mean squared error."""
     return (original - reconstructed).square().mean()

@@ -11,17 +11,26 @@ with ``s'_x = Φ̂_X(f_S⁻¹(g_S(s_y)), f_A⁻¹(g_A(a_y)))``, ``A_y ~ U(A_Y)``
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 import numpy as np
 import torch
+from numpy.typing import NDArray
 
 from workers.core.knowledge.prepared import PreparedData
 from workers.core.models.regression import Regressors
-from workers.core.reba.alignment import SpaceAlignment
 from workers.core.seeding import Stream, numpy_generator
 
 ROWS_PER_CHUNK = 8192
+
+
+class TargetToSource(Protocol):
+    """A map of normalised target points into the source space (``f⁻¹ ∘ g``)."""
+
+    def y_to_x(self, y: NDArray[np.floating]) -> NDArray[np.float32]:
+        """Target points ``(n, |Y|)`` to source points ``(n, |X|)``."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -36,21 +45,44 @@ class SimilarityResult:
     """``|D_Y|``: target transitions used."""
     n_actions: int
     """``|A_y|``: sampled target actions per row."""
+    reference_scores: dict[str, float] = field(default_factory=dict)
+    """Eq. 5.12 with the same models and hand-made maps in place of the alignment
+    (:mod:`workers.core.similarity.references`): ``"collapse"``, ``"uniform"`` and, where the
+    spaces match, ``"identity"``."""
 
-    def to_dict(self) -> dict[str, float | int]:
-        """JSON form."""
+    @property
+    def margin(self) -> float | None:
+        """``score - reference_scores["collapse"]`` (``None`` without references)."""
+        collapse = self.reference_scores.get("collapse")
+        return None if collapse is None else self.score - collapse
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (``margin`` included; :meth:`from_dict` reads it back)."""
         return {
             "score": self.score,
             "mean_reward_gap": self.mean_reward_gap,
             "n_rows": self.n_rows,
             "n_actions": self.n_actions,
+            "reference_scores": dict(self.reference_scores),
+            "margin": self.margin,
         }
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> SimilarityResult:
+        """Inverse of :meth:`to_dict`."""
+        return cls(
+            float(values["score"]),
+            float(values["mean_reward_gap"]),
+            int(values["n_rows"]),
+            int(values["n_actions"]),
+            {k: float(v) for k, v in values.get("reference_scores", {}).items()},
+        )
 
 
 def dynamics_similarity(
     target: PreparedData,
-    state_alignment: SpaceAlignment,
-    action_alignment: SpaceAlignment,
+    state_alignment: TargetToSource,
+    action_alignment: TargetToSource,
     source_models: Regressors,
     target_models: Regressors,
     n_actions: int = 10,
@@ -60,7 +92,8 @@ def dynamics_similarity(
 
     Args:
         target: The target's normalised transitions ``D_Y``.
-        state_alignment: States; X = source, Y = target.
+        state_alignment: States; X = source, Y = target (a ``SpaceAlignment`` or a
+            reference map).
         action_alignment: Actions; X = source, Y = target.
         source_models: ``R̂_X`` as ``"reward"`` and ``Φ̂_X`` as ``"transition"``.
         target_models: ``R̂_Y`` as ``"reward"``.

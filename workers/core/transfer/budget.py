@@ -15,7 +15,8 @@ mappings at all, measured in docs/results.md.)
 ``smoke`` runs every phase with tiny numbers: 300 sampling, 200 transfer, 100 FBO updates,
 1,000 steps in all; 1 ReBA epoch, 3 model epochs.
 
-Any field can be overridden (``{"profile": "cpu", "total_steps": 30000}``).
+Any field can be overridden (``{"profile": "cpu", "total_steps": 30000}``), and
+``reba_variant`` picks the ReBA variant (``"informative"``, the default, or ``"seed-literal"``).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from workers.core.models.regression import ModelConfig
-from workers.core.reba.config import ReBAConfig
+from workers.core.reba.config import VARIANTS, ReBAConfig
 
 PENDULUMS = frozenset({"InvertedPendulumEnv", "InvertedDoublePendulumEnv"})
 PROFILES = ("smoke", "cpu", "paper")
@@ -60,6 +61,9 @@ class TransferBudget:
     """At least this many updates per model (more epochs on small data)."""
     similarity_actions: int
     """``|A_y|`` of Eq. 5.12."""
+    reba_variant: str = "informative"
+    """Which ReBA runs (``ReBAConfig.variant``): ``"informative"`` (the default) or
+    ``"seed-literal"`` (the seed as written, for replication)."""
 
     def __post_init__(self) -> None:
         if self.sampling_steps < 1:
@@ -81,15 +85,21 @@ class TransferBudget:
             )
         if self.eval_episodes < 1 or self.similarity_actions < 1:
             raise ValueError("eval_episodes and similarity_actions must be at least 1")
+        if self.reba_variant not in VARIANTS:
+            raise ValueError(
+                f"unknown reba_variant {self.reba_variant!r}; use one of {', '.join(VARIANTS)}"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
     def reba_config(self, base: ReBAConfig | None = None) -> ReBAConfig:
-        """``base`` (Table A.2 by default) with this budget's training length."""
+        """``base`` (this budget's ``reba_variant`` by default) with its training length."""
         return dataclasses.replace(
-            base or ReBAConfig(), epochs=self.reba_epochs, min_updates=self.reba_min_updates
+            base or ReBAConfig.variant(self.reba_variant),
+            epochs=self.reba_epochs,
+            min_updates=self.reba_min_updates,
         )
 
     def model_config(self) -> ModelConfig:
@@ -170,6 +180,7 @@ def _defaults(profile: str, env_family: str) -> dict[str, Any]:
         "transfer_steps": transfer,
         "total_steps": total,
         **EFFORT[profile],
+        "reba_variant": "informative",
     }
 
 

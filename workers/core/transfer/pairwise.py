@@ -8,12 +8,9 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
-
-import numpy as np
-from numpy.typing import NDArray
 
 from workers.core.knowledge.prepared import PreparedData
 from workers.core.models.regression import ModelConfig, Regressors, train_models
@@ -24,8 +21,10 @@ from workers.core.reba.alignment import (
     train_alignment,
 )
 from workers.core.reba.config import ReBAConfig
+from workers.core.reba.diagnostics import mapping_diagnostics
 from workers.core.reba.pairing import pair_by_nearest_reward
 from workers.core.similarity.dynamics import SimilarityResult, dynamics_similarity
+from workers.core.similarity.references import reference_scores
 
 
 @dataclass
@@ -37,8 +36,9 @@ class PairAlignment:
     state_history: AlignmentHistory
     action_history: AlignmentHistory
     seconds: float
-    diagnostics: dict[str, float] = field(default_factory=dict)
-    """How much the mappings keep (see :func:`mapping_diagnostics`)."""
+    diagnostics: dict[str, Any] = field(default_factory=dict)
+    """How much the mappings keep: ``{"states": {...}, "actions": {...}, "collapsed": bool}``
+    (:mod:`workers.core.reba.diagnostics`)."""
 
     def save(self, directory: str | Path) -> Path:
         """Write ``states.{pt,json}`` and ``actions.{pt,json}``."""
@@ -74,23 +74,19 @@ class PairAlignment:
         }
 
 
-def mapping_diagnostics(
-    alignment: SpaceAlignment, source: NDArray[np.float32], target: NDArray[np.float32]
-) -> dict[str, float]:
-    """Whether an alignment carries information, on the target's own points.
+def alignment_diagnostics(
+    states: SpaceAlignment, actions: SpaceAlignment, target: PreparedData
+) -> dict[str, Any]:
+    """Both spaces' diagnostics and whether either collapsed (JSON form).
 
-    * ``reconstruction_ratio``: MSE of ``g⁻¹(g(y))`` over the target's variance (1 means
-      the decoder outputs the mean: nothing is kept);
-    * ``mapped_spread``: std of ``f⁻¹(g(y))`` over the source's std (0 means every target
-      point maps to the same source point).
+    See :mod:`workers.core.reba.diagnostics`.
     """
-    variance = float(target.var(axis=0).mean()) or 1.0
-    spread = float(source.std(axis=0).mean()) or 1.0
-    reconstructed = alignment.decode_y(alignment.encode_y(target))
-    mapped = alignment.y_to_x(target)
+    state_diagnostics = mapping_diagnostics(states, target.obs)
+    action_diagnostics = mapping_diagnostics(actions, target.actions)
     return {
-        "reconstruction_ratio": float(np.square(reconstructed - target).mean()) / variance,
-        "mapped_spread": float(mapped.std(axis=0).mean()) / spread,
+        "states": state_diagnostics.to_dict(),
+        "actions": action_diagnostics.to_dict(),
+        "collapsed": state_diagnostics.collapsed or action_diagnostics.collapsed,
     }
 
 
@@ -124,14 +120,7 @@ def align(
 
         alignments.append(train_alignment(x, y, pairs, config, seed, report, should_stop))
     (states, state_history), (actions, action_history) = alignments
-    diagnostics = {
-        f"{space}_{key}": value
-        for space, alignment, x, y in (
-            ("states", states, source.obs, target.obs),
-            ("actions", actions, source.actions, target.actions),
-        )
-        for key, value in mapping_diagnostics(alignment, x, y).items()
-    }
+    diagnostics = alignment_diagnostics(states, actions, target)
     return PairAlignment(
         states, actions, state_history, action_history, time.perf_counter() - started, diagnostics
     )
@@ -163,9 +152,10 @@ def align_and_score(
     seed: int = 0,
     should_stop: Callable[[], bool] | None = None,
 ) -> PairResult:
-    """Align the target with one source and score them with Eq. 5.12."""
+    """Align the target with one source and score them with Eq. 5.12, beside its references."""
     alignment = align(source, target, config, seed, should_stop=should_stop)
     score = dynamics_similarity(
         target, alignment.states, alignment.actions, source_models, target_models, n_actions, seed
     )
-    return PairResult(entry_id, score, alignment)
+    references = reference_scores(source, target, source_models, target_models, n_actions, seed)
+    return PairResult(entry_id, replace(score, reference_scores=references), alignment)

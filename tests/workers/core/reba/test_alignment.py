@@ -118,15 +118,19 @@ def test_no_epochs_leaves_the_initial_networks(problem: Problem) -> None:
     assert torch.equal(alignment.nets.flat, SpaceAlignment(3, 2, CONFIG, seed=3).nets.flat)
 
 
-def test_geometry_needs_both_neighbour_indices(problem: Problem) -> None:
+def test_geometry_over_neighbours_needs_both_neighbour_indices(problem: Problem) -> None:
+    over_neighbours = dataclasses.replace(CONFIG, geometry="neighbours", epochs=1)
     for source, target in (
         (problem.source._replace(neighbours=None), problem.target),
         (problem.source, problem.target._replace(neighbours=None)),
     ):
         with pytest.raises(ValueError, match="neighbour"):
-            train_alignment(source, target, problem.pairs, CONFIG)
-    no_geometry = dataclasses.replace(CONFIG, epochs=1, geometry_loss=False, alignment_loss=False)
+            train_alignment(source, target, problem.pairs, over_neighbours)
+    # Eq. 5.4 over all pairs of a sub-batch reads no index.
     bare = problem.source._replace(neighbours=None), problem.target._replace(neighbours=None)
+    _, history = train_alignment(*bare, problem.pairs, dataclasses.replace(CONFIG, epochs=1))
+    assert history.epochs[0]["geometry"] > 0.0
+    no_geometry = dataclasses.replace(CONFIG, epochs=1, geometry_loss=False, alignment_loss=False)
     _, history = train_alignment(*bare, problem.pairs, no_geometry)
     assert history.epochs[0]["geometry"] == 0.0 and history.epochs[0]["alignment"] == 0.0
     assert history.epochs[0]["reconstruction"] > 0.0

@@ -7,10 +7,16 @@ import pytest
 import torch
 from torch import Tensor
 
-from workers.core.reba.alignment import LOSS_TERMS, SpaceAlignment, reba_batch_loss
-from workers.core.reba.config import ReBAConfig
+from workers.core.reba.alignment import (
+    LOSS_TERMS,
+    NeighbourBatch,
+    PointSample,
+    SpaceAlignment,
+    reba_batch_loss,
+)
+from workers.core.reba.config import VARIANTS, ReBAConfig
 
-B, K, X_DIM, Y_DIM = 4, 2, 3, 2
+B, K, G, X_DIM, Y_DIM = 4, 2, 5, 3, 2
 CUSTOM_LAMBDAS = (1.5, 2.0, 3.0, 0.5, 0.25)
 
 
@@ -31,26 +37,50 @@ class Batch:
         self.yn = torch.rand(B, K, Y_DIM, generator=gen)
         self.cx = torch.rand(B, K, generator=gen) * 2 - 1
         self.cy = torch.rand(B, K, generator=gen) * 2 - 1
+        self.gx, self.gy = torch.rand(G, X_DIM, generator=gen), torch.rand(G, Y_DIM, generator=gen)
 
     def loss(self, alignment: SpaceAlignment, geometry: bool = True) -> Tensor:
-        extra = (self.xn, self.yn, self.cx, self.cy) if geometry else (None, None, None, None)
-        return reba_batch_loss(alignment, self.x, self.y, self.rx, self.ry, *extra)
+        inputs: NeighbourBatch | PointSample | None = None
+        if geometry and alignment.config.geometry == "neighbours":
+            inputs = NeighbourBatch(self.xn, self.yn, self.cx, self.cy)
+        elif geometry:
+            inputs = PointSample(self.gx, self.gy)
+        return reba_batch_loss(alignment, self.x, self.y, self.rx, self.ry, inputs)
+
+    @staticmethod
+    def all_pairs(points: Tensor, z: Tensor) -> Tensor:
+        """Eq. 5.4 over every ordered pair, one pair at a time."""
+        terms = [
+            (1 - 2 * (points[i] - points[j]).norm() / points.shape[1] ** 0.5 - _cos(z[i], z[j]))
+            ** 2
+            for i in range(len(points))
+            for j in range(len(points))
+            if i != j
+        ]
+        return torch.stack(terms).mean()
 
     def by_hand(self, alignment: SpaceAlignment) -> dict[str, float]:
         """Every term with the networks called one by one (alignment and geometry included)."""
         cfg = alignment.config
 
         def net(name: str, t: Tensor) -> Tensor:
+            if name.endswith("_inv") and cfg.unit_codes:
+                t = t / t.norm(dim=-1, keepdim=True)
             return alignment.nets.forward(name, t)
 
         with torch.no_grad():
             zx, zy = net("f", self.x), net("g", self.y)
             weight = torch.exp(-(self.rx - self.ry).abs() / cfg.delta**2)
-            zxn = net("f", self.xn.reshape(-1, X_DIM)).reshape(B, K, -1)
-            zyn = net("g", self.yn.reshape(-1, Y_DIM)).reshape(B, K, -1)
-            geometry = ((self.cx - _cos(zx[:, None], zxn)) ** 2).mean() + (
-                (self.cy - _cos(zy[:, None], zyn)) ** 2
-            ).mean()
+            if cfg.geometry == "neighbours":
+                zxn = net("f", self.xn.reshape(-1, X_DIM)).reshape(B, K, -1)
+                zyn = net("g", self.yn.reshape(-1, Y_DIM)).reshape(B, K, -1)
+                geometry = ((self.cx - _cos(zx[:, None], zxn)) ** 2).mean() + (
+                    (self.cy - _cos(zy[:, None], zyn)) ** 2
+                ).mean()
+            else:
+                geometry = self.all_pairs(self.gx, net("f", self.gx)) + self.all_pairs(
+                    self.gy, net("g", self.gy)
+                )
             cycle_x = net("f_inv", net("g", net("g_inv", net("f", self.x))))
             cycle_y = net("g_inv", net("f", net("f_inv", net("g", self.y))))
             terms = {
@@ -63,8 +93,8 @@ class Batch:
         return {k: float(v) for k, v in terms.items()}
 
 
-def _alignment(**changes: object) -> SpaceAlignment:
-    config = dataclasses.replace(ReBAConfig(hidden_sizes=(8,)), **changes)
+def _alignment(variant: str = "seed-literal", **changes: object) -> SpaceAlignment:
+    config = dataclasses.replace(ReBAConfig.variant(variant, hidden_sizes=(8,)), **changes)
     return SpaceAlignment(X_DIM, Y_DIM, config, seed=5)
 
 
@@ -72,9 +102,10 @@ def _weighted(terms: dict[str, float], lambdas: tuple[float, ...]) -> float:
     return sum(lam * terms[name] for lam, name in zip(lambdas, LOSS_TERMS[:5], strict=True))
 
 
+@pytest.mark.parametrize("variant", VARIANTS)
 @pytest.mark.parametrize("lambdas", [ReBAConfig().lambdas, CUSTOM_LAMBDAS])
-def test_every_term_and_the_weighted_total(lambdas: tuple[float, ...]) -> None:
-    alignment, batch = _alignment(lambdas=lambdas), Batch()
+def test_every_term_and_the_weighted_total(lambdas: tuple[float, ...], variant: str) -> None:
+    alignment, batch = _alignment(variant, lambdas=lambdas), Batch()
     got = batch.loss(alignment)
     assert got.shape == (6,)
     want = batch.by_hand(alignment)
@@ -107,14 +138,24 @@ def test_without_geometry_term_it_is_zero(given_neighbours: bool) -> None:
     assert got[5].item() == pytest.approx(_weighted(want, CUSTOM_LAMBDAS), rel=1e-5)
 
 
-def test_geometry_on_but_no_neighbours_given_skips_the_term() -> None:
-    alignment, batch = _alignment(), Batch()
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_geometry_on_but_no_inputs_given_skips_the_term(variant: str) -> None:
+    alignment, batch = _alignment(variant), Batch()
     assert batch.loss(alignment, geometry=False)[1].item() == 0.0
     assert batch.loss(alignment, geometry=True)[1].item() > 0.0
 
 
-def test_the_total_reaches_all_four_networks() -> None:
-    alignment, batch = _alignment(), Batch()
+def test_decoders_read_only_the_direction_of_unit_codes() -> None:
+    alignment = _alignment("informative")
+    codes = torch.rand(6, alignment.latent)
+    assert torch.allclose(alignment.decode("f_inv", codes), alignment.decode("f_inv", 7 * codes))
+    literal = _alignment("seed-literal")
+    assert not torch.allclose(literal.decode("f_inv", codes), literal.decode("f_inv", 7 * codes))
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_the_total_reaches_all_four_networks(variant: str) -> None:
+    alignment, batch = _alignment(variant), Batch()
     grad = alignment.nets.flat_gradient(batch.loss(alignment)[-1])
     offset = 0
     for name, sizes in alignment.nets.sizes.items():

@@ -12,6 +12,7 @@ from workers.core.models import ModelConfig, Regressors
 from workers.core.reba.config import ReBAConfig
 from workers.core.seeding import Stream, numpy_generator
 from workers.core.similarity import dynamics, dynamics_similarity
+from workers.core.similarity.dynamics import SimilarityResult
 from workers.core.transfer.pairwise import PairAlignment, align, train_target_models
 
 N_ROWS = 2000
@@ -100,7 +101,13 @@ def test_result_fields(world: World) -> None:
         "mean_reward_gap": result.mean_reward_gap,
         "n_rows": N_ROWS,
         "n_actions": 4,
+        "reference_scores": {},
+        "margin": None,
     }
+    assert SimilarityResult.from_dict(result.to_dict()) == result
+    with_references = dataclasses.replace(result, reference_scores={"collapse": 0.25})
+    assert with_references.margin == pytest.approx(result.score - 0.25)
+    assert SimilarityResult.from_dict(with_references.to_dict()) == with_references
 
 
 def test_the_gap_is_eq_5_12_recomputed_action_by_action(world: World) -> None:

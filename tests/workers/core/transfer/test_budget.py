@@ -50,3 +50,17 @@ def test_cpu_budget_guarantees_enough_updates_for_small_data() -> None:
     assert reba.epochs_for(n_batches=2000) == 5  # the seed's sizes: its epoch count
     assert budget.model_config().min_updates == 2000
     assert budget_for("paper", "HopperEnv").reba_config().min_updates == 0
+
+
+def test_the_budget_says_which_reba_variant_runs() -> None:
+    from workers.core.reba.config import ReBAConfig
+
+    default = budget_for("cpu", "HopperEnv")
+    assert default.reba_variant == "informative"
+    assert default.reba_config().init == "he" and default.reba_config().geometry == "all_pairs"
+    literal = budget_for({"profile": "cpu", "reba_variant": "seed-literal"}, "HopperEnv")
+    assert literal.to_dict()["reba_variant"] == "seed-literal"
+    config = literal.reba_config()
+    assert config == ReBAConfig.variant("seed-literal", epochs=5, min_updates=2000)
+    with pytest.raises(ValueError, match="reba_variant"):
+        budget_for({"profile": "cpu", "reba_variant": "best"}, "HopperEnv")

@@ -124,10 +124,16 @@ def test_summary_reports_alignment_diagnostics(pendulum_kb: KnowledgeBase) -> No
     diagnostics = result.summary()["alignment_diagnostics"][0]
     assert sorted(diagnostics) == sorted(e.id for e in pendulum_kb.entries())
     for values in diagnostics.values():
-        assert set(values) == {
-            "states_reconstruction_ratio",
-            "states_mapped_spread",
-            "actions_reconstruction_ratio",
-            "actions_mapped_spread",
-        }
-        assert all(np.isfinite(v) and v >= 0 for v in values.values())
+        assert set(values) == {"states", "actions", "collapsed"}
+        for space in ("states", "actions"):
+            assert set(values[space]) == {
+                "reconstruction_ratio",
+                "mapped_spread",
+                "code_cosine",
+                "collapsed",
+            }
+            numbers = [values[space][k] for k in ("reconstruction_ratio", "mapped_spread")]
+            assert all(np.isfinite(v) and v >= 0 for v in numbers)
+            assert -1.0 <= values[space]["code_cosine"] <= 1.0
+        either = values["states"]["collapsed"] or values["actions"]["collapsed"]
+        assert values["collapsed"] == either

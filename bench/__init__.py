@@ -1,0 +1,1 @@
+"""Benchmarks: each script prints JSON (run as ``python bench/<name>.py``)."""

@@ -1,0 +1,80 @@
+"""What Eq. 5.12 gives with hand-made maps in place of the learned alignment.
+
+A score means something only beside these, computed with the same target data and models:
+
+* ``collapse``: every target state mapped to the source's mean state and every target action
+  to its mean action (what a collapsed alignment does). A learned alignment that scores no
+  better has told the similarity nothing about the states: the score is then a property of
+  the reward models' distributions.
+* ``uniform``: states and actions drawn uniformly from the source's normalised box, off the
+  data (a lower reference).
+* ``identity``: the target's own points (only where the spaces have the same sizes; the
+  upper reference for a twin).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from workers.core.knowledge.prepared import PreparedData
+from workers.core.models.regression import Regressors
+from workers.core.seeding import Stream, derive_seed
+from workers.core.similarity.dynamics import TargetToSource, dynamics_similarity
+
+REFERENCE_KEY = 5_120_000
+"""Splits the uniform maps' random stream from the other uses of a seed."""
+
+
+class ConstantMap:
+    """Every target point to one source point."""
+
+    def __init__(self, point: NDArray[np.floating]) -> None:
+        self.point = np.asarray(point, dtype=np.float32)
+
+    def y_to_x(self, y: NDArray[np.floating]) -> NDArray[np.float32]:
+        """``point`` once per row of ``y``."""
+        return np.tile(self.point, (len(y), 1))
+
+
+class UniformMap:
+    """Every target point to a fresh uniform point of the source's ``[0, 1]^dim`` box."""
+
+    def __init__(self, dim: int, seed: int) -> None:
+        self.dim = dim
+        self.rng = np.random.default_rng(derive_seed(seed, Stream.EVALUATION, REFERENCE_KEY))
+
+    def y_to_x(self, y: NDArray[np.floating]) -> NDArray[np.float32]:
+        """One uniform point per row of ``y``."""
+        return self.rng.random((len(y), self.dim), dtype=np.float32)
+
+
+class IdentityMap:
+    """Target points unchanged (same-sized spaces)."""
+
+    def y_to_x(self, y: NDArray[np.floating]) -> NDArray[np.float32]:
+        """``y`` as float32."""
+        return np.asarray(y, dtype=np.float32)
+
+
+def reference_scores(
+    source: PreparedData,
+    target: PreparedData,
+    source_models: Regressors,
+    target_models: Regressors,
+    n_actions: int = 10,
+    seed: int = 0,
+) -> dict[str, float]:
+    """Eq. 5.12 of ``target`` against ``source``'s models with the reference maps."""
+    maps: dict[str, tuple[TargetToSource, TargetToSource]] = {
+        "collapse": (ConstantMap(source.obs.mean(axis=0)), ConstantMap(source.actions.mean(0))),
+        "uniform": (UniformMap(source.obs_dim, seed), UniformMap(source.act_dim, seed + 1)),
+    }
+    if (source.obs_dim, source.act_dim) == (target.obs_dim, target.act_dim):
+        maps["identity"] = (IdentityMap(), IdentityMap())
+    return {
+        name: dynamics_similarity(
+            target, states, actions, source_models, target_models, n_actions, seed
+        ).score
+        for name, (states, actions) in maps.items()
+    }
