@@ -9,6 +9,7 @@ from pydantic import Field, field_validator
 
 from service.schemas.budgets import Budget
 from service.schemas.common import Input, Name, Output, ResourceId, Seed
+from service.schemas.similarity import CellDetails
 from service.schemas.tasks import TaskCreate
 
 Method = Literal["simknot", "simknot-lss", "sac", "sac-fbo"]
@@ -65,6 +66,15 @@ class StepOut(Output):
     source_entry_id: int | None
     entry_id: int | None
     similarity: dict[str, float]
+    similarity_details: dict[str, CellDetails]
+    """Beside each score of ``similarity``: references, margin, diagnostics (empty where
+    none were recorded)."""
+
+    @field_validator("similarity_details", mode="before")
+    @classmethod
+    def _none_is_empty(cls, value: Any) -> Any:
+        return {} if value is None else value
+
     total_reward_ratio: float | None
     metrics: dict[str, Any]
     error: str | None

@@ -17,6 +17,7 @@ from service.schemas.common import (
     Seed,
 )
 from service.schemas.jobs import JobOut
+from service.schemas.similarity import CellDetails
 
 WorkerName = Annotated[str, Field(min_length=1, max_length=200, examples=["celery@host-1"])]
 Phase = Annotated[str, Field(min_length=1, max_length=50)]
@@ -166,12 +167,15 @@ class SimilarityRowPut(Input):
     label: Name
     task_id: ResourceId | None = None
     values: dict[str, FiniteFloat]
+    details: dict[str, CellDetails] = Field(default_factory=dict)
+    """Per entry id of ``values``: references, margin and diagnostics."""
 
 
 class StepUpdate(Input):
     """What a worker knows about one step of a sequence; omitted fields stay as they are.
 
-    ``similarity`` also becomes the step's row of the sequence's similarity matrix.
+    ``similarity`` also becomes the step's row of the sequence's similarity matrix, with
+    ``similarity_details`` (sent in the same update) beside its scores.
     """
 
     status: StepStatus | None = None
@@ -180,6 +184,7 @@ class StepUpdate(Input):
     source_entry_id: ResourceId | None = None
     entry_id: ResourceId | None = None
     similarity: dict[str, FiniteFloat] | None = None
+    similarity_details: dict[str, CellDetails] | None = None
     total_reward_ratio: FiniteFloat | None = None
     metrics: JsonObject | None = None
     error: str | None = Field(default=None, max_length=20_000)

@@ -241,11 +241,20 @@ class SequenceStore:
             if changes.get("job_id") is not None and session.get(Job, changes["job_id"]) is None:
                 raise InvalidInput("job_id", f"job {changes['job_id']} does not exist")
             similarity = changes.pop("similarity", None)
+            details = changes.pop("similarity_details", None)
+            if details is not None and similarity is None:
+                raise InvalidInput("similarity_details", "send it with the similarity it describes")
             if similarity is not None:
                 matrix_id = _matrix_id(session, sequence_id)
                 assert matrix_id is not None
-                scores = write_row(session, matrix_id, position, similarity, "similarity")
+                scores = write_row(
+                    session, matrix_id, position, similarity, "similarity",
+                    body.similarity_details, "similarity_details",
+                )  # fmt: skip
                 step.similarity = {str(k): v for k, v in scores.items()}
+                step.similarity_details = {
+                    k: d.model_dump(mode="json") for k, d in (body.similarity_details or {}).items()
+                }
             self._apply(step, changes, now)
             return StepOut.model_validate(step)
 

@@ -22,6 +22,7 @@ from service.db.models import (
 from service.errors import Conflict, InvalidInput, NotFound
 from service.schemas.common import Page
 from service.schemas.similarity import (
+    CellDetails,
     MatrixColumnOut,
     MatrixRowOut,
     SimilarityMatrixOut,
@@ -34,18 +35,32 @@ from service.store.pagination import paginate
 
 
 def write_row(
-    session: Session, matrix_id: int, index: int, values: dict[str, float], field: str
+    session: Session,
+    matrix_id: int,
+    index: int,
+    values: dict[str, float],
+    field: str,
+    details: dict[str, CellDetails] | None = None,
+    details_field: str = "details",
 ) -> dict[int, float]:
     """Replace the scores of row ``index`` (which must exist) with ``values``.
 
+    ``details`` (keyed like ``values``) are stored beside the scores they describe.
+
     Raises:
-        InvalidInput: on ``<field>.<key>`` for a key that is not an existing entry's id.
+        InvalidInput: on ``<field>.<key>`` for a key that is not an existing entry's id, or
+            on ``<details_field>.<key>`` for details of a key ``values`` does not score.
     """
+    details = details or {}
+    for key in details:
+        if key not in values:
+            raise InvalidInput(f"{details_field}.{key}", f"no score for it in {field}")
     scores: dict[int, float] = {}
     for key, value in values.items():
         if not key.isdigit() or session.get(KnowledgeBaseEntry, int(key)) is None:
             raise InvalidInput(f"{field}.{key}", "not the id of a knowledge-base entry")
         scores[int(key)] = value
+    stored = {int(k): d.model_dump(mode="json") for k, d in details.items()}
     row = session.scalar(
         select(SimilarityRow).where(
             SimilarityRow.matrix_id == matrix_id, SimilarityRow.index == index
@@ -62,12 +77,35 @@ def write_row(
     for entry_id, value in scores.items():
         if entry_id in existing:
             existing[entry_id].value = value
+            existing[entry_id].details = stored.get(entry_id)
         else:
-            session.add(SimilarityCell(row_id=row.id, entry_id=entry_id, value=value))
+            cell = SimilarityCell(
+                row_id=row.id, entry_id=entry_id, value=value, details=stored.get(entry_id)
+            )
+            session.add(cell)
     matrix = session.get(SimilarityMatrix, matrix_id)
     assert matrix is not None
     matrix.updated_at = utcnow()
     return scores
+
+
+def collapse_warning(details: CellDetails) -> str:
+    """Why a cell's score should not be trusted (its alignment collapsed)."""
+    spaces = [
+        name
+        for name, space in (
+            ("states", details.diagnostics.states if details.diagnostics else None),
+            ("actions", details.diagnostics.actions if details.diagnostics else None),
+        )
+        if space is not None and space.collapsed
+    ]
+    margin = (
+        "" if details.margin is None else f" (margin over the collapse value {details.margin:+.3f})"
+    )
+    return (
+        f"the {' and '.join(spaces) or 'state/action'} alignment collapsed: the score{margin} "
+        "reflects the reward models, not the alignment"
+    )
 
 
 @cache
@@ -86,6 +124,7 @@ def _matrix_statement() -> Executable:
             SimilarityRow.task_id,
             SimilarityCell.entry_id,
             SimilarityCell.value,
+            SimilarityCell.details,
             Task.name,
         )
         .select_from(SimilarityMatrix)
@@ -109,8 +148,9 @@ def matrix_out(connection: Connection, matrix_id: int) -> SimilarityMatrixOut:
     name, sequence_id, job_id, created_at, updated_at = result[0][:5]
     rows: dict[int, MatrixRowOut] = {}
     scores: dict[tuple[int, int], float] = {}
+    details: dict[tuple[int, int], CellDetails] = {}
     names: dict[int, str] = {}
-    for *_, index, label, task_id, entry_id, value, task_name in result:
+    for *_, index, label, task_id, entry_id, value, cell_details, task_name in result:
         if index is None:
             continue  # a matrix without rows yet
         if index not in rows:
@@ -118,7 +158,14 @@ def matrix_out(connection: Connection, matrix_id: int) -> SimilarityMatrixOut:
         if entry_id is not None:
             scores[index, entry_id] = value
             names[entry_id] = task_name or "?"
+            if cell_details is not None:
+                details[index, entry_id] = CellDetails.model_validate(cell_details)
     entry_ids = sorted(names)
+    warnings = [
+        f"{rows[i].label} × entry {e}: {collapse_warning(d)}"
+        for (i, e), d in sorted(details.items())
+        if d.collapsed
+    ]
     return SimilarityMatrixOut(
         id=matrix_id,
         name=name,
@@ -127,6 +174,8 @@ def matrix_out(connection: Connection, matrix_id: int) -> SimilarityMatrixOut:
         rows=list(rows.values()),
         columns=[MatrixColumnOut(label=f"entry {e}: {names[e]}", entry_id=e) for e in entry_ids],
         values=[[scores.get((index, e)) for e in entry_ids] for index in rows],
+        details=[[details.get((index, e)) for e in entry_ids] for index in rows],
+        warnings=warnings,
         created_at=created_at,
         updated_at=updated_at,
     )
@@ -246,7 +295,7 @@ class SimilarityStore:
                 session.add(row)
             row.label, row.task_id = body.label, body.task_id
             session.flush()
-            write_row(session, matrix_id, index, body.values, "values")
+            write_row(session, matrix_id, index, body.values, "values", body.details)
             return matrix_out(_flushed(session), matrix.id)
 
     @staticmethod

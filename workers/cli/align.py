@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -61,6 +62,13 @@ def _common(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="drop the geometry-preserving term (Table 5.2, w/o GP)",
     )
+    parser.add_argument(
+        "--reba-variant",
+        choices=("informative", "seed-literal"),
+        default="informative",
+        help="ReBA variant: informative (default) or seed-literal, the seed as written "
+        "(docs/simknot-core.md)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, required=True, help="the folder to create")
 
@@ -73,8 +81,10 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, Any]:
     from workers.core.reba.config import ReBAConfig
 
     torch.set_num_threads(1)
-    config = ReBAConfig(
-        alignment_loss=not args.no_alignment_loss, geometry_loss=not args.no_geometry_loss
+    config = ReBAConfig.variant(
+        args.reba_variant,
+        alignment_loss=not args.no_alignment_loss,
+        geometry_loss=not args.no_geometry_loss,
     )
     if args.epochs is not None:
         config = replace(config, epochs=args.epochs)
@@ -105,9 +115,20 @@ def run_align(args: argparse.Namespace) -> int:
     alignment = align(source, target, config, args.seed)
     alignment.save(out)
     summary = {"out": str(out), **alignment.summary()}
+    _finish(out, summary, alignment.diagnostics)
+    return 0
+
+
+def _finish(out: Path, summary: dict[str, Any], diagnostics: dict[str, Any]) -> None:
+    """Write and print the summary, warning on stderr (and in it) if the alignment collapsed."""
+    from workers.core.reba.diagnostics import collapse_warning
+
+    warning = collapse_warning(diagnostics)
+    if warning is not None:
+        summary["warning"] = warning
+        print(f"warning: {warning}", file=sys.stderr)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     print(json.dumps(summary))
-    return 0
 
 
 def run_similarity(args: argparse.Namespace) -> int:
@@ -116,8 +137,9 @@ def run_similarity(args: argparse.Namespace) -> int:
     from workers.core.models import ModelConfig
     from workers.core.run_info import write_run_record
     from workers.core.similarity import dynamics_similarity
+    from workers.core.similarity.references import reference_scores
     from workers.core.transfer import PairAlignment, align
-    from workers.core.transfer.pairwise import train_target_models
+    from workers.core.transfer.pairwise import alignment_diagnostics, train_target_models
 
     source, target, config = _load(args)
     if args.alignment is not None:
@@ -161,7 +183,11 @@ def run_similarity(args: argparse.Namespace) -> int:
         args.actions,
         args.seed,
     )
-    summary = {"out": str(out), **result.to_dict()}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    print(json.dumps(summary))
+    references = reference_scores(
+        source, target, source_models, target_models, args.actions, args.seed
+    )
+    result = replace(result, reference_scores=references)
+    diagnostics = alignment_diagnostics(alignment.states, alignment.actions, target)
+    summary = {"out": str(out), **result.to_dict(), "diagnostics": diagnostics}
+    _finish(out, summary, diagnostics)
     return 0

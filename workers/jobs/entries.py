@@ -32,8 +32,13 @@ def consolidate(
     env_info: EnvInfo,
     model_config: Any,
     key: str,
+    metadata: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Store seed 0's policy and replay data as an entry (keyed by ``key``: once only)."""
+    """Store seed 0's policy and replay data as an entry (keyed by ``key``: once only).
+
+    ``metadata`` joins the entry's record (a sequence step adds the source it transferred
+    from and that alignment's references, margin and diagnostics).
+    """
     run.report(phase="consolidating")
     spec = TaskSpec.from_dict(task)
     final = trainer.curve.mean_returns()[-1] if trainer.curve.steps else None
@@ -62,7 +67,8 @@ def consolidate(
         "policy_artifact_id": policy_id,
         "dataset_artifact_id": dataset_id,
     }
-    entry = publish_entry(run, knowledge_base_id, local, key, fields, {"seed": trainer.seeds[0]})
+    record = {"seed": trainer.seeds[0], **(metadata or {})}
+    entry = publish_entry(run, knowledge_base_id, local, key, fields, record)
     shutil.rmtree(scratch, ignore_errors=True)
     return entry
 

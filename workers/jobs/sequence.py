@@ -152,7 +152,11 @@ def continuous_step(
         (low, middle),
         guard=bool(spec.get("guard", False)),
     )
-    update: dict[str, Any] = {"similarity": outcome.similarity, "phase": "consolidating"}
+    update: dict[str, Any] = {
+        "similarity": outcome.similarity,
+        "similarity_details": outcome.similarity_details,
+        "phase": "consolidating",
+    }
     if outcome.chosen is not None:
         update["source_entry_id"] = outcome.chosen
     metrics: dict[str, Any] = {
@@ -194,6 +198,10 @@ def continuous_step(
             describe_env(outcome.result.trainer.envs[0]),
             budget.model_config(),
             key,
+            {
+                "transferred_from": outcome.chosen,
+                "alignment": outcome.similarity_details.get(str(outcome.chosen)),
+            },
         )
     finally:
         outcome.result.trainer.close()

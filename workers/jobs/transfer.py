@@ -22,6 +22,7 @@ from workers.core.sac import SACTrainer
 from workers.core.tabular.budget import tabular_budget
 from workers.core.transfer import TransferBudget, TransferResult, align_and_score, budget_for
 from workers.core.transfer import run_transfer as run_core_transfer
+from workers.core.transfer.cells import row_details
 from workers.core.transfer.pairwise import train_target_models
 from workers.jobs.entries import local_entries, scratch_dir, service_ids
 from workers.jobs.fanout import FannedOutScoring, pack
@@ -47,6 +48,8 @@ class TransferOutcome:
     result: TransferResult
     similarity: dict[str, float]
     """Service entry id → Eq. 5.12 score, averaged over the seeds."""
+    similarity_details: dict[str, dict[str, Any]]
+    """Service entry id → references, margin, diagnostics (``cells.cell_details``)."""
     chosen: int | None
     """The entry most seeds transferred from (``None``: learned from scratch)."""
     run_ids: list[int]
@@ -107,6 +110,7 @@ def transfer_task(
     return TransferOutcome(
         result=result,
         similarity={k: float(np.mean(v)) for k, v in scores.items()},
+        similarity_details=row_details(result.similarity, to_service),
         chosen=to_service[chosen[0][0]] if chosen else None,
         run_ids=recorder.run_ids,
         total_reward=total_reward(curve.steps, means.tolist()) if curve.steps else 0.0,
@@ -147,6 +151,7 @@ def transfer(run: JobRun) -> dict[str, Any]:
     try:
         return {
             "similarity": outcome.similarity,
+            "similarity_details": outcome.similarity_details,
             "chosen_entry_id": outcome.chosen,
             "run_ids": outcome.run_ids,
             "total_reward": outcome.total_reward,

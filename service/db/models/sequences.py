@@ -58,6 +58,9 @@ class SequenceStep(Base):
         ForeignKey("knowledge_base_entries.id", ondelete="SET NULL"), default=None
     )
     similarity: Mapped[dict[str, float]] = mapped_column(JSONType, default=dict)
+    similarity_details: Mapped[dict[str, Any] | None] = mapped_column(
+        JSONType, default=dict, nullable=True
+    )
     total_reward_ratio: Mapped[float | None] = mapped_column(Float, default=None)
     metrics: Mapped[dict[str, Any]] = mapped_column(JSONType, default=dict)
     error: Mapped[str | None] = mapped_column(Text, default=None)

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from datetime import datetime
+from typing import Any
 
 from sqlalchemy import Float, ForeignKey, Integer, String, UniqueConstraint
 from sqlalchemy.orm import Mapped, mapped_column
 
-from service.db.base import Base, UTCDateTime, utcnow
+from service.db.base import Base, JSONType, UTCDateTime, utcnow
 
 
 class SimilarityMatrix(Base):
@@ -54,3 +55,5 @@ class SimilarityCell(Base):
         ForeignKey("knowledge_base_entries.id", ondelete="CASCADE"), primary_key=True
     )
     value: Mapped[float] = mapped_column(Float)
+    details: Mapped[dict[str, Any] | None] = mapped_column(JSONType, default=None, nullable=True)
+    """References, margin and diagnostics beside ``value`` (``CellDetails``)."""

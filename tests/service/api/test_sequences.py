@@ -480,3 +480,40 @@ def test_sequence_and_matrix_pagination(api: Any, ip_task: dict, problem: Any) -
 def test_get_unknown_sequence_is_404(api: Any, problem: Any) -> None:
     body = problem(api.as_user("GET", f"{API}/sequences/31337"), 404)
     assert "31337" in body["detail"]
+
+
+def test_a_step_records_similarity_details_in_its_matrix_row(
+    api: Any, fake_worker: Any, ip_task: dict, problem: Any
+) -> None:
+    created = submit(api, tasks=[ip_task["id"], ip_task["id"]])
+    sequence_id = created["id"]
+    fake_worker.start(created["job_id"])
+    entry = fake_worker.entry(created["knowledge_base_id"], ip_task["id"], "s-0").json()
+    key = str(entry["id"])
+    details = {
+        "seeds": 2,
+        "score_std": 0.02,
+        "reference_scores": {"collapse": 0.7, "uniform": 0.3},
+        "margin": 0.1,
+        "diagnostics": None,
+        "collapsed": False,
+    }
+    # Details without the scores they describe, or for an unscored entry: 422, nothing kept.
+    problem(fake_worker.step(sequence_id, 1, similarity_details={key: details}), 422)
+    problem(
+        fake_worker.step(
+            sequence_id, 1, similarity={key: 0.8}, similarity_details={"12345": details}
+        ),
+        422,
+        "similarity_details.12345",
+    )
+    assert get_sequence(api, sequence_id)["steps"][1]["similarity"] == {}
+    response = fake_worker.step(
+        sequence_id, 1, status="running", similarity={key: 0.8}, similarity_details={key: details}
+    )
+    assert response.status_code == 200, response.text
+    step = get_sequence(api, sequence_id)["steps"][1]
+    assert step["similarity_details"] == {key: details}
+    assert get_sequence(api, sequence_id)["steps"][0]["similarity_details"] == {}
+    matrix = api.as_user("GET", f"{API}/similarity-matrices/{created['similarity_matrix_id']}")
+    assert matrix.json()["details"][1] == [details]

@@ -287,3 +287,61 @@ def test_a_cached_matrix_follows_deleted_entries(
     assert [c["entry_id"] for c in after["columns"]] == [entries[1]]
     assert after["values"] == [[0.75]]
     assert after["updated_at"] > before["updated_at"]
+
+
+# ---- details beside the scores ----------------------------------------------------------------
+
+
+def _details(collapsed: bool = False, margin: float | None = 0.08) -> dict[str, Any]:
+    space = {
+        "reconstruction_ratio": 1.05 if collapsed else 0.17,
+        "mapped_spread": 0.0 if collapsed else 1.2,
+        "code_cosine": 1.0 if collapsed else 0.79,
+        "collapsed": collapsed,
+    }
+    return {
+        "seeds": 3,
+        "score_std": 0.01,
+        "reference_scores": {"collapse": 0.75, "uniform": 0.33, "identity": 0.87},
+        "margin": margin,
+        "diagnostics": {"states": space, "actions": {**space, "collapsed": False}},
+        "collapsed": collapsed,
+    }
+
+
+def test_details_stand_beside_their_scores(api: Any, matrix_id: int, entries: list[int]) -> None:
+    e1, e2 = entries
+    details = {str(e1): _details(), str(e2): _details(collapsed=True, margin=-0.001)}
+    response = _put(api, matrix_id, 0, {e1: 0.83, e2: 0.749}, details=details)
+    assert response.status_code == 200, response.text
+    assert _put(api, matrix_id, 1, {e2: 0.5}).status_code == 200  # a row without details
+    matrix = _get(api, matrix_id).json()
+    assert matrix["details"] == [[details[str(e1)], details[str(e2)]], [None, None]]
+    assert len(matrix["warnings"]) == 1
+    warning = matrix["warnings"][0]
+    assert warning.startswith(f"target 0 × entry {e2}: the states alignment collapsed")
+    assert "-0.001" in warning
+    # Re-putting the row without details clears them (a row is replaced whole).
+    assert _put(api, matrix_id, 0, {e1: 0.83}).status_code == 200
+    again = _get(api, matrix_id).json()
+    assert again["details"][0][0] is None and again["warnings"] == []
+
+
+@pytest.mark.parametrize(
+    ("details", "where"),
+    [
+        ({"999": _details()}, "details.999"),  # no score for that key
+        ({"{e1}": {**_details(), "seeds": 0}}, "seeds"),
+        ({"{e1}": {**_details(), "margin": "big"}}, "margin"),
+        ({"{e1}": {**_details(), "reference_scores": {"oracle": 1.0}}}, "reference_scores"),
+        ({"{e1}": {**_details(), "extra": 1}}, "extra"),
+        ({"{e1}": {k: v for k, v in _details().items() if k != "collapsed"}}, "collapsed"),
+    ],
+)
+def test_bad_details_are_refused_and_change_nothing(
+    api: Any, matrix_id: int, entries: list[int], problem: Any, details: dict, where: str
+) -> None:
+    e1 = entries[0]
+    body = {k.replace("{e1}", str(e1)): v for k, v in details.items()}
+    problem(_put(api, matrix_id, 0, {e1: 0.5}, details=body), 422, where)
+    assert _get(api, matrix_id).json()["rows"] == []

@@ -74,6 +74,8 @@ def test_kb_align_similarity_and_transfer_chain(runs: Path, tmp_path: Path, caps
         == 0
     )
     aligned = _last_json(capsys)
+    assert set(aligned["diagnostics"]) == {"states", "actions", "collapsed"}
+    assert ("warning" in aligned) == aligned["diagnostics"]["collapsed"]
     assert len(aligned["states"]["seconds_per_epoch"]) == 2
     assert set(aligned["states"]["final_losses"]) >= {"alignment", "geometry", "total"}
     assert (tmp_path / "al" / "states.pt").exists()
@@ -98,6 +100,10 @@ def test_kb_align_similarity_and_transfer_chain(runs: Path, tmp_path: Path, caps
     )
     score = _last_json(capsys)
     assert score["n_rows"] == 400 and score["score"] == pytest.approx(1 - score["mean_reward_gap"])
+    # IDP (11-dim states) against IP (4): no identity reference between these spaces.
+    assert set(score["reference_scores"]) == {"collapse", "uniform"}
+    assert score["margin"] == pytest.approx(score["score"] - score["reference_scores"]["collapse"])
+    assert score["diagnostics"]["states"]["code_cosine"] <= 1.0
 
     assert (
         main(
@@ -200,3 +206,18 @@ def test_similarity_rejects_an_alignment_of_other_spaces(
         )
     assert "other sizes" in capsys.readouterr().err
     assert not (tmp_path / "sim").exists()
+
+
+def test_a_collapsed_alignment_is_warned_about(runs: Path, tmp_path: Path, capsys) -> None:
+    source = runs / "idp" / "seed_5" / "dataset.npz"
+    target = runs / "ip" / "seed_5" / "dataset.npz"
+    args = ["--source", str(source), "--target", str(target), "--epochs", "1"]
+    assert (
+        main(["align", *args, "--reba-variant", "seed-literal", "--out", str(tmp_path / "a")]) == 0
+    )
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out.strip().splitlines()[-1])
+    # One epoch of the seed-literal variant on a few hundred rows: its states collapse.
+    assert summary["diagnostics"]["states"]["collapsed"] is True
+    assert "collapsed" in summary["warning"]
+    assert captured.err.startswith("warning: the alignment of states")

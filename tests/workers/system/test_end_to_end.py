@@ -65,12 +65,24 @@ def test_a_smoke_sequence_runs_end_to_end(system: System) -> None:
             assert (step["source_entry_id"] is None) == (position == 0)
             if position:
                 assert str(step["source_entry_id"]) in earlier
+            # Every score has its references, margin and both spaces' diagnostics beside it.
+            assert set(step["similarity_details"]) == earlier
+            for details in step["similarity_details"].values():
+                assert details["seeds"] == 2
+                assert set(details["reference_scores"]) >= {"collapse", "uniform"}
+                assert set(details["diagnostics"]) == {"states", "actions"}
+        record = entries["items"][1]["metadata"]  # step 1 transferred from entry 0
+        assert record["transferred_from"] == entry_ids[0]
+        assert set(record["alignment"]["diagnostics"]) == {"states", "actions"}
         runs = client.get("/runs", params={"sequence_id": created["id"]}).json()["items"]
         assert {r["name"] for r in runs} >= {"step-0:transfer", "step-2:baseline"}
         curve = client.get(f"/runs/{runs[0]['id']}/metrics", params={"key": "episode_return"})
         assert curve.status_code == 200 and len(curve.json()["points"]) >= 2
         matrix = client.get(f"/similarity-matrices/{done['similarity_matrix_id']}").json()
         assert len(matrix["rows"]) == 3 and len(matrix["columns"]) == 2
+        assert matrix["details"][1][0] == steps[1]["similarity_details"][str(entry_ids[0])]
+        collapsed = sum(d["collapsed"] for row in matrix["details"] for d in row if d)
+        assert len(matrix["warnings"]) == collapsed
         figures = client.get(f"/sequences/{created['id']}/figures").json()
         assert set(figures) == {"similarity", "ratios", "curves-0", "curves-1", "curves-2"}
         assert figures["similarity"]["metadata"]["after_step"] == 2  # the newest version

@@ -20,7 +20,7 @@ sit between what a collapsed and a working alignment measured on real data
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -103,4 +103,20 @@ def mapping_diagnostics(
         reconstruction_ratio=float(np.square(reconstructed - target).mean()) / variance,
         mapped_spread=float(mapped.std(axis=0).mean()) / spread,
         code_cosine=cosine,
+    )
+
+
+def collapse_warning(diagnostics: dict[str, Any]) -> str | None:
+    """A one-line warning for a pair's diagnostics (``alignment_diagnostics``'s form), or None."""
+    collapsed = [
+        f"{space} (reconstruction_ratio {d['reconstruction_ratio']:.2f}, mapped_spread "
+        f"{d['mapped_spread']:.2f}, code_cosine {d['code_cosine']:.3f})"
+        for space in ("states", "actions")
+        if (d := diagnostics.get(space)) and d.get("collapsed")
+    ]
+    if not collapsed:
+        return None
+    return (
+        f"the alignment of {' and '.join(collapsed)} collapsed: target points map to nearly one "
+        "source point, so the similarity reflects the reward models, not the alignment"
     )

@@ -1,0 +1,62 @@
+"""One cell of a similarity matrix: a (target, entry) pair's results over the target's seeds.
+
+Each seed aligns and scores on its own (its own sampling data); a cell reports the mean score
+beside the mean reference scores of the same seeds, the margin over the collapse reference,
+the spread over seeds, each space's mean diagnostics, and whether any seed's alignment
+collapsed. This is what the service stores per cell and shows with every score.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from workers.core.transfer.pairwise import PairResult
+
+DIAGNOSTIC_FIELDS = ("reconstruction_ratio", "mapped_spread", "code_cosine")
+
+
+def cell_details(pairs: Sequence[PairResult]) -> dict[str, Any]:
+    """The JSON details of one cell from its seeds' results (at least one)."""
+    if not pairs:
+        raise ValueError("a cell needs the result of at least one seed")
+    scores = np.array([p.similarity.score for p in pairs])
+    names = set.intersection(*(set(p.similarity.reference_scores) for p in pairs))
+    references = {
+        name: float(np.mean([p.similarity.reference_scores[name] for p in pairs]))
+        for name in sorted(names)
+    }
+    diagnostics: dict[str, Any] = {}
+    measured = [p.alignment.diagnostics for p in pairs if p.alignment.diagnostics]
+    for space in ("states", "actions"):
+        if measured:
+            diagnostics[space] = {
+                key: float(np.mean([d[space][key] for d in measured])) for key in DIAGNOSTIC_FIELDS
+            }
+            diagnostics[space]["collapsed"] = any(d[space]["collapsed"] for d in measured)
+    return {
+        "seeds": len(pairs),
+        "score_std": float(scores.std()),
+        "reference_scores": references,
+        "margin": float(scores.mean()) - references["collapse"]
+        if "collapse" in references
+        else None,
+        "diagnostics": diagnostics or None,
+        "collapsed": any(d.get("collapsed", False) for d in measured),
+    }
+
+
+def row_details(
+    rows: Sequence[dict[str, PairResult]], to_key: dict[str, Any] | None = None
+) -> dict[str, dict[str, Any]]:
+    """:func:`cell_details` of every entry of per-seed rows, keyed by ``to_key[entry]``."""
+    by_entry: dict[str, list[PairResult]] = {}
+    for row in rows:
+        for entry_id, pair in row.items():
+            by_entry.setdefault(entry_id, []).append(pair)
+    return {
+        str(to_key[entry_id] if to_key else entry_id): cell_details(pairs)
+        for entry_id, pairs in by_entry.items()
+    }
