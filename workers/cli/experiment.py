@@ -1,4 +1,4 @@
-"""``simknot experiment source-selection``: the Table 6.1 protocol on an offline knowledge base."""
+"""``simknot experiment``: the seed's experiments (and the realised-transfer matrix) offline."""
 
 from __future__ import annotations
 
@@ -52,6 +52,22 @@ def add_parser(commands: Any) -> None:
     )
     tables.add_argument("--out", type=Path, required=True)
     tables.set_defaults(handler=run_value_tables)
+    matrix = kinds.add_parser(
+        "transfer-matrix",
+        help="does the similarity predict transfer? every target × every forced source",
+        description="For each target (by default every entry's task), run Algorithm 1 once "
+        "per entry with that entry forced as the source, and once from scratch, on the same "
+        "seeds; report Eq. 5.12 beside the realised Eq. 6.1, Spearman's rho and the regret of "
+        "SimKnoT's choice per target. Writes matrix.json, matrix.md and matrix.png into --out.",
+    )
+    matrix.add_argument("--kb", type=existing_dir, required=True, help="a knowledge base")
+    matrix.add_argument(
+        "--targets", default=None, help="comma-separated entry labels whose tasks are targets"
+    )
+    matrix.add_argument("--budget", default="cpu", help="a profile or a JSON object")
+    matrix.add_argument("--seeds", default="0,1,2", help="target seeds (default 0,1,2)")
+    matrix.add_argument("--out", type=Path, required=True)
+    matrix.set_defaults(handler=run_transfer_matrix)
 
 
 def run_source_selection(args: argparse.Namespace) -> int:
@@ -163,4 +179,65 @@ def run_value_tables(args: argparse.Namespace) -> int:
     (out / "tables.json").write_text(json.dumps(tables.to_dict(), indent=2))
     (out / "tables.md").write_text(render_value_tables(tables))
     print(json.dumps({"out": str(out), "rankings": tables.to_dict()["rankings"]}))
+    return 0
+
+
+def entry_label(entry: Any) -> str:
+    """An entry's label: its ``label``/``name`` metadata, else its env id (and reward)."""
+    task = entry.meta["task"]
+    default = task["env_id"] + (
+        "" if task.get("reward", "default") == "default" else "-" + task["reward"]
+    )
+    return str(entry.meta.get("label") or entry.meta.get("name") or default)
+
+
+def run_transfer_matrix(args: argparse.Namespace) -> int:
+    """Execute ``simknot experiment transfer-matrix``."""
+    import torch
+    from tqdm import tqdm
+
+    from workers.core.envs import TaskSpec
+    from workers.core.knowledge import KnowledgeBase
+    from workers.core.run_info import write_run_record
+    from workers.core.transfer.matrix import transfer_matrix
+    from workers.reports.transfer_matrix import transfer_matrix_figure, transfer_matrix_markdown
+
+    torch.set_num_threads(1)
+    budget: Any = json_object(args.budget) if args.budget.lstrip().startswith("{") else args.budget
+    seeds = _seed_list(args.seeds, "--seeds")
+    entries = KnowledgeBase(args.kb).entries("continuous")
+    if not entries:
+        raise CliError(f"{args.kb} has no continuous entries")
+    sources: dict[str, Any] = {}
+    for entry in entries:
+        label = entry_label(entry)
+        sources[label if label not in sources else f"{label}#{entry.id}"] = entry
+    wanted = list(sources) if args.targets is None else [t.strip() for t in args.targets.split(",")]
+    if unknown := [t for t in wanted if t not in sources]:
+        raise CliError(
+            f"--targets: unknown {', '.join(unknown)}; the entries are {', '.join(sources)}"
+        )
+    targets = {t: TaskSpec.from_dict(sources[t].meta["task"]) for t in wanted}
+    out = new_run_folder(args.out)
+    write_run_record(
+        out, kind="transfer-matrix", kb=str(args.kb), budget=budget, seeds=seeds,
+        targets=wanted, sources={k: e.id for k, e in sources.items()},
+    )  # fmt: skip
+    bar = tqdm(total=len(targets) * (len(sources) + 1), unit="run", file=sys.stderr, desc="matrix")
+
+    def advance(target: str, source: str) -> None:
+        bar.set_postfix_str(f"{target} <- {source}")
+        bar.update(1)
+
+    try:
+        matrix = transfer_matrix(targets, sources, budget, seeds, on_pair=advance)
+    except ValueError as exc:
+        raise CliError(str(exc)) from exc
+    finally:
+        bar.close()
+    (out / "matrix.json").write_text(json.dumps(matrix, indent=2))
+    (out / "matrix.md").write_text(transfer_matrix_markdown(matrix))
+    transfer_matrix_figure(matrix, out / "matrix.png", "realised transfer")
+    summary = {k: matrix[k] for k in ("mean_spearman", "mean_regret", "chosen_is_best", "targets")}
+    print(json.dumps({"out": str(out), **summary}))
     return 0

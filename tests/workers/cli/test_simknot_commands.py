@@ -221,3 +221,35 @@ def test_a_collapsed_alignment_is_warned_about(runs: Path, tmp_path: Path, capsy
     assert summary["diagnostics"]["states"]["collapsed"] is True
     assert "collapsed" in summary["warning"]
     assert captured.err.startswith("warning: the alignment of states")
+
+
+def test_experiment_transfer_matrix(runs: Path, tmp_path: Path, capsys) -> None:
+    kb = tmp_path / "kb"
+    for name in ("ip", "idp"):
+        assert (
+            main(["kb", "add", "--kb", str(kb), "--run", str(runs / name), "--model-epochs", "2"])
+            == 0
+        )
+    capsys.readouterr()
+    out = tmp_path / "matrix"
+    argv = ["experiment", "transfer-matrix", "--kb", str(kb), "--budget", "smoke", "--seeds", "0,1"]
+    assert main([*argv, "--targets", "InvertedPendulum-v5-dense", "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out.strip().splitlines()[-1])
+    assert summary["targets"] == 1 and summary["mean_spearman"] is None  # two sources: no ρ
+    matrix = json.loads((out / "matrix.json").read_text())
+    (row,) = matrix["rows"]
+    assert row["target"] == "InvertedPendulum-v5-dense"
+    assert set(row["cells"]) == {"InvertedPendulum-v5-dense", "InvertedDoublePendulum-v5"}
+    assert row["chosen"] in row["cells"]
+    assert row["regret"] is None or row["regret"] >= 0
+    assert "| InvertedPendulum-v5-dense |" in (out / "matrix.md").read_text()
+    assert (out / "matrix.png").read_bytes()[:4] == b"\x89PNG"
+    assert json.loads((out / "run.json").read_text())["kind"] == "transfer-matrix"
+    assert "matrix" in captured.err  # the progress bar
+
+    with pytest.raises(SystemExit) as exit_info:
+        main([*argv, "--targets", "Nope-v0", "--out", str(tmp_path / "bad")])
+    assert exit_info.value.code == 2
+    assert "--targets: unknown Nope-v0" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()

@@ -1,0 +1,113 @@
+"""The realised-transfer matrix as a figure and a Markdown table.
+
+Left: Eq. 5.12 similarity per (target, source); right: the Eq. 6.1 each forced source
+realised against scratch. Each target's chosen source (highest similarity) is boxed on both
+sides, its best (highest realised) starred, and its ρ and regret are in the row labels.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
+
+
+def _grid(matrix: dict[str, Any], key: str, sources: list[str]) -> np.ndarray:
+    return np.array(
+        [
+            [np.nan if (v := row["cells"].get(s, {}).get(key)) is None else v for s in sources]
+            for row in matrix["rows"]
+        ],
+        dtype=float,
+    ).reshape(len(matrix["rows"]), len(sources))
+
+
+def matrix_sources(matrix: dict[str, Any]) -> list[str]:
+    """Every source any row has, in first-seen order."""
+    return list(dict.fromkeys(s for row in matrix["rows"] for s in row["cells"]))
+
+
+def _fmt(value: float | None, spec: str = "+.2f") -> str:
+    return "n/a" if value is None else format(value, spec)
+
+
+def transfer_matrix_figure(matrix: dict[str, Any], path: Path, title: str) -> Path:
+    """Similarity and realised transfer side by side."""
+    sources = matrix_sources(matrix)
+    rows = matrix["rows"]
+    labels = [
+        f"{r['target']}  (ρ {_fmt(r['spearman'])}, regret {_fmt(r['regret'], '.2f')})" for r in rows
+    ]
+    width = 2.0 + 1.0 * max(len(sources), 1)
+    figure = Figure(figsize=(2 * width + 2.5, 1.8 + 0.6 * max(len(rows), 1)))
+    panels = figure.subplots(1, 2)
+    for axes, key, name, cmap in (
+        (panels[0], "similarity", "similarity (Eq. 5.12)", "viridis"),
+        (panels[1], "realised", "realised transfer (Eq. 6.1)", "RdYlGn"),
+    ):
+        grid = _grid(matrix, key, sources)
+        if grid.size and np.isfinite(grid).any():
+            bound = np.nanmax(np.abs(grid)) if key == "realised" else None
+            image = axes.imshow(
+                np.ma.masked_invalid(grid), cmap=cmap, aspect="auto",
+                vmin=-bound if bound else None, vmax=bound,
+            )  # fmt: skip
+            figure.colorbar(image, ax=axes, label=name)
+            for i, j in zip(*np.nonzero(np.isfinite(grid)), strict=True):
+                star = "*" if rows[i]["best"] == sources[j] else ""
+                axes.text(j, i, f"{grid[i, j]:.2f}{star}", ha="center", va="center", fontsize=8)
+        for i, row in enumerate(rows):
+            if row["chosen"] in sources:
+                j = sources.index(row["chosen"])
+                axes.add_patch(
+                    Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, edgecolor="black", lw=2)
+                )
+        axes.set_xticks(range(len(sources)), sources, rotation=30, ha="right")
+        axes.set_yticks(
+            range(len(rows)), labels if axes is panels[0] else [r["target"] for r in rows]
+        )
+        axes.set_xlabel("source (forced)")
+        axes.set_title(name)
+    figure.suptitle(
+        f"{title}: mean ρ {_fmt(matrix['mean_spearman'])}, "
+        f"mean regret {_fmt(matrix['mean_regret'], '.2f')}  (box: chosen, *: best)"
+    )
+    figure.tight_layout()
+    figure.savefig(path)
+    return path
+
+
+def transfer_matrix_markdown(matrix: dict[str, Any]) -> str:
+    """Per target: similarity ± std / realised Eq. 6.1 ± std per source, ρ, regret."""
+    sources = matrix_sources(matrix)
+    lines = [
+        "| target \\ source | " + " | ".join(sources) + " | ρ | chosen | best | regret |",
+        "|" + " --- |" * (len(sources) + 5),
+    ]
+    for row in matrix["rows"]:
+        cells = []
+        for source in sources:
+            c = row["cells"].get(source)
+            if c is None:
+                cells.append("")
+                continue
+            mark = " (collapsed)" if c["collapsed"] else ""
+            cells.append(
+                f"{c['similarity']:.3f} ± {c['similarity_std']:.3f} / "
+                f"{_fmt(c['realised'])} ± {_fmt(c['realised_std'], '.2f')}{mark}"
+            )
+        lines.append(
+            f"| {row['target']} | " + " | ".join(cells)
+            + f" | {_fmt(row['spearman'])} | {row['chosen']} | {row['best']} "
+            f"| {_fmt(row['regret'], '.2f')} |"
+        )  # fmt: skip
+    lines.append("")
+    lines.append(
+        f"Mean ρ {_fmt(matrix['mean_spearman'])}, mean regret {_fmt(matrix['mean_regret'], '.3f')}"
+        f", chosen = best for {matrix['chosen_is_best']} of {matrix['targets']} targets. "
+        "Cells: similarity (Eq. 5.12) ± std over seeds / realised Eq. 6.1 ± std."
+    )
+    return "\n".join(lines) + "\n"
