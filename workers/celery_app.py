@@ -28,6 +28,7 @@ TASK_QUEUES = {
     "align": "align",
     "transfer": "train",
     "sequence": "sequence",
+    "transfer-matrix": "sequence",
 }
 
 
@@ -37,6 +38,7 @@ def handlers() -> dict[str, Handler]:
     from workers.jobs.sequence import sequence
     from workers.jobs.train import train
     from workers.jobs.transfer import align, transfer
+    from workers.jobs.transfer_matrix import transfer_matrix
 
     return {
         "probe": probe,
@@ -44,6 +46,7 @@ def handlers() -> dict[str, Handler]:
         "align": align,
         "transfer": transfer,
         "sequence": sequence,
+        "transfer-matrix": transfer_matrix,
     }
 
 
@@ -91,7 +94,7 @@ def _register(app: Celery, kind: str, settings: WorkerSettings) -> None:
         log.info("job %s (%s): %s", job_id, kind, outcome)
         return outcome
 
-    task.__name__ = f"run_{kind}"
+    task.__name__ = f"run_{kind.replace('-', '_')}"
     app.task(name=f"simknot.{kind}")(task)
 
 

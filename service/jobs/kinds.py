@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Final, Literal, get_args
 
-JobKind = Literal["probe", "train", "align", "transfer", "sequence"]
+JobKind = Literal["probe", "train", "align", "transfer", "sequence", "transfer-matrix"]
 JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 
 JOB_KINDS: Final[tuple[str, ...]] = get_args(JobKind)
@@ -24,5 +24,6 @@ QUEUES: Final[dict[str, str]] = {
     "align": "align",
     "transfer": "train",
     "sequence": "sequence",
+    "transfer-matrix": "sequence",
 }
 """Default queue per kind, so long jobs can get workers of their own."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from service.schemas.budgets import Budget
 from service.schemas.common import Input, Output, ResourceId, Seed
@@ -81,8 +81,33 @@ class TransferJob(Input):
     method: Method = "simknot"
     budget: Budget = "cpu"
     seeds: Seeds
+    source_entry_id: ResourceId | None = None
+    """Force this entry of the knowledge base as the source (``simknot`` only)."""
 
 
-UserJob = ProbeJob | TrainJob | AlignJob | TransferJob
+class TransferMatrixJob(Input):
+    """Does the similarity predict transfer? Each target against every entry, forced.
+
+    One child ``transfer`` job per (target, entry) with the entry forced as the source, and
+    one plain-SAC child per target, on the same seeds; the result has, per target, Eq. 5.12
+    beside the realised Eq. 6.1 of every source, Spearman's ρ and the regret of SimKnoT's
+    choice (``docs/service.md``).
+    """
+
+    kind: Literal["transfer-matrix"]
+    task_ids: Annotated[list[ResourceId], Field(min_length=1, max_length=12)]
+    knowledge_base_id: ResourceId
+    budget: Budget = "cpu"
+    seeds: Seeds
+
+    @field_validator("task_ids")
+    @classmethod
+    def _distinct(cls, value: list[int]) -> list[int]:
+        if len(set(value)) != len(value):
+            raise ValueError("task_ids must not repeat a task")
+        return value
+
+
+UserJob = ProbeJob | TrainJob | AlignJob | TransferJob | TransferMatrixJob
 JobCreate = Annotated[UserJob, Field(discriminator="kind")]
 """A job a user submits directly (sequences are submitted through ``POST /sequences``)."""

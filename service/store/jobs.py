@@ -23,7 +23,7 @@ from service.db.models import Sequence as SequenceRow
 from service.errors import Conflict, InvalidInput, NotFound
 from service.jobs.kinds import QUEUES, TERMINAL_STATUSES
 from service.schemas.common import Page
-from service.schemas.jobs import AlignJob, JobOut, UserJob
+from service.schemas.jobs import AlignJob, JobOut, TransferJob, TransferMatrixJob, UserJob
 from service.schemas.worker import (
     ChildJobCreate,
     Heartbeat,
@@ -146,6 +146,16 @@ def _heartbeat_is_fresh(job: Job, now: datetime, timeout: float) -> bool:
     return last is not None and now - last < timedelta(seconds=timeout)
 
 
+def _usable_task(session: Session, task_id: int, field: str) -> Task:
+    """The task a job will run (it exists and its spec is valid), or a 422 on ``field``."""
+    task = session.get(Task, task_id)
+    if task is None:
+        raise InvalidInput(field, f"task {task_id} does not exist")
+    if task.status == "invalid":
+        raise InvalidInput(field, f"task {task.id} is invalid: {task.error}")
+    return task
+
+
 class JobStore:
     """Jobs, for users (read, cancel, submit) and for workers (the state machine)."""
 
@@ -194,21 +204,35 @@ class JobStore:
             replayed = find_replay(session, key, "job", fingerprint)
             if replayed is not None:
                 return JobOut.model_validate(self._get(session, replayed)), True
-            task = session.get(Task, body.task_id)
-            if task is None:
-                raise InvalidInput("task_id", f"task {body.task_id} does not exist")
-            if task.status == "invalid":
-                raise InvalidInput("task_id", f"task {task.id} is invalid: {task.error}")
-            spec: dict[str, Any] = {**payload, "task": task_spec(task)}
             kb_id = getattr(body, "knowledge_base_id", None)
             if kb_id is not None and session.get(KnowledgeBase, kb_id) is None:
                 raise InvalidInput("knowledge_base_id", f"knowledge base {kb_id} does not exist")
+            if isinstance(body, TransferMatrixJob):
+                tasks = [
+                    _usable_task(session, task_id, f"task_ids.{i}")
+                    for i, task_id in enumerate(body.task_ids)
+                ]
+                spec: dict[str, Any] = {**payload, "targets": [task_spec(t) for t in tasks]}
+                task_id = None
+            else:
+                task = _usable_task(session, body.task_id, "task_id")
+                spec, task_id = {**payload, "task": task_spec(task)}, task.id
             if isinstance(body, AlignJob):
                 entry = session.get(KnowledgeBaseEntry, body.entry_id)
                 if entry is None:
                     raise InvalidInput("entry_id", f"entry {body.entry_id} does not exist")
                 spec["knowledge_base_id"] = entry.knowledge_base_id
-            job = new_job(session, body.kind, spec, task_id=task.id)
+            if isinstance(body, TransferJob) and body.source_entry_id is not None:
+                entry = session.get(KnowledgeBaseEntry, body.source_entry_id)
+                if entry is None or entry.knowledge_base_id != body.knowledge_base_id:
+                    raise InvalidInput(
+                        "source_entry_id",
+                        f"entry {body.source_entry_id} is not in knowledge base "
+                        f"{body.knowledge_base_id}",
+                    )
+                if body.method != "simknot":
+                    raise InvalidInput("source_entry_id", "only method simknot takes a source")
+            job = new_job(session, body.kind, spec, task_id=task_id)
             remember(session, key, "job", fingerprint, job.id)
             out = JobOut.model_validate(job)
         dispatch_new_jobs(self.ctx, [job])

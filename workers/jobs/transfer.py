@@ -23,6 +23,7 @@ from workers.core.tabular.budget import tabular_budget
 from workers.core.transfer import TransferBudget, TransferResult, align_and_score, budget_for
 from workers.core.transfer import run_transfer as run_core_transfer
 from workers.core.transfer.cells import row_details
+from workers.core.transfer.matrix import outcome_of
 from workers.core.transfer.pairwise import train_target_models
 from workers.jobs.entries import local_entries, scratch_dir, service_ids
 from workers.jobs.fanout import FannedOutScoring, pack
@@ -72,9 +73,18 @@ def transfer_task(
     name: str,
     progress_span: tuple[float, float] = (0.0, 1.0),
     guard: bool = False,
+    source_entry_id: int | None = None,
 ) -> TransferOutcome:
-    """Run Algorithm 1 (or a baseline) against the knowledge base as it is now."""
-    entries = local_entries(run, knowledge_base_id) if knowledge_base_id else {}
+    """Run Algorithm 1 (or a baseline) against the knowledge base as it is now.
+
+    ``source_entry_id`` forces that entry as the source (a knowledge base of one).
+    """
+    only = None if source_entry_id is None else {source_entry_id}
+    entries = local_entries(run, knowledge_base_id, only) if knowledge_base_id else {}
+    if source_entry_id is not None and source_entry_id not in entries:
+        raise ValueError(
+            f"entry {source_entry_id} is not a continuous entry of this knowledge base"
+        )
     to_service = service_ids(entries)
     recorder = CurveRecorder(
         run,
@@ -85,7 +95,7 @@ def transfer_task(
         progress_span,
     )
     scorer = None
-    if entries and run.settings.fan_out and knowledge_base_id is not None:
+    if len(entries) > 1 and run.settings.fan_out and knowledge_base_id is not None:
         scorer = FannedOutScoring(run, task, knowledge_base_id, budget.to_dict(), to_service, name)
     result = run_core_transfer(
         task_spec(task),
@@ -147,6 +157,7 @@ def transfer(run: JobRun) -> dict[str, Any]:
         budget,
         spec["seeds"],
         "transfer",
+        source_entry_id=spec.get("source_entry_id"),
     )
     try:
         return {
@@ -156,6 +167,7 @@ def transfer(run: JobRun) -> dict[str, Any]:
             "run_ids": outcome.run_ids,
             "total_reward": outcome.total_reward,
             "phases": [vars(p) for p in outcome.result.phases],
+            "matrix_pair": outcome_of(outcome.result).to_dict(),
         }
     finally:
         outcome.result.trainer.close()

@@ -344,3 +344,45 @@ def test_artifacts_list_and_pagination(api: Any, problem: Any) -> None:
     problem(api.as_user("GET", f"{API}/artifacts/{created[1]}/content"), 409)
     problem(api.as_user("GET", f"{API}/artifacts", params={"limit": 0}), 422, "limit")
     problem(api.as_user("GET", f"{API}/artifacts", params={"cursor": "@@"}), 422, "cursor")
+
+
+def test_transfer_matrix_and_forced_source_jobs(
+    api: Any, fake_worker: Any, ip_task: dict, problem: Any
+) -> None:
+    kb, entry = kb_with_entry(api, fake_worker, ip_task["id"])
+    other_kb, other_entry = kb_with_entry(api, fake_worker, ip_task["id"])
+    task_id = ip_task["id"]
+    matrix = submit(
+        api, kind="transfer-matrix", task_ids=[task_id], knowledge_base_id=kb["id"], seeds=[0, 1]
+    )
+    job = get_job(api, matrix["id"])
+    assert job["kind"] == "transfer-matrix" and job["queue"] == "sequence"
+    assert job["task_id"] is None
+    assert [t["id"] for t in job["spec"]["targets"]] == [task_id]
+    assert job["spec"]["targets"][0]["env_id"] == "InvertedPendulum-v5"
+    forced = submit(
+        api, kind="transfer", task_id=task_id, knowledge_base_id=kb["id"],
+        source_entry_id=entry["id"],
+    )  # fmt: skip
+    assert get_job(api, forced["id"])["spec"]["source_entry_id"] == entry["id"]
+
+    before = ids(api, "/jobs")
+    matrix_body = {"kind": "transfer-matrix", "knowledge_base_id": kb["id"]}
+    forced_body = {"kind": "transfer", "task_id": task_id, "knowledge_base_id": kb["id"]}
+    cases = [
+        ({**matrix_body, "task_ids": []}, "task_ids"),
+        ({**matrix_body, "task_ids": [task_id, task_id]}, "task_ids"),
+        ({**matrix_body, "task_ids": [task_id, 9999]}, "task_ids.1"),
+        ({**matrix_body, "task_ids": list(range(1, 14))}, "task_ids"),
+        ({**matrix_body, "task_id": task_id}, "task_ids"),
+        ({"kind": "transfer-matrix", "task_ids": [task_id]}, "knowledge_base_id"),
+        ({**matrix_body, "task_ids": [task_id], "knowledge_base_id": 9999}, "knowledge_base_id"),
+        ({**matrix_body, "task_ids": [task_id], "method": "sac"}, "method"),
+        ({**forced_body, "source_entry_id": other_entry["id"]}, "source_entry_id"),
+        ({**forced_body, "source_entry_id": 9999}, "source_entry_id"),
+        ({**forced_body, "source_entry_id": entry["id"], "method": "sac"}, "source_entry_id"),
+    ]
+    for body, field in cases:
+        problem(api.as_user("POST", f"{API}/jobs", json=body), 422, field)
+        assert ids(api, "/jobs") == before, body
+    assert other_kb["id"] != kb["id"]

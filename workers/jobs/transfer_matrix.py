@@ -1,0 +1,112 @@
+"""``transfer-matrix`` jobs: every target against every entry, one child job per pair.
+
+The parent creates, per target, one ``transfer`` child per continuous entry (that entry
+forced as the source) and one plain-SAC child, all keyed so that a redelivered parent finds
+the same children (those that finished are not run again). N workers then take the children
+about N× faster; while it waits, the parent runs any child nobody has taken after the
+fan-out grace, so a single worker finishes the matrix alone. The result is the matrix of
+``workers.core.transfer.matrix`` (with service ids), and its figure is uploaded.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from workers.core.transfer.matrix import (
+    SCRATCH,
+    PairOutcome,
+    summarise_matrix,
+    summarise_target,
+)
+from workers.jobs.entries import scratch_dir
+from workers.jobs.runner import JobRun, run_job
+from workers.reports.transfer_matrix import transfer_matrix_figure
+
+POLL_SECONDS = 0.5
+
+
+def _children(run: JobRun, entry_ids: list[int]) -> dict[int, tuple[int, str]]:
+    """Create (or find again) every pair's child: child id → (target index, source key)."""
+    spec = run.spec
+    children: dict[int, tuple[int, str]] = {}
+    for index, task in enumerate(spec["targets"]):
+        for source in [SCRATCH, *(str(e) for e in entry_ids)]:
+            forced = source != SCRATCH
+            child = run.client.create_child(
+                "transfer",
+                run.id,
+                {
+                    "task": task,
+                    "knowledge_base_id": spec["knowledge_base_id"],
+                    "method": "simknot" if forced else "sac",
+                    "budget": spec["budget"],
+                    "seeds": spec["seeds"],
+                    "source_entry_id": int(source) if forced else None,
+                },
+                task.get("id"),
+                f"job-{run.id}:matrix:{index}:{source}",
+            )
+            children[child["id"]] = (index, source)
+    return children
+
+
+def _wait(run: JobRun, children: dict[int, tuple[int, str]]) -> dict[int, dict[str, Any]]:
+    """Every child's result, running here those that no other worker took in time."""
+    from workers.jobs.transfer import transfer
+
+    results: dict[int, dict[str, Any]] = {}
+    steal_from = time.monotonic() + run.settings.fan_out_grace_seconds
+    while len(results) < len(children):
+        run.check()
+        for child_id in children:
+            if child_id in results:
+                continue
+            job = run.client.job(child_id)
+            if job["status"] == "queued" and time.monotonic() >= steal_from:
+                run_job(child_id, transfer, run.settings)
+                job = run.client.job(child_id)
+            if job["status"] == "succeeded":
+                results[child_id] = job["result"]
+                run.report(phase="matrix", progress=len(results) / len(children))
+            elif job["status"] in ("failed", "cancelled"):
+                target, source = children[child_id]
+                raise RuntimeError(
+                    f"transfer job {child_id} (target {target}, source {source}) "
+                    f"{job['status']}: {job['error']}"
+                )
+        if len(results) < len(children):
+            time.sleep(POLL_SECONDS)
+    return results
+
+
+def transfer_matrix(run: JobRun) -> dict[str, Any]:
+    """The realised-transfer matrix of the job's targets against its knowledge base."""
+    spec = run.spec
+    entries = [
+        e for e in run.client.entries(spec["knowledge_base_id"]) if e["kind"] == "continuous"
+    ]
+    if not entries:
+        raise ValueError(f"knowledge base {spec['knowledge_base_id']} has no continuous entries")
+    names = {str(e["id"]): f"entry {e['id']}" for e in entries}
+    run.report(phase="matrix", progress=0.0)
+    children = _children(run, [e["id"] for e in entries])
+    results = _wait(run, children)
+    by_target: list[dict[str, PairOutcome]] = [{} for _ in spec["targets"]]
+    for child_id, (index, source) in children.items():
+        by_target[index][source] = PairOutcome.from_dict(results[child_id]["matrix_pair"])
+    rows = []
+    for task, pairs in zip(spec["targets"], by_target, strict=True):
+        label = task.get("name") or task["env_id"]
+        rows.append(summarise_target(label, {names.get(k, k): v for k, v in pairs.items()}))
+    matrix = summarise_matrix(rows)
+    matrix["entry_ids"] = {names[k]: int(k) for k in names}
+    matrix["child_job_ids"] = sorted(children)
+    figure = transfer_matrix_figure(
+        matrix, scratch_dir(run, "matrix") / "transfer-matrix.png", f"job {run.id}"
+    )
+    matrix["figure_artifact_id"] = run.client.upload(
+        figure, "figure", f"job-{run.id}:transfer-matrix.png", run.id, "image/png",
+        {"name": "transfer-matrix"},
+    )  # fmt: skip
+    return matrix
