@@ -8,6 +8,7 @@ margin over the collapse value, and the states' and actions' diagnostics; then w
 variant passes.
 
 ``python bench/reba_alignment.py --work runs/reba-data > bench/results/reba_alignment.json``
+(``--variants`` picks some of ``VARIANTS``, comma-separated; ``--sizes 2000`` one size).
 """
 
 from __future__ import annotations
@@ -37,6 +38,12 @@ VARIANTS: dict[str, ReBAConfig] = {
     "he": ReBAConfig.variant("seed-literal", init="he"),
     "he+all-pairs": ReBAConfig.variant("informative", unit_codes=False),
     "informative": ReBAConfig.variant("informative"),
+    # Table 5.2's ablation of the default.
+    "informative w/o A": ReBAConfig.variant("informative", alignment_loss=False),
+    "informative w/o GP": ReBAConfig.variant("informative", geometry_loss=False),
+    "informative w/o A and GP": ReBAConfig.variant(
+        "informative", alignment_loss=False, geometry_loss=False
+    ),
 }
 MARGIN_GOAL = {2000: 0.05, 10000: 0.02}
 
@@ -60,7 +67,7 @@ def main() -> None:
     parser.add_argument("--work", type=Path, default=Path("runs/reba-data"))
     parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--sizes", default="2000,10000")
-    parser.add_argument("--variants", default=",".join(VARIANTS))
+    parser.add_argument("--variants", default="informative,seed-literal")
     parser.add_argument("--budget", default="cpu")
     args = parser.parse_args()
     torch.set_num_threads(1)

@@ -95,7 +95,8 @@ def transfer_task(
         progress_span,
     )
     scorer = None
-    if len(entries) > 1 and run.settings.fan_out and knowledge_base_id is not None:
+    fan_out = run.settings.fan_out and source_entry_id is None  # a forced source: align here
+    if entries and fan_out and knowledge_base_id is not None:
         scorer = FannedOutScoring(run, task, knowledge_base_id, budget.to_dict(), to_service, name)
     result = run_core_transfer(
         task_spec(task),

@@ -1,0 +1,162 @@
+"""Fig. 5.6 at the ``cpu`` budget: six MuJoCo sources × six targets, Eq. 5.12 with references.
+
+Sources: ``simknot train`` runs of the six tasks (``--runs``, one folder ``src-<label>`` each,
+seed 1000 + i; 200,000 steps each in ``docs/results.md``), consolidated into a knowledge base
+with ``simknot kb add --model-epochs 50``. Targets: the seed's sampling periods (10,000 steps
+in IP and IDP, 50,000 in the others) of SAC runs of each target seed. Every (target, source,
+seed) cell is aligned with the budget's ReBA and scored beside its reference scores and
+diagnostics, and cached in ``--work/cells``, so the run resumes and several processes
+(``--seeds 0`` and ``--seeds 1``) can share the work.
+
+``python bench/fig56.py --runs runs/fig56 --work runs/fig56/work --seeds 0,1,2``
+prints the 6 × 6 mean ± std matrix, each target's twin rank and margins, as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench.realistic_data import sac_dataset
+from workers.core.envs import TaskSpec
+from workers.core.knowledge import KnowledgeBase, prepare
+from workers.core.transfer import align_and_score, budget_for
+from workers.core.transfer.pairwise import train_target_models
+
+TASKS = {
+    "ip-dense": TaskSpec("InvertedPendulum-v5", reward="dense"),
+    "idp": TaskSpec("InvertedDoublePendulum-v5"),
+    "hopper": TaskSpec("Hopper-v5"),
+    "walker2d": TaskSpec("Walker2d-v5"),
+    "halfcheetah": TaskSpec("HalfCheetah-v5"),
+    "swimmer": TaskSpec("Swimmer-v5"),
+}
+FAMILIES = {
+    "ip-dense": "InvertedPendulumEnv",
+    "idp": "InvertedDoublePendulumEnv",
+    "hopper": "HopperEnv",
+    "walker2d": "Walker2dEnv",
+    "halfcheetah": "HalfCheetahEnv",
+    "swimmer": "SwimmerEnv",
+}
+SAMPLING = {"ip-dense": 10_000, "idp": 10_000}
+"""The seed's sampling periods (§5.4.1); 50,000 for the others."""
+
+
+def knowledge_base(runs: Path, work: Path) -> dict[str, Any]:
+    """Label → entry, consolidating each source run once."""
+    kb = KnowledgeBase(work / "kb")
+    have = {Path(e.meta["source_run"]).name: e for e in kb.entries()}
+    for label in TASKS:
+        if f"src-{label}" not in have:
+            subprocess.run(
+                [sys.executable, "-m", "workers.cli.main", "kb", "add", "--kb", str(work / "kb"),
+                 "--run", str(runs / f"src-{label}"), "--model-epochs", "50"],
+                check=True, stdout=subprocess.DEVNULL,
+            )  # fmt: skip
+    return {Path(e.meta["source_run"]).name[4:]: e for e in KnowledgeBase(work / "kb").entries()}
+
+
+def cell(work: Path, target: str, source: str, seed: int) -> Path:
+    """Where one (target, source, seed) result is cached."""
+    return work / "cells" / f"{target}--{source}--seed{seed}.json"
+
+
+def score_cells(entries: dict[str, Any], work: Path, seeds: list[int], budget_name: str) -> None:
+    """Align and score every missing cell of ``seeds``."""
+    for seed in seeds:
+        for target, task in TASKS.items():
+            missing = [s for s in TASKS if not cell(work, target, s, seed).exists()]
+            if not missing:
+                continue
+            budget = budget_for(budget_name, FAMILIES[target])
+            steps = SAMPLING.get(target, 50_000)
+            data = sac_dataset(work / "targets", f"{target}-{steps}-seed{seed}", task, steps, seed)
+            prepared = prepare(data)
+            models = train_target_models(prepared, budget.model_config(), seed)
+            for source in missing:
+                entry = entries[source]
+                started = time.perf_counter()
+                pair = align_and_score(
+                    source, entry.prepared(), entry.source_models(), prepared, models,
+                    budget.reba_config(), budget.similarity_actions, seed,
+                )  # fmt: skip
+                result = {
+                    **pair.similarity.to_dict(),
+                    "diagnostics": pair.alignment.diagnostics,
+                    "seconds": time.perf_counter() - started,
+                }
+                path = cell(work, target, source, seed)
+                path.parent.mkdir(parents=True, exist_ok=True)
+                path.write_text(json.dumps(result))
+                print(f"{target} <- {source} seed {seed}: {result['score']:.4f}", file=sys.stderr)
+
+
+def summary(work: Path, seeds: list[int]) -> dict[str, Any]:
+    """Mean ± std per cell over the seeds found, twin ranks and margins."""
+    rows: dict[str, Any] = {}
+    for target in TASKS:
+        cells: dict[str, Any] = {}
+        for source in TASKS:
+            found = [
+                json.loads(cell(work, target, source, s).read_text())
+                for s in seeds
+                if cell(work, target, source, s).exists()
+            ]
+            if not found:
+                continue
+            scores = np.array([f["score"] for f in found])
+            cells[source] = {
+                "mean": float(scores.mean()),
+                "std": float(scores.std()),
+                "seeds": len(found),
+                "margin_over_collapse": float(np.mean([f["margin"] for f in found])),
+                "collapsed": sum(bool(f["diagnostics"]["collapsed"]) for f in found),
+            }
+        if target not in cells:
+            continue
+        order = sorted(cells, key=lambda s: -cells[s]["mean"])
+        others = [s for s in order if s != target]
+        rows[target] = {
+            "cells": cells,
+            "twin_rank": order.index(target) + 1,
+            "twin_gap": cells[target]["mean"] - cells[others[0]]["mean"] if others else None,
+            "twin_std": cells[target]["std"],
+            "ranking": order,
+        }
+    ranks = [r["twin_rank"] for r in rows.values()]
+    return {
+        "rows": rows,
+        "twin_first": sum(r == 1 for r in ranks),
+        "twin_top2": sum(r <= 2 for r in ranks),
+        "targets": len(ranks),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=Path, default=Path("runs/fig56"))
+    parser.add_argument("--work", type=Path, default=Path("runs/fig56/work"))
+    parser.add_argument("--seeds", default="0,1,2")
+    parser.add_argument("--budget", default="cpu")
+    parser.add_argument("--summary-only", action="store_true")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    seeds = [int(s) for s in args.seeds.split(",")]
+    if not args.summary_only:
+        score_cells(knowledge_base(args.runs, args.work), args.work, seeds, args.budget)
+    print(json.dumps(summary(args.work, seeds), indent=1))
+
+
+if __name__ == "__main__":
+    main()
