@@ -5,8 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from workers.core.dataset import Dataset
-from workers.core.envs.factory import SpaceInfo
+from tests.workers.core.similarity.synthetic import N_ROWS, synthetic_task
 from workers.core.knowledge import PreparedData, prepare, train_source_models
 from workers.core.models import ModelConfig, Regressors
 from workers.core.reba.config import ReBAConfig
@@ -15,27 +14,10 @@ from workers.core.similarity import dynamics, dynamics_similarity
 from workers.core.similarity.dynamics import SimilarityResult
 from workers.core.transfer.pairwise import PairAlignment, align, train_target_models
 
-N_ROWS = 2000
-OBS_SPACE = SpaceInfo("box", (3,), low=(-np.inf,) * 3, high=(np.inf,) * 3)
-ACTION_SPACE = SpaceInfo("box", (2,), low=(-1.0, -1.0), high=(1.0, 1.0))
 MODELS = ModelConfig(hidden_sizes=(32, 32), lr=3e-3, batch_size=128, epochs=40, patience=None)
 # Short ReBA runs map target states poorly into the source unless the latent-norm term is off
 # (measured: the self-vs-shuffled margin is >= 0.15 over 4 data x 3 training seeds like this).
 REBA = ReBAConfig(hidden_sizes=(32, 32), epochs=10, batch_size=128, lambdas=(1, 1, 1, 0.5, 0))
-
-
-def _task(rewards_permutation: np.ndarray | None = None) -> Dataset:
-    rng = np.random.default_rng(0)
-    obs = rng.random((N_ROWS, 3)).astype(np.float32)
-    actions = rng.uniform(-1.0, 1.0, (N_ROWS, 2)).astype(np.float32)
-    step = 0.1 * np.stack([actions[:, 0], actions[:, 1], actions[:, 0]], axis=1)
-    next_obs = np.clip(obs + step, 0.0, 1.0).astype(np.float32)
-    rewards = np.tanh(6.0 * (next_obs[:, 0] - 0.5)) - 0.2 * (actions**2).sum(axis=1)
-    if rewards_permutation is not None:
-        rewards = rewards[rewards_permutation]
-    done = np.zeros(N_ROWS, dtype=bool)
-    raw = Dataset(obs, actions, rewards.astype(np.float32), next_obs, done, done)
-    return raw.with_bounds(OBS_SPACE, ACTION_SPACE)
 
 
 @dataclasses.dataclass
@@ -63,8 +45,8 @@ class World:
 
 @pytest.fixture(scope="module")
 def world() -> World:
-    source = prepare(_task())
-    shuffled = prepare(_task(np.random.default_rng(1).permutation(N_ROWS)))
+    source = prepare(synthetic_task())
+    shuffled = prepare(synthetic_task(0, np.random.default_rng(1).permutation(N_ROWS)))
     return World(
         source,
         shuffled,

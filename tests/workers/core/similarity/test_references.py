@@ -11,8 +11,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from workers.core.dataset import Dataset
-from workers.core.envs.factory import SpaceInfo
+from tests.workers.core.similarity.synthetic import synthetic_task
 from workers.core.knowledge import PreparedData, prepare, train_source_models
 from workers.core.models import ModelConfig, Regressors
 from workers.core.reba.config import ReBAConfig
@@ -24,22 +23,7 @@ from workers.core.similarity.references import (
 )
 from workers.core.transfer.pairwise import align_and_score, train_target_models
 
-N_ROWS = 2000
-OBS_SPACE = SpaceInfo("box", (3,), low=(-np.inf,) * 3, high=(np.inf,) * 3)
-ACTION_SPACE = SpaceInfo("box", (2,), low=(-1.0, -1.0), high=(1.0, 1.0))
 MODELS = ModelConfig(hidden_sizes=(32, 32), lr=3e-3, batch_size=128, epochs=40, patience=None)
-
-
-def _sample(seed: int) -> Dataset:
-    rng = np.random.default_rng(seed)
-    obs = rng.random((N_ROWS, 3)).astype(np.float32)
-    actions = rng.uniform(-1.0, 1.0, (N_ROWS, 2)).astype(np.float32)
-    step = 0.1 * np.stack([actions[:, 0], actions[:, 1], actions[:, 0]], axis=1)
-    next_obs = np.clip(obs + step, 0.0, 1.0).astype(np.float32)
-    rewards = np.tanh(6.0 * (next_obs[:, 0] - 0.5)) - 0.2 * (actions**2).sum(axis=1)
-    done = np.zeros(N_ROWS, dtype=bool)
-    raw = Dataset(obs, actions, rewards.astype(np.float32), next_obs, done, done)
-    return raw.with_bounds(OBS_SPACE, ACTION_SPACE)
 
 
 @dataclasses.dataclass
@@ -52,7 +36,7 @@ class Twin:
 
 @pytest.fixture(scope="module")
 def twin() -> Twin:
-    source, target = prepare(_sample(0)), prepare(_sample(1))
+    source, target = prepare(synthetic_task(0)), prepare(synthetic_task(1))
     return Twin(
         source,
         target,
