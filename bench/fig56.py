@@ -143,6 +143,34 @@ def summary(work: Path, seeds: list[int]) -> dict[str, Any]:
     }
 
 
+def markdown(report: dict[str, Any]) -> str:
+    """The matrix as a Markdown table: mean ± std, twin in bold, rank and gap per target."""
+    labels = list(TASKS)
+    lines = [
+        "| target \\ source | " + " | ".join(labels) + " | twin rank | twin − best other |",
+        "|" + " --- |" * (len(labels) + 3),
+    ]
+    for target, row in report["rows"].items():
+        cells = []
+        for source in labels:
+            c = row["cells"].get(source)
+            text = "" if c is None else f"{c['mean']:.3f} ± {c['std']:.3f}"
+            if c is not None and c["collapsed"]:
+                text += " (c)"
+            cells.append(f"**{text}**" if source == target and text else text)
+        gap = row["twin_gap"]
+        lines.append(
+            f"| {target} | " + " | ".join(cells)
+            + f" | {row['twin_rank']} | {'' if gap is None else f'{gap:+.3f}'} |"
+        )  # fmt: skip
+    lines.append("")
+    lines.append(
+        f"Twin first for {report['twin_first']}/{report['targets']} targets, in the top 2 for "
+        f"{report['twin_top2']}/{report['targets']}; (c): some seed's alignment collapsed."
+    )
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=Path, default=Path("runs/fig56"))
@@ -150,12 +178,16 @@ def main() -> None:
     parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--budget", default="cpu")
     parser.add_argument("--summary-only", action="store_true")
+    parser.add_argument("--markdown", action="store_true", help="print a Markdown table too")
     args = parser.parse_args()
     torch.set_num_threads(1)
     seeds = [int(s) for s in args.seeds.split(",")]
     if not args.summary_only:
         score_cells(knowledge_base(args.runs, args.work), args.work, seeds, args.budget)
-    print(json.dumps(summary(args.work, seeds), indent=1))
+    report = summary(args.work, seeds)
+    print(json.dumps(report, indent=1))
+    if args.markdown:
+        print(markdown(report), file=sys.stderr)
 
 
 if __name__ == "__main__":
