@@ -41,8 +41,10 @@ def transfer_matrix_figure(matrix: dict[str, Any], path: Path, title: str) -> Pa
     labels = [
         f"{r['target']}  (ρ {_fmt(r['spearman'])}, regret {_fmt(r['regret'], '.2f')})" for r in rows
     ]
-    width = 2.0 + 1.0 * max(len(sources), 1)
-    figure = Figure(figsize=(2 * width + 2.5, 1.8 + 0.6 * max(len(rows), 1)))
+    width = 2.5 + 0.9 * max(len(sources), 1)
+    figure = Figure(
+        figsize=(2 * width + 3.0, 3.6 + 0.5 * max(len(rows), 1)), layout="constrained"
+    )
     panels = figure.subplots(1, 2)
     for axes, key, name, cmap in (
         (panels[0], "similarity", "similarity (Eq. 5.12)", "viridis"),
@@ -55,7 +57,7 @@ def transfer_matrix_figure(matrix: dict[str, Any], path: Path, title: str) -> Pa
                 np.ma.masked_invalid(grid), cmap=cmap, aspect="auto",
                 vmin=-bound if bound else None, vmax=bound,
             )  # fmt: skip
-            figure.colorbar(image, ax=axes, label=name)
+            figure.colorbar(image, ax=axes, label=name, location="bottom", shrink=0.6)
             for i, j in zip(*np.nonzero(np.isfinite(grid)), strict=True):
                 star = "*" if rows[i]["best"] == sources[j] else ""
                 axes.text(j, i, f"{grid[i, j]:.2f}{star}", ha="center", va="center", fontsize=8)
@@ -75,7 +77,6 @@ def transfer_matrix_figure(matrix: dict[str, Any], path: Path, title: str) -> Pa
         f"{title}: mean ρ {_fmt(matrix['mean_spearman'])}, "
         f"mean regret {_fmt(matrix['mean_regret'], '.2f')}  (box: chosen, *: best)"
     )
-    figure.tight_layout()
     figure.savefig(path)
     return path
 
