@@ -42,9 +42,7 @@ def transfer_matrix_figure(matrix: dict[str, Any], path: Path, title: str) -> Pa
         f"{r['target']}  (ρ {_fmt(r['spearman'])}, regret {_fmt(r['regret'], '.2f')})" for r in rows
     ]
     width = 2.5 + 0.9 * max(len(sources), 1)
-    figure = Figure(
-        figsize=(2 * width + 3.0, 3.6 + 0.5 * max(len(rows), 1)), layout="constrained"
-    )
+    figure = Figure(figsize=(2 * width + 3.0, 3.6 + 0.5 * max(len(rows), 1)), layout="constrained")
     panels = figure.subplots(1, 2)
     for axes, key, name, cmap in (
         (panels[0], "similarity", "similarity (Eq. 5.12)", "viridis"),
