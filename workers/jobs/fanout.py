@@ -12,7 +12,7 @@ from __future__ import annotations
 import shutil
 import tarfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +20,7 @@ from workers.core.similarity.dynamics import SimilarityResult
 from workers.core.transfer.pairwise import PairAlignment, PairResult
 from workers.core.transfer.simknot import Report, ScoringRequest
 from workers.jobs.entries import scratch_dir
-from workers.jobs.runner import JobRun, run_job
+from workers.jobs.runner import Handler, JobRun, run_job
 
 POLL_SECONDS = 0.5
 
@@ -42,6 +42,38 @@ def unpack(archive: Path, directory: Path) -> Path:
     (partial / "content").replace(directory)
     shutil.rmtree(partial, ignore_errors=True)
     return directory
+
+
+def finished_children(
+    run: JobRun,
+    child_ids: list[int],
+    handler: Handler,
+    stop: Callable[[], bool],
+    describe: Callable[[int], str],
+) -> Iterator[dict[str, Any]]:
+    """Each child job once it succeeded, running here any that no worker took in time.
+
+    Idle workers get ``fan_out_grace_seconds`` to take the children before the parent runs
+    them itself, so one worker still finishes alone and each extra worker takes a share.
+
+    Raises:
+        RuntimeError: a child failed or was cancelled (``describe(child_id)`` names it).
+    """
+    pending = list(child_ids)
+    steal_from = time.monotonic() + run.settings.fan_out_grace_seconds
+    while pending and not stop():
+        for child_id in list(pending):
+            job = run.client.job(child_id)
+            if job["status"] == "queued" and time.monotonic() >= steal_from:
+                run_job(child_id, handler, run.settings)  # nobody took it: run it here
+                job = run.client.job(child_id)
+            if job["status"] == "succeeded":
+                pending.remove(child_id)
+                yield job
+            elif job["status"] in ("failed", "cancelled"):
+                raise RuntimeError(f"{describe(child_id)} {job['status']}: {job['error']}")
+        if pending:
+            time.sleep(POLL_SECONDS)
 
 
 class FannedOutScoring:
@@ -95,27 +127,15 @@ class FannedOutScoring:
             )
             children[child["id"]] = entry.id
         rows: list[dict[str, PairResult]] = [{} for _ in request.seeds]
-        pending = dict(children)
-        # Idle workers get the grace to take the children before the parent runs them itself.
-        steal_from = time.monotonic() + run.settings.fan_out_grace_seconds
-        while pending and not stop():
-            for child_id, local_id in list(pending.items()):
-                job = run.client.job(child_id)
-                if job["status"] == "queued" and time.monotonic() >= steal_from:
-                    # nobody took it: run it here
-                    run_job(child_id, align, run.settings)
-                    job = run.client.job(child_id)
-                if job["status"] == "succeeded":
-                    self._collect(job, local_id, request.seeds, rows, work)
-                    del pending[child_id]
-                    report("aligning", len(children) - len(pending), len(children))
-                elif job["status"] in ("failed", "cancelled"):
-                    raise RuntimeError(
-                        f"alignment job {child_id} (entry {self.to_service[local_id]}) "
-                        f"{job['status']}: {job['error']}"
-                    )
-            if pending:
-                time.sleep(POLL_SECONDS)
+        for done, job in enumerate(
+            finished_children(
+                run, list(children), align, stop,
+                lambda c: f"alignment job {c} (entry {self.to_service[children[c]]})",
+            ),
+            start=1,
+        ):  # fmt: skip
+            self._collect(job, children[job["id"]], request.seeds, rows, work)
+            report("aligning", done, len(children))
         return rows
 
     def _collect(

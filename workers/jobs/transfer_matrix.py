@@ -10,7 +10,6 @@ fan-out grace, so a single worker finishes the matrix alone. The result is the m
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 from workers.core.transfer.matrix import (
@@ -20,10 +19,9 @@ from workers.core.transfer.matrix import (
     summarise_target,
 )
 from workers.jobs.entries import scratch_dir
-from workers.jobs.runner import JobRun, run_job
+from workers.jobs.fanout import finished_children
+from workers.jobs.runner import JobRun
 from workers.reports.transfer_matrix import transfer_matrix_figure
-
-POLL_SECONDS = 0.5
 
 
 def _children(run: JobRun, entry_ids: list[int]) -> dict[int, tuple[int, str]]:
@@ -55,28 +53,15 @@ def _wait(run: JobRun, children: dict[int, tuple[int, str]]) -> dict[int, dict[s
     """Every child's result, running here those that no other worker took in time."""
     from workers.jobs.transfer import transfer
 
+    def describe(child_id: int) -> str:
+        target, source = children[child_id]
+        return f"transfer job {child_id} (target {target}, source {source})"
+
     results: dict[int, dict[str, Any]] = {}
-    steal_from = time.monotonic() + run.settings.fan_out_grace_seconds
-    while len(results) < len(children):
-        run.check()
-        for child_id in children:
-            if child_id in results:
-                continue
-            job = run.client.job(child_id)
-            if job["status"] == "queued" and time.monotonic() >= steal_from:
-                run_job(child_id, transfer, run.settings)
-                job = run.client.job(child_id)
-            if job["status"] == "succeeded":
-                results[child_id] = job["result"]
-                run.report(phase="matrix", progress=len(results) / len(children))
-            elif job["status"] in ("failed", "cancelled"):
-                target, source = children[child_id]
-                raise RuntimeError(
-                    f"transfer job {child_id} (target {target}, source {source}) "
-                    f"{job['status']}: {job['error']}"
-                )
-        if len(results) < len(children):
-            time.sleep(POLL_SECONDS)
+    for job in finished_children(run, list(children), transfer, run.should_stop, describe):
+        results[job["id"]] = job["result"]
+        run.report(phase="matrix", progress=len(results) / len(children))
+    run.check()  # stopped while waiting: cancelled
     return results
 
 
