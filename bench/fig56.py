@@ -72,10 +72,14 @@ def cell(work: Path, target: str, source: str, seed: int) -> Path:
     return work / "cells" / f"{target}--{source}--seed{seed}.json"
 
 
-def score_cells(entries: dict[str, Any], work: Path, seeds: list[int], budget_name: str) -> None:
-    """Align and score every missing cell of ``seeds``."""
+def score_cells(
+    entries: dict[str, Any], work: Path, seeds: list[int], budget_name: str, targets: list[str]
+) -> None:
+    """Align and score every missing cell of ``seeds`` and ``targets``."""
     for seed in seeds:
         for target, task in TASKS.items():
+            if target not in targets:
+                continue
             missing = [s for s in TASKS if not cell(work, target, s, seed).exists()]
             if not missing:
                 continue
@@ -102,8 +106,29 @@ def score_cells(entries: dict[str, Any], work: Path, seeds: list[int], budget_na
                 print(f"{target} <- {source} seed {seed}: {result['score']:.4f}", file=sys.stderr)
 
 
-def summary(work: Path, seeds: list[int]) -> dict[str, Any]:
-    """Mean ± std per cell over the seeds found, twin ranks and margins."""
+def prior_seeds(prior: dict[str, Any], target: str, source: str) -> list[dict[str, Any]]:
+    """The per-seed scores of a 2-seed summary cell (``--prior``), as cell-like records.
+
+    A 2-seed cell's population std puts its two scores at mean ± std exactly; which seed had
+    which does not change a mean or std over more seeds. Margins are kept as their mean.
+    """
+    found = prior.get("rows", {}).get(target, {}).get("cells", {}).get(source)
+    if found is None:
+        return []
+    if found["seeds"] != 2:
+        raise ValueError(
+            f"--prior cells must have 2 seeds; {target} <- {source} has {found['seeds']}"
+        )
+    collapsed = [True] * found["collapsed"] + [False] * (2 - found["collapsed"])
+    return [
+        {"score": found["mean"] + sign * found["std"], "margin": found["margin_over_collapse"],
+         "diagnostics": {"collapsed": flag}}
+        for sign, flag in zip((-1.0, 1.0), collapsed, strict=True)
+    ]  # fmt: skip
+
+
+def summary(work: Path, seeds: list[int], prior: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Mean ± std per cell over the seeds found (and ``prior``'s), twin ranks and margins."""
     rows: dict[str, Any] = {}
     for target in TASKS:
         cells: dict[str, Any] = {}
@@ -113,6 +138,8 @@ def summary(work: Path, seeds: list[int]) -> dict[str, Any]:
                 for s in seeds
                 if cell(work, target, source, s).exists()
             ]
+            if prior is not None:
+                found += prior_seeds(prior, target, source)
             if not found:
                 continue
             scores = np.array([f["score"] for f in found])
@@ -177,14 +204,20 @@ def main() -> None:
     parser.add_argument("--work", type=Path, default=Path("runs/fig56/work"))
     parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--budget", default="cpu")
+    parser.add_argument("--targets", default=",".join(TASKS), help="comma-separated labels")
+    parser.add_argument(
+        "--prior", type=Path, help="a 2-seed summary JSON of other seeds to pool with these"
+    )
     parser.add_argument("--summary-only", action="store_true")
     parser.add_argument("--markdown", action="store_true", help="print a Markdown table too")
     args = parser.parse_args()
     torch.set_num_threads(1)
     seeds = [int(s) for s in args.seeds.split(",")]
     if not args.summary_only:
-        score_cells(knowledge_base(args.runs, args.work), args.work, seeds, args.budget)
-    report = summary(args.work, seeds)
+        targets = args.targets.split(",")
+        score_cells(knowledge_base(args.runs, args.work), args.work, seeds, args.budget, targets)
+    prior = json.loads(args.prior.read_text()) if args.prior else None
+    report = summary(args.work, seeds, prior)
     print(json.dumps(report, indent=1))
     if args.markdown:
         print(markdown(report), file=sys.stderr)

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from alembic import context
+from sqlalchemy import text
 
 import service.db.models  # noqa: F401  (registers every table on the metadata)
 from service.db.base import Base
@@ -36,12 +39,30 @@ def run_migrations_online() -> None:
     engine = make_engine(_url())
     try:
         with engine.connect() as connection:
-            _run(connection)
+            if connection.dialect.name == "sqlite":
+                _run_without_foreign_keys(connection)
+            else:
+                _run(connection)
     finally:
         engine.dispose()
 
 
-def _run(connection: object) -> None:
+def _run_without_foreign_keys(connection: Any) -> None:
+    """Run the revisions on SQLite with foreign keys off, and check them before committing.
+
+    Copying a table (batch mode) drops the original, which under ``PRAGMA foreign_keys=ON``
+    would cascade-delete or null the rows that point at it. The pragma only takes effect
+    outside a transaction, so it is set on the raw connection before Alembic begins one.
+    """
+    raw = connection.connection.dbapi_connection
+    raw.execute("PRAGMA foreign_keys=OFF")
+    try:
+        _run(connection, check_foreign_keys=True)
+    finally:
+        raw.execute("PRAGMA foreign_keys=ON")
+
+
+def _run(connection: Any, check_foreign_keys: bool = False) -> None:
     context.configure(
         connection=connection,
         target_metadata=target_metadata,
@@ -50,6 +71,10 @@ def _run(connection: object) -> None:
     )
     with context.begin_transaction():
         context.run_migrations()
+        if check_foreign_keys:
+            broken = connection.execute(text("PRAGMA foreign_key_check")).fetchall()
+            if broken:
+                raise RuntimeError(f"migrations left rows with broken foreign keys: {broken[:5]}")
 
 
 if context.is_offline_mode():

@@ -21,6 +21,7 @@ from starlette.concurrency import run_in_threadpool
 
 from service.api.deps import Stores
 from service.api.limits import BodyLimitMiddleware
+from service.api.offloop import add_body_schemas
 from service.api.problems import install_problem_handlers
 from service.api.routes import (
     artifacts,
@@ -36,6 +37,7 @@ from service.api.routes import (
 )
 from service.artifact_storage import ArtifactStorage, storage_from_url
 from service.auth import TokenStore, bootstrap_tokens
+from service.datadir import secure_data_dir
 from service.db.engine import SessionFactories, make_engine
 from service.db.migrate import upgrade
 from service.jobs.dispatch import CeleryDispatcher, Dispatcher
@@ -103,6 +105,7 @@ def create_app(
         storage: Defaults to ``settings``' artifact store.
     """
     settings = settings or Settings()
+    secure_data_dir(settings)  # embedded SQLite files 0600 before anything opens them
     engine = make_engine(settings.resolved_database_url(), settings.database_pool_size)
     sessions = SessionFactories(engine)
     dispatcher = dispatcher or CeleryDispatcher(settings.resolved_broker_url())
@@ -156,6 +159,7 @@ def create_app(
     app.state.stores = stores
     app.state.metrics = metrics
     install_problem_handlers(app)
+    add_body_schemas(app)
     resource_modules = (
         tasks,
         knowledge_bases,

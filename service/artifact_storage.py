@@ -10,13 +10,37 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import stat
 import tempfile
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any, Protocol
 from urllib.parse import unquote, urlparse
 
+from service.datadir import private_dir
+
 CHUNK = 1024 * 1024
+
+
+class ContentUnavailableError(Exception):
+    """The bytes behind a URI cannot be read (raised before any byte is sent)."""
+
+
+class ContentMissingError(ContentUnavailableError):
+    """Nothing is stored at the URI (deleted, or never written)."""
+
+
+class NotAFileError(ContentUnavailableError):
+    """The URI names a folder (or another non-file), not a file."""
+
+
+@dataclass(frozen=True)
+class Content:
+    """An opened artifact: its length in bytes, and its bytes in chunks."""
+
+    size: int
+    chunks: Iterator[bytes]
 
 
 class ArtifactStorage(Protocol):
@@ -25,8 +49,14 @@ class ArtifactStorage(Protocol):
     def put(self, key: str, source: IO[bytes]) -> str:
         """Store ``source`` (read to its end) under ``key``; its URI."""
 
-    def open(self, uri: str) -> Iterator[bytes]:
-        """The bytes behind ``uri``, in chunks."""
+    def open(self, uri: str) -> Content:
+        """Open the bytes behind ``uri`` now, so a missing object fails before a response.
+
+        Raises:
+            ContentMissingError: nothing is stored at ``uri``.
+            NotAFileError: ``uri`` names a folder or another non-file.
+            ValueError: ``uri`` is not in this store.
+        """
 
     def owns(self, uri: str) -> bool:
         """Whether ``uri`` points into this store."""
@@ -45,7 +75,10 @@ def digest_and_size(source: IO[bytes]) -> tuple[str, int]:
 
 
 class LocalStorage:
-    """Files under a root folder; writes land atomically (temp file, then rename)."""
+    """Files under a root folder; writes land atomically (temp file, then rename).
+
+    Folders it creates are mode 0700; files are 0600 (``tempfile``'s mode).
+    """
 
     def __init__(self, root: Path) -> None:
         self.root = root.resolve()
@@ -55,7 +88,7 @@ class LocalStorage:
         path = (self.root / key).resolve()
         if self.root not in path.parents:
             raise ValueError(f"artifact key {key!r} leaves the store")
-        path.parent.mkdir(parents=True, exist_ok=True)
+        private_dir(path.parent)
         with tempfile.NamedTemporaryFile(dir=path.parent, delete=False) as tmp:
             shutil.copyfileobj(source, tmp, CHUNK)
             tmp.flush()
@@ -63,12 +96,20 @@ class LocalStorage:
         Path(tmp.name).replace(path)
         return path.as_uri()
 
-    def open(self, uri: str) -> Iterator[bytes]:
-        """Read a ``file://`` URI inside the root."""
+    def open(self, uri: str) -> Content:
+        """Open a regular file inside the root (``O_NONBLOCK``: a FIFO cannot hang us)."""
         path = self._path(uri)
-        with path.open("rb") as handle:
-            while chunk := handle.read(CHUNK):
-                yield chunk
+        try:
+            fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+        except FileNotFoundError as exc:
+            raise ContentMissingError(f"{uri} does not exist") from exc
+        except IsADirectoryError as exc:
+            raise NotAFileError(f"{uri} is a folder, not a file") from exc
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            os.close(fd)
+            raise NotAFileError(f"{uri} is not a regular file")
+        return Content(info.st_size, _read(os.fdopen(fd, "rb"), info.st_size))
 
     def owns(self, uri: str) -> bool:
         """``file://`` URIs under the root."""
@@ -88,6 +129,15 @@ class LocalStorage:
         return path
 
 
+def _read(handle: IO[bytes], size: int) -> Iterator[bytes]:
+    """At most ``size`` bytes of ``handle`` in chunks (never more than ``Content-Length``)."""
+    with handle:
+        left = size
+        while left > 0 and (chunk := handle.read(min(CHUNK, left))):
+            left -= len(chunk)
+            yield chunk
+
+
 class S3Storage:
     """Objects in ``s3://bucket/prefix/...`` (AWS, MinIO, Ceph: any S3-compatible endpoint)."""
 
@@ -104,13 +154,16 @@ class S3Storage:
         self.client.upload_fileobj(source, self.bucket, object_key)
         return f"s3://{self.bucket}/{object_key}"
 
-    def open(self, uri: str) -> Iterator[bytes]:
-        """Stream an object of this bucket."""
+    def open(self, uri: str) -> Content:
+        """Start reading an object of this bucket (``GET`` sent now, body streamed later)."""
         parsed = urlparse(uri)
         if parsed.scheme != "s3" or parsed.netloc != self.bucket:
             raise ValueError(f"{uri!r} is not in s3://{self.bucket}")
-        body = self.client.get_object(Bucket=self.bucket, Key=parsed.path.lstrip("/"))["Body"]
-        yield from body.iter_chunks(CHUNK)
+        try:
+            found = self.client.get_object(Bucket=self.bucket, Key=parsed.path.lstrip("/"))
+        except self.client.exceptions.NoSuchKey as exc:
+            raise ContentMissingError(f"{uri} does not exist") from exc
+        return Content(int(found["ContentLength"]), found["Body"].iter_chunks(CHUNK))
 
     def owns(self, uri: str) -> bool:
         """``s3://`` URIs of this bucket."""

@@ -4,7 +4,11 @@ Users read everything and create, cancel and delete; workers read everything and
 through ``/api/v1/worker``; neither can do the other's writes. On first start the service
 creates one token of each role and writes it to ``<data-dir>/api-token`` and
 ``<data-dir>/worker-token`` (mode 0600), or adopts the secrets given in ``SIMKNOT_API_TOKEN`` /
-``SIMKNOT_WORKER_TOKEN`` (e.g. a cluster's shared secrets).
+``SIMKNOT_WORKER_TOKEN`` (e.g. a cluster's shared secrets) or already in those files.
+
+An adopted secret must be at least ``MIN_SECRET_LENGTH`` (16) printable ASCII characters with
+no spaces (surrounding whitespace, such as a file's final newline, is ignored): an empty or
+short one is refused with a :class:`TokenError` at start, never silently replaced.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import hmac
 import os
+import re
 import secrets
 import threading
 import time
@@ -21,6 +26,7 @@ from typing import Literal
 
 from sqlalchemy import select
 
+from service.datadir import private_dir, tighten
 from service.db.base import utcnow
 from service.db.models import ApiToken
 from service.errors import Unauthorized
@@ -32,6 +38,40 @@ TOKEN_FILES: dict[Role, tuple[str, str]] = {
     "user": ("api-token", "SIMKNOT_API_TOKEN"),
     "worker": ("worker-token", "SIMKNOT_WORKER_TOKEN"),
 }
+MIN_SECRET_LENGTH = 16
+MAX_SECRET_LENGTH = 1024
+_SECRET = re.compile(r"[\x21-\x7e]+")  # what a bearer token can carry: visible ASCII
+
+
+class TokenError(ValueError):
+    """A given secret the service refuses to adopt (empty, too short, or unprintable)."""
+
+
+def check_secret(secret: str, source: str) -> str:
+    """``secret`` without surrounding whitespace, if it can be a bearer token.
+
+    Args:
+        secret: The secret as given (a file's text, an environment variable).
+        source: Where it came from, for the error (``/data/api-token``, ``SIMKNOT_API_TOKEN``).
+
+    Raises:
+        TokenError: empty or whitespace only, shorter than ``MIN_SECRET_LENGTH``, longer
+            than ``MAX_SECRET_LENGTH``, or with characters other than visible ASCII.
+    """
+    stripped = secret.strip()
+    fix = (
+        f"give a token of {MIN_SECRET_LENGTH} or more visible ASCII characters, or remove it "
+        "to have one generated"
+    )
+    if not stripped:
+        raise TokenError(f"{source} is empty; {fix}")
+    if len(stripped) < MIN_SECRET_LENGTH:
+        raise TokenError(f"{source} holds a token of only {len(stripped)} characters; {fix}")
+    if len(stripped) > MAX_SECRET_LENGTH:
+        raise TokenError(f"{source} holds a token over {MAX_SECRET_LENGTH} characters; {fix}")
+    if not _SECRET.fullmatch(stripped):
+        raise TokenError(f"{source} holds a token with spaces or non-ASCII characters; {fix}")
+    return stripped
 
 
 @dataclass(frozen=True)
@@ -67,8 +107,13 @@ class TokenStore:
         self._lock = threading.Lock()
 
     def create(self, name: str, role: Role, secret: str | None = None) -> str:
-        """Store a token (a new random one unless ``secret`` is given); the secret."""
-        secret = secret or new_secret()
+        """Store a token (a new random one unless ``secret`` is given); the secret.
+
+        Raises:
+            TokenError: ``secret`` is given but cannot be a token (see ``check_secret``).
+            ValueError: ``secret`` is already a token of the other role.
+        """
+        secret = new_secret() if secret is None else check_secret(secret, f"the secret of {name!r}")
         with self.ctx.writing() as session:
             digest = hash_secret(secret)
             existing = session.scalar(select(ApiToken).where(ApiToken.token_hash == digest))
@@ -140,10 +185,25 @@ class TokenStore:
 
 
 def _write_secret(path: Path, secret: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
+    private_dir(path.parent)
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     with os.fdopen(fd, "w") as handle:
         handle.write(secret + "\n")
+
+
+def _given_secret(path: Path, env_var: str) -> tuple[str, str] | None:
+    """The secret given for a role and where it came from; ``None`` if none is given.
+
+    An empty environment variable counts as unset; an existing file counts, even empty.
+    """
+    from_env = os.environ.get(env_var)
+    if from_env:
+        return check_secret(from_env, env_var), env_var
+    if path.exists():
+        secret = check_secret(path.read_text(errors="replace"), str(path))
+        tighten(path)  # an operator's file may have been readable by all
+        return secret, str(path)
+    return None
 
 
 def bootstrap_tokens(tokens: TokenStore, data_dir: Path) -> dict[Role, Path | None]:
@@ -151,17 +211,23 @@ def bootstrap_tokens(tokens: TokenStore, data_dir: Path) -> dict[Role, Path | No
 
     Returns:
         Where each role's secret can be read (``None`` when it came from the environment).
+
+    Raises:
+        TokenError: a given secret is empty, too short or unprintable (nothing is stored).
     """
+    given = {
+        role: _given_secret(data_dir / filename, env_var)
+        for role, (filename, env_var) in TOKEN_FILES.items()
+    }  # every secret is checked before any is stored
     where: dict[Role, Path | None] = {}
     for role, (filename, env_var) in TOKEN_FILES.items():
         path = data_dir / filename
-        from_env = os.environ.get(env_var)
-        if from_env:
-            tokens.create(f"{role} ({env_var})", role, from_env)
-            where[role] = None
-        elif path.exists():
-            tokens.create(f"{role} ({path.name})", role, path.read_text().strip())
-            where[role] = path
+        found = given[role]
+        if found is not None:
+            secret, source = found
+            from_env = source == env_var
+            tokens.create(f"{role} ({env_var if from_env else path.name})", role, secret)
+            where[role] = None if from_env else path
         else:
             secret = new_secret()
             tokens.create(f"{role} ({path.name})", role, secret)

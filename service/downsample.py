@@ -1,52 +1,77 @@
-"""Deterministic downsampling of learning curves: Largest-Triangle-Three-Buckets.
+"""Deterministic downsampling of learning curves: the minimum and maximum of each bucket.
 
-LTTB (Steinarsson, 2013) keeps the first and last points and, from each of ``n - 2`` equal
-buckets in between, the point that spans the largest triangle with the point kept before it
-and the mean of the next bucket, so peaks and drops survive. Ties go to the earliest point;
-the same input always gives the same output.
+The first and last points are always kept. The steps strictly between them are cut into
+``(max_points - 2) // 2`` buckets of equal step width, and each non-empty bucket keeps its
+lowest and its highest point (ties to the earliest step; one point when they are the same), so
+every peak and every drop of the curve survives, the result never has more than
+``max_points`` points, and the same series always gives the same points.
+
+``RunStore`` computes this in SQL (one statement, the database does the scan); the Python
+version here is the reference it is tested against.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 
-def lttb(steps: Sequence[float], values: Sequence[float], n_out: int) -> list[int]:
-    """Indices of the ``n_out`` points to keep (all of them if there are no more).
+@dataclass(frozen=True)
+class Buckets:
+    """The buckets of one downsampling: ``count`` buckets of ``width`` steps each.
+
+    Bucket ``i`` holds the steps ``first + 1 + i * width`` to ``first + (i + 1) * width``
+    (and never ``last`` or beyond).
+    """
+
+    first: int
+    last: int
+    count: int
+    width: int
+
+
+def buckets(first: int, last: int, max_points: int) -> Buckets:
+    """The buckets between steps ``first`` and ``last`` for at most ``max_points`` points.
 
     Args:
-        steps: x coordinates, increasing.
-        values: y coordinates.
-        n_out: How many points to keep; at least 2.
+        first: The series' first step.
+        last: The series' last step (above ``first``).
+        max_points: How many points to keep in all; at least 2.
+
+    Raises:
+        ValueError: ``max_points`` is below 2.
+    """
+    if max_points < 2:
+        raise ValueError("keep at least 2 points (the first and the last)")
+    count = (max_points - 2) // 2
+    span = max(last - first - 1, 1)  # the steps strictly between the first and the last
+    width = -(-span // count) if count else span
+    return Buckets(first=first, last=last, count=count, width=width)
+
+
+def minmax(steps: Sequence[int], values: Sequence[float], max_points: int) -> list[int]:
+    """Indices of the points to keep (all of them if there are at most ``max_points``).
+
+    Args:
+        steps: Distinct steps, increasing.
+        values: The value at each step.
+        max_points: How many points to keep at most; at least 2.
+
+    Raises:
+        ValueError: ``max_points`` is below 2.
     """
     n = len(steps)
-    if n_out < 2:
+    if max_points < 2:
         raise ValueError("keep at least 2 points (the first and the last)")
-    if n <= n_out:
+    if n <= max_points:
         return list(range(n))
-    if n_out == 2:
-        return [0, n - 1]
-    kept = [0]
-    bucket = (n - 2) / (n_out - 2)
-    a = 0
-    for i in range(n_out - 2):
-        start = int(i * bucket) + 1
-        end = int((i + 1) * bucket) + 1
-        next_end = min(int((i + 2) * bucket) + 1, n)
-        if i == n_out - 3:
-            next_start, next_end = n - 1, n
-        else:
-            next_start = end
-        span = next_end - next_start
-        mean_x = sum(steps[next_start:next_end]) / span
-        mean_y = sum(values[next_start:next_end]) / span
-        ax, ay = steps[a], values[a]
-        best, best_area = start, -1.0
-        for j in range(start, end):
-            area = abs((ax - mean_x) * (values[j] - ay) - (ax - steps[j]) * (mean_y - ay))
-            if area > best_area:
-                best, best_area = j, area
-        kept.append(best)
-        a = best
-    kept.append(n - 1)
-    return kept
+    plan = buckets(steps[0], steps[-1], max_points)
+    lowest: dict[int, int] = {}
+    highest: dict[int, int] = {}
+    for i in range(1, n - 1) if plan.count else ():
+        bucket = (steps[i] - plan.first - 1) // plan.width
+        if bucket not in lowest or values[i] < values[lowest[bucket]]:
+            lowest[bucket] = i
+        if bucket not in highest or values[i] > values[highest[bucket]]:
+            highest[bucket] = i
+    return sorted({0, n - 1, *lowest.values(), *highest.values()})

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from service.auth import Role, TokenStore, bootstrap_tokens
+from service.datadir import private_dir, secure_data_dir
 from service.db.engine import SessionFactories, make_engine
 from service.db.migrate import current_revision, head_revision, upgrade
 from service.jobs.dispatch import CeleryDispatcher
@@ -16,7 +17,11 @@ from service.store.context import StoreContext
 
 
 def migrate(settings: Settings) -> tuple[str | None, str | None]:
-    """``alembic upgrade head`` on the configured database; the revisions before and after."""
+    """``alembic upgrade head`` on the configured database; the revisions before and after.
+
+    An embedded SQLite file is created mode 0600 first (see ``service.datadir``).
+    """
+    secure_data_dir(settings)
     url = settings.resolved_database_url()
     before = current_revision(url)
     upgrade(url)
@@ -39,11 +44,16 @@ def prepare(settings: Settings) -> dict[Role, Path | None]:
     """Apply migrations and make sure the user and worker tokens exist (first start).
 
     Migrations are skipped when ``migrate_on_start`` is off (``simknot migrate`` runs apart).
+    A data directory it creates is mode 0700, the SQLite files and token files 0600.
 
     Returns:
         Where each token's secret is (``None``: it came from the environment).
+
+    Raises:
+        TokenError: a given token is empty, too short or unprintable.
     """
-    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    private_dir(settings.data_dir)
+    secure_data_dir(settings)
     if settings.migrate_on_start:
         migrate(settings)
     tokens, close = token_store(settings)

@@ -47,6 +47,9 @@ class Settings(BaseSettings):
     """Most metric points in one worker batch (at least 1,000 by contract)."""
     heartbeat_timeout_seconds: float = Field(default=120.0, gt=0)
     """A running job with no heartbeat for this long is taken from its worker by the reaper."""
+    env_modules: str = ""
+    """Comma-separated modules trusted in ``module:EnvId-v0`` task ids (e.g. ``my_envs``); a
+    worker imports them to register the env. Empty: registered Gymnasium ids only."""
     max_attempts: int = Field(default=3, ge=1)
     """Deliveries of a job before the reaper marks it failed instead of re-queueing it."""
     redispatch_seconds: float = Field(default=600.0, gt=0)
@@ -61,6 +64,10 @@ class Settings(BaseSettings):
     """Create the user and worker tokens on start if none exist (see ``service.auth``)."""
     migrate_on_start: bool = True
     """Apply Alembic migrations (``upgrade head``) when the app starts (embedded default)."""
+
+    def allowed_env_modules(self) -> frozenset[str]:
+        """``env_modules`` as a set of module names."""
+        return frozenset(name.strip() for name in self.env_modules.split(",") if name.strip())
 
     def resolved_database_url(self) -> str:
         """The database URL, with the embedded SQLite default filled in."""

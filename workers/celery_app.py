@@ -4,18 +4,29 @@ Each task takes a job id, and the job's spec comes from the service; results go 
 HTTP. Configuration: ``acks_late`` with ``task_reject_on_worker_lost`` (a job whose worker
 dies is delivered again), prefetch 1, soft/hard time limits, a visibility timeout longer
 than the hard limit, and one queue per kind family so long jobs can get workers of their own.
+
+A pool process that gets SIGTERM while it runs a job stops the job at its next stop check
+(``workers.jobs.runner.request_shutdown``: within about a second), reporting nothing, instead
+of dying inside it; an idle one exits at once, as Celery's children always did. ``simknot
+serve`` sends SIGTERM to the whole worker (main and pool processes) when it stops, so its
+worker leaves within seconds and the service's reaper re-queues the job it was running.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import signal
+import threading
+from collections.abc import Iterator
+from types import FrameType
 from typing import Any
 
 from celery import Celery
-from celery.exceptions import SoftTimeLimitExceeded
+from celery.exceptions import Reject, SoftTimeLimitExceeded
 
 from workers.broker import broker_options
-from workers.jobs.runner import Handler, run_job
+from workers.jobs.runner import Handler, request_shutdown, run_job, running_jobs, shutting_down
 from workers.settings import WorkerSettings
 
 log = logging.getLogger(__name__)
@@ -86,8 +97,11 @@ def _register(app: Celery, kind: str, settings: WorkerSettings) -> None:
         import torch
 
         torch.set_num_threads(1)  # small nets are overhead-bound: one thread per process
+        if shutting_down():  # this process stopped a job on SIGTERM: it takes no other
+            raise Reject("the worker process is stopping", requeue=True)
         try:
-            outcome = run_job(job_id, handlers()[kind], settings)
+            with _sigterm_stops_the_job():
+                outcome = run_job(job_id, handlers()[kind], settings)
         except SoftTimeLimitExceeded:
             log.error("job %s hit the soft time limit", job_id)
             raise
@@ -96,6 +110,29 @@ def _register(app: Celery, kind: str, settings: WorkerSettings) -> None:
 
     task.__name__ = f"run_{kind.replace('-', '_')}"
     app.task(name=f"simknot.{kind}")(task)
+
+
+def _stop_job_on_sigterm(signum: int, frame: FrameType | None) -> None:
+    """SIGTERM while a job runs: stop it cooperatively (see the module docstring)."""
+    log.warning("SIGTERM: stopping job(s) %s; the service will re-queue them", running_jobs())
+    request_shutdown()
+
+
+@contextlib.contextmanager
+def _sigterm_stops_the_job() -> Iterator[None]:
+    """While a job runs here, SIGTERM stops it instead of ending the process.
+
+    Installed per job, not once: billiard sets its own SIGTERM handler (``sys.exit``) in
+    each pool process after Celery's initialiser, and that one stays for idle processes.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield  # signals reach the main thread only (a thread pool): nothing to install
+        return
+    previous = signal.signal(signal.SIGTERM, _stop_job_on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def main(argv: list[str] | None = None, settings: WorkerSettings | None = None) -> Any:

@@ -5,12 +5,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Annotated
 
-from fastapi import Depends, Header, Query, Request
+from fastapi import Depends, Header, Path, Query, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from starlette.concurrency import run_in_threadpool
 
 from service.auth import Principal, TokenStore
 from service.errors import Forbidden, InvalidInput, Unauthorized
+from service.schemas.common import MAX_ID
 from service.settings import Settings
 from service.store.artifacts import ArtifactStore
 from service.store.idempotency import IdempotencyKey
@@ -90,6 +91,10 @@ UserDep = Annotated[Principal, Depends(require_user)]
 WorkerDep = Annotated[Principal, Depends(require_worker)]
 
 Limit = Annotated[int, Query(ge=1, le=MAX_LIMIT, description="Items per page.")]
+IdPath = Annotated[int, Path(ge=1, le=MAX_ID, description="A resource id.")]
+"""An id in a path: 1 to 2³¹ − 1 (larger ones are a 422, not a database error)."""
+IdFilter = Annotated[int | None, Query(ge=1, le=MAX_ID, description="Only those of this id.")]
+"""An id filter in a query string, bounded like :data:`IdPath`."""
 Cursor = Annotated[str | None, Query(max_length=500, description="`next_cursor` of the last page.")]
 DEFAULT_PAGE = DEFAULT_LIMIT
 

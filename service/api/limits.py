@@ -1,4 +1,9 @@
-"""Request body limits (413 problem+json beyond them), applied before any handler runs."""
+"""Request limits applied before any handler runs.
+
+Bodies over their size limit are a 413 problem; a NUL character in the path or the query
+string is a 422 problem (PostgreSQL cannot hold NUL in text, so a lookup by such a name or key
+would otherwise be a database error).
+"""
 
 from __future__ import annotations
 
@@ -29,6 +34,14 @@ class BodyLimitMiddleware:
         """Check the declared length, then count the bytes."""
         if scope["type"] != "http":
             await self.app(scope, receive, send)
+            return
+        if "\x00" in scope["path"] or b"%00" in scope["query_string"].lower().replace(
+            b"%2500", b""
+        ):
+            await _problem(
+                send, scope["path"], 422, "Unprocessable Content",
+                "the path or query string contains a NUL character (%00), which is not allowed",
+            )  # fmt: skip
             return
         limit = self.max_upload if ARTIFACT_UPLOAD.match(scope["path"]) else self.max_body
         declared = dict(scope["headers"]).get(b"content-length")
@@ -81,23 +94,29 @@ class BodyLimitMiddleware:
 
 
 async def _refuse(send: Send, path: str, size: int, limit: int, declared: bool = True) -> None:
+    detail = (
+        f"request body of {size} bytes is over the {limit}-byte limit"
+        if declared
+        else f"request body is over the {limit}-byte limit"
+    )
+    await _problem(send, path, 413, "Content Too Large", detail)
+
+
+async def _problem(send: Send, path: str, status: int, title: str, detail: str) -> None:
+    """Answer with a problem document and close the connection (the body was not read)."""
     body = json.dumps(
         {
             "type": "about:blank",
-            "title": "Content Too Large",
-            "status": 413,
-            "detail": (
-                f"request body of {size} bytes is over the {limit}-byte limit"
-                if declared
-                else f"request body is over the {limit}-byte limit"
-            ),
+            "title": title,
+            "status": status,
+            "detail": detail,
             "instance": path,
         }
     ).encode()
     await send(
         {
             "type": "http.response.start",
-            "status": 413,
+            "status": status,
             "headers": [
                 (b"content-type", PROBLEM_JSON.encode()),
                 (b"content-length", str(len(body)).encode()),

@@ -26,7 +26,11 @@ def problem_response(
     headers: dict[str, str] | None = None,
     **extra: Any,
 ) -> JSONResponse:
-    """A problem+json response."""
+    """A problem+json response.
+
+    A 5xx carries ``Connection: close``: after the crash handler answers, Starlette re-raises
+    and uvicorn drops the connection, so a client must not reuse it for its next request.
+    """
     body: dict[str, Any] = {"type": "about:blank", "title": title, "status": status}
     body["detail"] = detail
     if instance:
@@ -35,6 +39,8 @@ def problem_response(
     headers = dict(headers or {})
     if status == 401:
         headers["WWW-Authenticate"] = "Bearer"
+    if status >= 500:
+        headers["Connection"] = "close"
     return JSONResponse(body, status_code=status, media_type=PROBLEM_JSON, headers=headers)
 
 
@@ -42,7 +48,7 @@ def _field(location: tuple[Any, ...]) -> str:
     parts = [str(p) for p in location if p not in ("body", "query", "path", "header")]
     out = ""
     for part in parts:
-        out += f"[{part}]" if part.isdigit() else (f".{part}" if out else part)
+        out += f"[{part}]" if part.isascii() and part.isdigit() else (f".{part}" if out else part)
     return out or "body"
 
 
@@ -50,6 +56,8 @@ def _validation_errors(exc: RequestValidationError) -> list[dict[str, str]]:
     errors = []
     for error in exc.errors():
         location = tuple(error.get("loc", ()))
+        if error.get("type") == "plain_json":  # check_plain_json says where inside the value
+            location += tuple(error.get("ctx", {}).get("path", ()))
         # a tagged union adds the tag's name to the location; it is not a field
         cleaned = tuple(p for p in location if not (isinstance(p, str) and "[" in p and "]" in p))
         errors.append({"field": _field(cleaned), "message": str(error.get("msg", "invalid"))})

@@ -19,6 +19,10 @@ NAMING_CONVENTION = {
     "pk": "pk_%(table_name)s",
 }
 
+NEVER_REUSE_IDS: dict[str, Any] = {"sqlite_autoincrement": True}
+"""``__table_args__`` of tables with an integer id: SQLite's AUTOINCREMENT, so a deleted row's
+id is never handed out again (revision 0004; PostgreSQL's sequences never reuse one)."""
+
 JSONType = JSON().with_variant(JSONB(), "postgresql")
 """JSON documents: ``jsonb`` on PostgreSQL, JSON text on SQLite."""
 

@@ -6,6 +6,8 @@ from typing import Annotated, Any, Final, Literal
 
 from pydantic import BeforeValidator, Field
 
+from service.schemas.common import MAX_STEPS
+
 Profile = Literal["smoke", "cpu", "paper"]
 
 BUDGET_FIELDS: Final[frozenset[str]] = frozenset(
@@ -36,6 +38,11 @@ REBA_VARIANTS: Final[tuple[str, ...]] = ("informative", "seed-literal")
 """``budget.reba_variant``: the workers' ``ReBAConfig.variant`` names."""
 
 
+def _bounded_count(number: Any) -> bool:
+    """A JSON integer (not a boolean) in ``[0, MAX_STEPS]``."""
+    return isinstance(number, int) and not isinstance(number, bool) and 0 <= number <= MAX_STEPS
+
+
 def _check_budget(value: Any) -> Any:
     if isinstance(value, str):
         if value not in PROFILES:
@@ -64,8 +71,8 @@ def _check_budget(value: Any) -> Any:
             )
         if number is None and key in NULLABLE_FIELDS:
             continue
-        if isinstance(number, bool) or not isinstance(number, int) or number < 0:
-            raise ValueError(f"budget field {key!r} must be a non-negative integer")
+        if not _bounded_count(number):
+            raise ValueError(f"budget field {key!r} must be an integer in [0, {MAX_STEPS:,}]")
     return {"profile": profile, **{k: v for k, v in value.items() if k != "profile"}}
 
 
@@ -82,8 +89,10 @@ def _check_discrete(value: Any) -> None:
                 raise ValueError("budget.discrete.gamma must be a number in [0, 1]")
             if not 0.0 <= float(number) <= 1.0:
                 raise ValueError("budget.discrete.gamma must be a number in [0, 1]")
-        elif isinstance(number, bool) or not isinstance(number, int) or number < 0:
-            raise ValueError(f"budget.discrete field {key!r} must be a non-negative integer")
+        elif not _bounded_count(number):
+            raise ValueError(
+                f"budget.discrete field {key!r} must be an integer in [0, {MAX_STEPS:,}]"
+            )
         elif key in ("episodes", "eval_every", "eval_episodes") and number < 1:
             raise ValueError(f"budget.discrete field {key!r} must be positive")
     episodes, sampling = value.get("episodes"), value.get("sampling_episodes")

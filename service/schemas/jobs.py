@@ -8,7 +8,7 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, field_validator
 
 from service.schemas.budgets import Budget
-from service.schemas.common import Input, Output, ResourceId, Seed
+from service.schemas.common import Input, Output, ResourceId, Seeds, Steps
 from service.schemas.sequences import Method
 
 
@@ -37,9 +37,6 @@ class JobOut(Output):
     finished_at: datetime | None
 
 
-Seeds = Annotated[list[Seed], Field(default_factory=lambda: [0], min_length=1, max_length=64)]
-
-
 class ProbeJob(Input):
     """Read a task's observation and action spaces again."""
 
@@ -58,7 +55,7 @@ class TrainJob(Input):
     task_id: ResourceId
     knowledge_base_id: ResourceId | None = None
     budget: Budget = "cpu"
-    steps: Annotated[int, Field(ge=1)] | None = None
+    steps: Steps | None = None
     seeds: Seeds
 
 

@@ -6,6 +6,7 @@ from datetime import datetime
 from typing import Any
 
 from pydantic import BaseModel, Field
+from typing_extensions import TypedDict  # pydantic needs it (not typing.TypedDict) before 3.12
 
 from service.schemas.common import Output
 
@@ -23,18 +24,26 @@ class RunOut(Output):
     created_at: datetime
 
 
-class MetricPointOut(BaseModel):
-    """One point of a learning curve."""
+class CurvePoint(TypedDict):
+    """One point of a learning curve (a plain dict: a page holds up to ``MAX_POINTS``)."""
 
     step: int
     value: float
 
 
-class MetricSeriesOut(BaseModel):
-    """The points of one key (downsampled when ``total_points`` exceeds ``max_points``)."""
+class MetricSeriesPage(BaseModel):
+    """A series' points: a raw page (``next_cursor`` continues it) or a downsampled series.
+
+    Its points are ``TypedDict`` s, which validate about four times faster than models: a page
+    of ``MAX_POINTS`` (``service.store.runs``) is built while other requests wait for the GIL.
+    """
 
     run_id: int
     key: str
     total_points: int
+    """Points of the whole series."""
     downsampled: bool
-    points: list[MetricPointOut]
+    """Whether ``points`` is the series downsampled (``max_points`` below ``total_points``)."""
+    points: list[CurvePoint]
+    next_cursor: str | None = None
+    """Pass as ``cursor`` for the raw points after these; ``None`` on the last page."""

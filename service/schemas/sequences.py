@@ -8,7 +8,7 @@ from typing import Any, Literal
 from pydantic import Field, field_validator
 
 from service.schemas.budgets import Budget
-from service.schemas.common import Input, Name, Output, ResourceId, Seed
+from service.schemas.common import Input, Name, Output, ResourceId, Seeds
 from service.schemas.similarity import CellDetails
 from service.schemas.tasks import TaskCreate
 
@@ -28,7 +28,7 @@ class SequenceCreate(Input):
     tasks: list[ResourceId | TaskCreate] = Field(min_length=1, max_length=1000)
     method: Method = "simknot"
     budget: Budget = "cpu"
-    seeds: list[Seed] = Field(default_factory=lambda: [0], min_length=1, max_length=64)
+    seeds: Seeds
     baseline: bool = True
     """Also train each task from scratch with ``sac`` on the same seeds (Eq. 6.1 needs it)."""
     guard: bool = False
@@ -36,13 +36,6 @@ class SequenceCreate(Input):
     discrete_similarity: DiscreteSimilarity = "state"
     """Which of Chapter 4's scores picks the source of a discrete target: the mean of the
     state similarities I^S (``state``) or of the action similarities I^A (``action``)."""
-
-    @field_validator("seeds")
-    @classmethod
-    def _distinct_seeds(cls, seeds: list[int]) -> list[int]:
-        if len(set(seeds)) != len(seeds):
-            raise ValueError("seeds must be distinct")
-        return seeds
 
 
 class SequenceCreated(Output):

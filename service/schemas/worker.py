@@ -8,6 +8,8 @@ from pydantic import Field, model_validator
 
 from service.jobs.kinds import JobKind
 from service.schemas.common import (
+    MAX_BYTES,
+    MAX_STEPS,
     FiniteFloat,
     Input,
     JsonObject,
@@ -97,7 +99,7 @@ class MetricSeriesBatch(Input):
     """Points of one key, column-wise; a step posted again replaces its value."""
 
     key: Annotated[str, Field(min_length=1, max_length=100, examples=["episode_return"])]
-    steps: list[Annotated[int, Field(ge=0, lt=2**62)]]
+    steps: list[Annotated[int, Field(ge=0, lt=2**62, strict=True)]]
     values: list[FiniteFloat]
 
     @model_validator(mode="after")
@@ -135,7 +137,7 @@ class ArtifactCreate(Input):
     filename: Annotated[str, Field(min_length=1, max_length=300, pattern=r"^[^/\\]+$")]
     media_type: str = Field(default="application/octet-stream", max_length=100)
     uri: Annotated[str, Field(min_length=1, max_length=1000)] | None = None
-    size_bytes: Annotated[int, Field(ge=0)] | None = None
+    size_bytes: Annotated[int, Field(ge=0, le=MAX_BYTES, strict=True)] | None = None
     sha256: Annotated[str, Field(pattern=r"^[0-9a-f]{64}$")] | None = None
     metadata: JsonObject = Field(default_factory=dict)
     job_id: ResourceId | None = None
@@ -146,7 +148,7 @@ class EntryCreate(Input):
 
     task_id: ResourceId
     kind: Literal["continuous", "discrete"] = "continuous"
-    n_transitions: Annotated[int, Field(ge=0)]
+    n_transitions: Annotated[int, Field(ge=0, le=MAX_STEPS, strict=True)]
     final_return: FiniteFloat | None = None
     policy_artifact_id: ResourceId | None = None
     dataset_artifact_id: ResourceId | None = None

@@ -9,8 +9,29 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
-from service.db.models import IdempotencyRecord
-from service.errors import InvalidInput
+from service.db.base import Base
+from service.db.models import (
+    Artifact,
+    IdempotencyRecord,
+    Job,
+    KnowledgeBase,
+    KnowledgeBaseEntry,
+    Sequence,
+    SimilarityMatrix,
+    Task,
+)
+from service.errors import Conflict, InvalidInput
+
+RESOURCES: dict[str, type[Base]] = {
+    "task": Task,
+    "job": Job,
+    "artifact": Artifact,
+    "knowledge_base": KnowledgeBase,
+    "entry": KnowledgeBaseEntry,
+    "similarity_matrix": SimilarityMatrix,
+    "sequence": Sequence,
+}
+"""The model of each ``resource_type`` a key can have made."""
 
 
 @dataclass(frozen=True)
@@ -35,8 +56,12 @@ def find_replay(
 ) -> int | None:
     """The id made by an earlier request with this key, or ``None`` if there was none.
 
+    The id is checked to still name what the key made: the resource exists and is not younger
+    than the record (ids are never reused, revision 0004, but a replay must not trust that).
+
     Raises:
         InvalidInput: the key was used before for a different request.
+        Conflict: what the key made has been deleted since.
     """
     if key is None:
         return None
@@ -45,6 +70,12 @@ def find_replay(
         return None
     if record.resource_type != resource_type or record.request_hash != fingerprint:
         raise InvalidInput("Idempotency-Key", "this key was already used for a different request")
+    made = session.get(RESOURCES[resource_type], record.resource_id)
+    if made is None or made.created_at > record.created_at:  # type: ignore[attr-defined]
+        raise Conflict(
+            f"the {resource_type.replace('_', ' ')} this Idempotency-Key made "
+            f"({record.resource_id}) has been deleted; send the request with a new key"
+        )
     return record.resource_id
 
 

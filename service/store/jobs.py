@@ -40,6 +40,9 @@ from service.store.probe import apply_probe, task_spec
 
 log = logging.getLogger(__name__)
 
+KNOWN_QUEUES = frozenset(QUEUES.values())
+"""The queues ``simknot worker --queues`` can consume; a job sent elsewhere would wait forever."""
+
 
 def new_job(
     session: Session,
@@ -346,7 +349,14 @@ class JobStore:
             return JobOut.model_validate(job)
 
     def create_child(self, body: ChildJobCreate, key: IdempotencyKey) -> tuple[JobOut, bool]:
-        """Fan out a job under a running parent (same sequence); keyed, so replays dedupe."""
+        """Fan out a job under a running parent (same sequence); keyed, so replays dedupe.
+
+        Raises:
+            InvalidInput: ``queue`` is none of ``KNOWN_QUEUES``.
+        """
+        if body.queue is not None and body.queue not in KNOWN_QUEUES:
+            known = ", ".join(sorted(KNOWN_QUEUES))
+            raise InvalidInput("queue", f"{body.queue!r} is not a queue workers consume ({known})")
         fingerprint = request_hash(body.model_dump(mode="json"))
         with self.ctx.writing() as session:
             replayed = find_replay(session, key, "job", fingerprint)

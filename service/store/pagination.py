@@ -11,6 +11,7 @@ from sqlalchemy import Select
 from sqlalchemy.orm import InstrumentedAttribute, Session
 
 from service.errors import InvalidInput
+from service.schemas.common import MAX_ID
 
 T = TypeVar("T")
 
@@ -18,20 +19,20 @@ DEFAULT_LIMIT = 50
 MAX_LIMIT = 500
 
 
-def encode_cursor(last_id: int) -> str:
-    """The cursor that continues after ``last_id``."""
-    raw = json.dumps({"after": last_id}, separators=(",", ":")).encode()
+def encode_cursor(last: int, name: str = "after") -> str:
+    """The cursor that continues after ``last`` (an id, or a step under ``name``)."""
+    raw = json.dumps({name: last}, separators=(",", ":")).encode()
     return base64.urlsafe_b64encode(raw).decode().rstrip("=")
 
 
-def decode_cursor(cursor: str) -> int:
-    """The id a cursor continues after; a malformed cursor is a 422 on ``cursor``."""
+def decode_cursor(cursor: str, name: str = "after", upper: int = MAX_ID) -> int:
+    """What a cursor continues after, in ``[0, upper]``; anything else is a 422 on ``cursor``."""
     try:
         padded = cursor + "=" * (-len(cursor) % 4)
-        after = json.loads(base64.urlsafe_b64decode(padded.encode()))["after"]
+        after = json.loads(base64.urlsafe_b64decode(padded.encode()))[name]
     except (binascii.Error, ValueError, KeyError, TypeError) as exc:
         raise InvalidInput("cursor", "not a cursor this service returned") from exc
-    if isinstance(after, bool) or not isinstance(after, int):
+    if isinstance(after, bool) or not isinstance(after, int) or not 0 <= after <= upper:
         raise InvalidInput("cursor", "not a cursor this service returned")
     return after
 

@@ -111,7 +111,9 @@ class SequenceStore:
             replayed = find_replay(session, key, "sequence", fingerprint)
             if replayed is not None:
                 return self._created(session, self._get(session, replayed)), True
-            tasks, probes = self._resolve_tasks(session, body)
+            tasks, probes = self._resolve_tasks(
+                session, body, self.ctx.settings.allowed_env_modules()
+            )
             if body.knowledge_base_id is None:
                 kb = KnowledgeBase(name=body.name, description=f"made for sequence {body.name!r}")
                 session.add(kb)
@@ -296,7 +298,9 @@ class SequenceStore:
             )
 
     @staticmethod
-    def _resolve_tasks(session: Session, body: SequenceCreate) -> tuple[list[Task], list[Job]]:
+    def _resolve_tasks(
+        session: Session, body: SequenceCreate, env_modules: frozenset[str]
+    ) -> tuple[list[Task], list[Job]]:
         tasks: list[Task] = []
         probes: list[Job] = []
         for index, item in enumerate(body.tasks):
@@ -308,7 +312,7 @@ class SequenceStore:
                     raise InvalidInput(f"tasks[{index}]", f"task {item} is invalid: {task.error}")
             else:
                 try:
-                    task, probe = add_task(session, item)
+                    task, probe = add_task(session, item, env_modules)
                 except InvalidInput as exc:
                     raise InvalidInput(f"tasks[{index}].{exc.field}", exc.message) from exc
                 probes.append(probe)

@@ -33,6 +33,19 @@ from service.store.context import StoreContext
 from service.store.idempotency import IdempotencyKey, find_replay, remember, request_hash
 from service.store.pagination import paginate
 
+_MAX_ENTRY_ID = 2**31 - 1  # ids are 32-bit: a larger one is no entry's, not a database error
+
+
+def _entry_id(key: str) -> int | None:
+    """The entry id a row's key names, or ``None`` if it names none.
+
+    Only ASCII digits count: ``str.isdigit`` also accepts ``"²"``, which ``int`` refuses.
+    """
+    if not (key.isascii() and key.isdigit()) or len(key) > 10:
+        return None
+    entry_id = int(key)
+    return entry_id if 1 <= entry_id <= _MAX_ENTRY_ID else None
+
 
 def write_row(
     session: Session,
@@ -57,9 +70,10 @@ def write_row(
             raise InvalidInput(f"{details_field}.{key}", f"no score for it in {field}")
     scores: dict[int, float] = {}
     for key, value in values.items():
-        if not key.isdigit() or session.get(KnowledgeBaseEntry, int(key)) is None:
+        entry_id = _entry_id(key)
+        if entry_id is None or session.get(KnowledgeBaseEntry, entry_id) is None:
             raise InvalidInput(f"{field}.{key}", "not the id of a knowledge-base entry")
-        scores[int(key)] = value
+        scores[entry_id] = value
     stored = {int(k): d.model_dump(mode="json") for k, d in details.items()}
     row = session.scalar(
         select(SimilarityRow).where(

@@ -34,9 +34,14 @@ def task_out(session: Session, task: Task, probe_job_id: int | None = None) -> T
     return out
 
 
-def add_task(session: Session, body: TaskCreate) -> tuple[Task, Job]:
-    """Check and insert a task and its probe job (in the caller's transaction)."""
-    spec = check_env_id(body.env_id)
+def add_task(
+    session: Session, body: TaskCreate, env_modules: frozenset[str] = frozenset()
+) -> tuple[Task, Job]:
+    """Check and insert a task and its probe job (in the caller's transaction).
+
+    ``env_modules``: the modules allowed in ``module:Id`` env ids (``Settings.env_modules``).
+    """
+    spec = check_env_id(body.env_id, env_modules)
     check_env_kwargs(spec, body.env_kwargs)
     task = Task(
         name=body.name,
@@ -66,7 +71,7 @@ class TaskStore:
             replayed = find_replay(session, key, "task", fingerprint)
             if replayed is not None:
                 return task_out(session, self._get(session, replayed)), True
-            task, probe = add_task(session, body)
+            task, probe = add_task(session, body, self.ctx.settings.allowed_env_modules())
             remember(session, key, "task", fingerprint, task.id)
             out = task_out(session, task)
         dispatch_new_jobs(self.ctx, [probe])

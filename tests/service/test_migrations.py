@@ -109,3 +109,50 @@ def _columns(url: str, table: str) -> list:
         return list(inspect(engine).get_columns(table))
     finally:
         engine.dispose()
+
+
+def _add_task_with_job(url: str, name: str) -> int:
+    engine = make_engine(url)
+    try:
+        with Session(engine) as session, session.begin():
+            task = Task(name=name, env_id="CartPole-v1", env_kwargs={})
+            session.add(task)
+            session.flush()
+            session.add(Job(kind="probe", queue="probe", task_id=task.id))
+            return task.id
+    finally:
+        engine.dispose()
+
+
+def _delete_task(url: str, task_id: int) -> None:
+    engine = make_engine(url)
+    try:
+        with Session(engine) as session, session.begin():
+            session.delete(session.get(Task, task_id))
+    finally:
+        engine.dispose()
+
+
+def test_ids_are_never_reused_and_0004_keeps_rows(empty_database: str) -> None:
+    """0004 copies every SQLite table to add AUTOINCREMENT; rows and their links survive."""
+    upgrade(empty_database, "0003")
+    first = _add_task_with_job(empty_database, "before")
+    upgrade(empty_database)
+    assert _task_and_job(empty_database) == ((first, "before"), first)
+
+    _delete_task(empty_database, first)  # the job's task_id becomes null (ON DELETE SET NULL)
+    second = _add_task_with_job(empty_database, "after")
+    assert second > first  # the newest id was deleted; SQLite without AUTOINCREMENT reused it
+
+    downgrade(empty_database, "0003")
+    upgrade(empty_database)
+    engine = make_engine(empty_database)
+    try:
+        with engine.connect() as connection:
+            assert connection.execute(select(Task.id, Task.name)).all() == [(second, "after")]
+            assert sorted(connection.execute(select(Job.task_id)).scalars(), key=str) == sorted(
+                [None, second], key=str
+            )
+    finally:
+        engine.dispose()
+    assert _differences(empty_database) == []

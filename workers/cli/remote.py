@@ -96,7 +96,9 @@ class Api:
                     "no token: set SIMKNOT_API_TOKEN or point --data-dir at the folder "
                     f"holding api-token (looked for {path})"
                 )
-            token = path.read_text().strip()
+            token = path.read_text(errors="replace").strip()
+            if not token:
+                raise CliError(f"{path} is empty: put the service's user token in it")
         self.http = httpx.Client(
             base_url=url.rstrip("/") + "/api/v1",
             headers={"Authorization": f"Bearer {token}"},
@@ -143,15 +145,74 @@ def sequence_body(document: Any) -> dict[str, Any]:
     return body
 
 
-def run_submit(args: argparse.Namespace) -> int:
-    """Execute ``simknot submit``."""
+NON_JSON_TAGS = ("binary", "set", "omap", "pairs", "timestamp")
+"""YAML types a JSON body cannot carry: refused with their position, not guessed at."""
+
+
+class NonJsonTagError(ValueError):
+    """A YAML value of a type JSON does not have (``!!binary``, ``!!set``...)."""
+
+
+def _refuse_tag(loader: Any, node: Any) -> Any:
+    tag = node.tag.rsplit(":", 1)[-1]
+    mark = node.start_mark
+    raise NonJsonTagError(
+        f"line {mark.line + 1}, column {mark.column + 1}: a !!{tag} value cannot be sent as "
+        "JSON; write it as plain text, a list or a mapping"
+    )
+
+
+def _json_loader() -> Any:
+    """A safe YAML loader that yields only JSON values.
+
+    Unquoted dates stay text (``2024-05-01``, as the service's JSON would have them);
+    ``!!binary``, ``!!set``, ``!!omap``, ``!!pairs`` and ``!!timestamp`` are refused.
+    """
+    import yaml
+
+    loader: Any = type("JsonLoader", (yaml.SafeLoader,), {})  # SafeLoader less YAML-only types
+    loader.yaml_implicit_resolvers = {
+        first: [(tag, regexp) for tag, regexp in resolvers if not tag.endswith(":timestamp")]
+        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
+    for tag in NON_JSON_TAGS:
+        loader.add_constructor(f"tag:yaml.org,2002:{tag}", _refuse_tag)
+    return loader
+
+
+def load_sequence_file(path: Path) -> Any:
+    """The document in a sequence file, as JSON values.
+
+    Raises:
+        CliError: the file cannot be read, is not UTF-8, is not YAML, or holds values JSON
+            cannot carry (dates given as ``!!timestamp``, ``!!binary``, ``!!set``, NaN...).
+    """
     import yaml
 
     try:
-        document = yaml.safe_load(args.file.read_text())
+        text = path.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise CliError(f"cannot read {path}: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise CliError(f"{path} is not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
+    try:
+        document = yaml.load(text, Loader=_json_loader())  # a SafeLoader, less YAML-only types
     except yaml.YAMLError as exc:
-        raise CliError(f"{args.file} is not valid YAML: {exc}") from exc
-    body = sequence_body(document)
+        raise CliError(f"{path} is not valid YAML: {exc}") from exc
+    except NonJsonTagError as exc:
+        raise CliError(f"{path}, {exc}") from exc
+    except RecursionError as exc:
+        raise CliError(f"{path} is nested too deeply") from exc
+    try:
+        json.dumps(document, allow_nan=False)
+    except (TypeError, ValueError) as exc:  # NaN, infinities, a cycle of anchors
+        raise CliError(f"{path} holds a value JSON cannot carry: {exc}") from exc
+    return document
+
+
+def run_submit(args: argparse.Namespace) -> int:
+    """Execute ``simknot submit``."""
+    body = sequence_body(load_sequence_file(args.file))
     api = Api(args)
     created = api.call("POST", "/sequences", json=body).json()
     print(

@@ -10,6 +10,8 @@ import argparse
 import contextlib
 import json
 import os
+import signal
+import subprocess
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -151,12 +153,20 @@ def database_errors() -> Iterator[None]:
 
 
 def prepared_settings(args: argparse.Namespace) -> tuple[Any, dict[Any, Path | None]]:
-    """Settings, with migrations applied and the tokens made; where each token is."""
+    """Settings, with migrations applied and the tokens made; where each token is.
+
+    Raises:
+        CliError: the database fails, or a given token is empty, too short or unprintable.
+    """
+    from service.auth import TokenError
     from service.server import prepare
 
     settings = settings_for(args)
-    with database_errors():
-        where = prepare(settings)
+    try:
+        with database_errors():
+            where = prepare(settings)
+    except TokenError as exc:
+        raise CliError(str(exc)) from exc
     return settings, where
 
 
@@ -282,19 +292,51 @@ def run_worker(args: argparse.Namespace) -> int:
     return 0
 
 
+WORKER_STOP_SECONDS = 3.0
+"""How long ``serve`` gives its worker to exit before it kills it. A running job stops within
+about a second of SIGTERM; Celery's own warm shutdown takes longer (about 5 s here: it sees
+the signal between 2-second broker polls, then winds its pool down), and nothing is lost by
+cutting it short: the stopped job reports nothing either way."""
+
+
 def _die_with_parent() -> None:
-    """In the worker child: get SIGTERM if ``serve`` dies, however it dies (Linux)."""
+    """In the worker child: get SIGKILL if ``serve`` dies, however it dies (Linux).
+
+    SIGKILL, not SIGTERM: without ``serve`` there is no API either, so the worker's job can
+    report nothing and a warm shutdown would only wait for it to end. Celery's pool
+    processes die with their parent, and the service re-queues the job they ran.
+    """
     import ctypes
-    import signal
 
     # Not Linux: no prctl, and the finally block of run_serve stops the worker on a clean exit.
     with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+
+
+def _stop_worker(worker: subprocess.Popen[bytes]) -> None:
+    """SIGTERM to the worker's process group, then SIGKILL if it is still there.
+
+    The group holds Celery's main process (which stops taking jobs) and its pool processes
+    (one running a job stops it at its next stop check, within about a second, reporting
+    nothing: see ``workers.celery_app``). The job stays ``running`` at the service until
+    its missed heartbeats make the reaper re-queue it, as for a worker that died.
+    """
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(worker.pid, signal.SIGTERM)
+    try:
+        worker.wait(timeout=WORKER_STOP_SECONDS)
+    except subprocess.TimeoutExpired:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(worker.pid, signal.SIGKILL)
+        worker.wait()
 
 
 def run_serve(args: argparse.Namespace) -> int:
-    """Execute ``simknot serve``: the API in this process, one worker beside it."""
-    import subprocess
+    """Execute ``simknot serve``: the API in this process, one worker beside it.
+
+    SIGTERM and SIGINT stop both: the API shuts down gracefully, then the worker within
+    ``WORKER_STOP_SECONDS`` (see ``_stop_worker``).
+    """
     import sys
 
     from service.server import run
@@ -302,6 +344,10 @@ def run_serve(args: argparse.Namespace) -> int:
     settings, where = prepared_settings(args)
     print(f"simknot serve: user token in {where['user'] or '$SIMKNOT_API_TOKEN'}", flush=True)
     local_host = "127.0.0.1" if args.host in ("0.0.0.0", "::") else args.host
+    # uvicorn handles SIGTERM itself, then raises it again with the handler it found: the
+    # default one would end this process before the worker is stopped; this one raises
+    # KeyboardInterrupt, which uvicorn.run swallows as for Ctrl-C, so run() returns.
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     worker = subprocess.Popen(
         [
             sys.executable,
@@ -318,18 +364,19 @@ def run_serve(args: argparse.Namespace) -> int:
             "warning" if args.log_level == "info" else args.log_level,
         ],
         preexec_fn=_die_with_parent,
-    )
-    print(
-        f"simknot serve: API on http://{args.host}:{args.port} (docs at /docs), "
-        f"worker pid {worker.pid}, data in {settings.data_dir}",
-        flush=True,
+        start_new_session=True,  # a group of its own: serve signals it, and only serve
     )
     try:
+        print(
+            f"simknot serve: API on http://{args.host}:{args.port} (docs at /docs), "
+            f"worker pid {worker.pid}, data in {settings.data_dir}",
+            flush=True,
+        )
         run(settings, args.host, args.port, args.log_level)
+    except KeyboardInterrupt:  # a signal before or after uvicorn's own handling
+        pass
     finally:
-        worker.terminate()
-        try:
-            worker.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            worker.kill()
+        for stopping in (signal.SIGTERM, signal.SIGINT):  # a second signal must not skip it
+            signal.signal(stopping, signal.SIG_IGN)
+        _stop_worker(worker)
     return 0

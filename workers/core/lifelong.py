@@ -22,6 +22,7 @@ from workers.core.knowledge import KnowledgeBase
 from workers.core.knowledge.forgetting import ForgettingRecord, check_forgetting
 from workers.core.metrics import compare_to_scratch, dominance_periods, sequence_score
 from workers.core.sac import Callback
+from workers.core.stopping import StoppedError
 from workers.core.tabular.budget import tabular_budget
 from workers.core.tabular.qlearning import curve_of, learn_from_scratch
 from workers.core.tabular.transfer import Score, ValueSource, run_value_transfer
@@ -135,7 +136,8 @@ def run_lifelong(
         seeds: Stacked target seeds, the same for the transfer and its scratch baseline.
         baseline: Also learn each task from scratch (``sac``) for Eq. 6.1.
         callback: ``(position, run name) → callback`` for the core's training events.
-        should_stop: Cooperative cancel.
+        should_stop: Cooperative cancel, asked inside every phase of every step: a stopped
+            step is neither consolidated nor returned (the steps before it are).
         on_step: Called with each step's result as soon as it is done.
         guard: Learn a task from scratch when no entry beats the null score
             (``workers.core.transfer.guard``).
@@ -146,16 +148,19 @@ def run_lifelong(
     for position, task in enumerate(tasks):
         if should_stop is not None and should_stop():
             break
-        if is_discrete(task.spec):
-            result = _discrete_step(
-                position, task, knowledge_base, budget, seeds, baseline, discrete_similarity,
-                should_stop,
-            )  # fmt: skip
-        else:
-            result = _continuous_step(
-                position, task, knowledge_base, method, budget, seeds, baseline, callback,
-                should_stop, guard,
-            )  # fmt: skip
+        try:
+            if is_discrete(task.spec):
+                result = _discrete_step(
+                    position, task, knowledge_base, budget, seeds, baseline,
+                    discrete_similarity, should_stop,
+                )  # fmt: skip
+            else:
+                result = _continuous_step(
+                    position, task, knowledge_base, method, budget, seeds, baseline, callback,
+                    should_stop, guard,
+                )  # fmt: skip
+        except StoppedError:
+            break
         results.append(result)
         if on_step is not None:
             on_step(result)
@@ -180,6 +185,8 @@ def _discrete_step(
     )
     learner = transfer.learner
     try:
+        if not transfer.completed:
+            raise StoppedError(f"step {position} was stopped")
         episodes, curves = curve_of(learner)
         steps = episodes.tolist()
         similarity = {
@@ -209,6 +216,8 @@ def _discrete_step(
             scratch = learn_from_scratch(
                 task.spec, seeds, resolved.q_learning(), should_stop=should_stop
             )
+            if not scratch.completed:
+                raise StoppedError(f"the baseline of step {position} was stopped")
             scratch_curves = scratch.curve
             metrics.update(
                 scratch_metrics(
@@ -230,7 +239,9 @@ def _discrete_step(
         position, task, similarity, chosen, steps, curves, scratch_curves,
         [vars(p) for p in transfer.phases], metrics, entry.id, kind="discrete",
     )  # fmt: skip
-    result.forgetting = check_forgetting(knowledge_base.entries(), resolved.eval_episodes, seeds[0])
+    result.forgetting = check_forgetting(
+        knowledge_base.entries(), resolved.eval_episodes, seeds[0], should_stop
+    )
     return result
 
 
@@ -283,6 +294,9 @@ def _continuous_step(
         guard=guard,
     )
     trainer = transfer.trainer
+    if transfer.stopped:
+        trainer.close()
+        raise StoppedError(f"step {position} was stopped")
     steps = list(trainer.curve.steps)
     curves = trainer.curve.mean_returns().T
     scores: dict[str, list[float]] = {}
@@ -307,19 +321,25 @@ def _continuous_step(
         )
         scratch_curves = scratch.trainer.curve.mean_returns().T
         scratch.trainer.close()
+        if scratch.stopped:
+            trainer.close()
+            raise StoppedError(f"the baseline of step {position} was stopped")
         metrics.update(scratch_metrics(steps, curves, steps, scratch_curves, task.threshold))
     final = float(curves[0, -1]) if curves.size else None
-    entry = knowledge_base.add(
-        trainer.dataset(0),
-        trainer.policy(0),
-        task.spec,
-        describe_env(trainer.envs[0]),
-        final,
-        resolved.model_config(),
-        seed=seeds[0],
-        extra={"name": task.name},
-    )
-    trainer.close()
+    try:
+        entry = knowledge_base.add(
+            trainer.dataset(0),
+            trainer.policy(0),
+            task.spec,
+            describe_env(trainer.envs[0]),
+            final,
+            resolved.model_config(),
+            seed=seeds[0],
+            extra={"name": task.name},
+            should_stop=should_stop,
+        )
+    finally:
+        trainer.close()
     result = StepResult(
         position,
         task,
@@ -332,5 +352,7 @@ def _continuous_step(
         metrics,
         entry.id,
     )
-    result.forgetting = check_forgetting(knowledge_base.entries(), resolved.eval_episodes, seeds[0])
+    result.forgetting = check_forgetting(
+        knowledge_base.entries(), resolved.eval_episodes, seeds[0], should_stop
+    )
     return result

@@ -32,6 +32,7 @@ from workers.core.envs import TaskSpec
 from workers.core.metrics import compare_to_scratch, total_reward
 from workers.core.metrics.ratios import RatioReport
 from workers.core.similarity.values import ValueSimilarity, value_similarity
+from workers.core.stopping import StopCheck, StoppedError
 from workers.core.tabular.qlearning import (
     QLearningConfig,
     QLearningResult,
@@ -132,14 +133,22 @@ def _transfer_run(
     config: QLearningConfig,
     q_init: np.ndarray | None,
     scratch: QLearningResult,
+    should_stop: StopCheck | None = None,
 ) -> RatioReport:
-    """Learn from ``q_init`` with the transfer schedules; SPEC §2's metrics against scratch."""
+    """Learn from ``q_init`` with the transfer schedules; SPEC §2's metrics against scratch.
+
+    Raises:
+        StoppedError: ``should_stop`` said so.
+    """
     learner = make_learner(task, seeds, config, q_init)
     try:
-        learner.train(
+        completed = learner.train(
             linear_schedule(*config.transfer_learning_rate, config.episodes),
             linear_schedule(*config.transfer_epsilon, config.episodes),
+            should_stop=should_stop,
         )
+        if not completed:
+            raise StoppedError("a transfer run was stopped")
         episodes, curves = curve_of(learner)
     finally:
         learner.close()
@@ -157,19 +166,30 @@ def value_tables(
     twin_seeds: tuple[int, int] = (0, 1),
     transfer_seeds: Sequence[int] = (2,),
     on_run: Callable[[str], None] | None = None,
+    should_stop: StopCheck | None = None,
 ) -> ValueTables:
     """Run the protocol (see the module docstring); ``on_run(label)`` after each learning run.
 
     Runs: 1 twin pair per task, then per target 1 scratch run, 1 control run and 1 transfer
     run per other source, every run on ``transfer_seeds`` at once.
+
+    Raises:
+        StoppedError: ``should_stop`` (asked inside every run) said so.
     """
+
+    def scratch_run(task: TaskSpec, run_seeds: list[int]) -> QLearningResult:
+        learned = learn_from_scratch(task, run_seeds, config, should_stop=should_stop)
+        if not learned.completed:
+            raise StoppedError("a scratch run was stopped")
+        return learned
+
     tasks = dict(tasks or SEED_TASKS)
     config = config or QLearningConfig()
     names = list(tasks)
     result = ValueTables(names, config, twin_seeds, tuple(transfer_seeds))
     twins: dict[str, np.ndarray] = {}
     for name in names:
-        learned = learn_from_scratch(tasks[name], list(twin_seeds), config)
+        learned = scratch_run(tasks[name], list(twin_seeds))
         twins[name] = learned.q
         result.final_returns[name] = learned.curve[:, -1].tolist()
         if on_run is not None:
@@ -181,14 +201,14 @@ def value_tables(
         result.action_scores[target] = {s: v.action_score for s, v in similarity[target].items()}
     seeds = list(transfer_seeds)
     for target in names:
-        scratch = learn_from_scratch(tasks[target], seeds, config)
+        scratch = scratch_run(tasks[target], seeds)
         result.scratch_area[target] = _area(scratch.episodes, scratch.curve)
         if on_run is not None:
             on_run(f"{target} scratch")
         result.transfer_area[target] = {}
         result.reports[target] = {}
 
-        control = _transfer_run(tasks[target], seeds, config, None, scratch)
+        control = _transfer_run(tasks[target], seeds, config, None, scratch, should_stop)
         result.control_reports[target] = control.to_dict()
         if on_run is not None:
             on_run(f"{target} control")
@@ -196,7 +216,7 @@ def value_tables(
             if source == target:
                 continue
             q_init = transfer_q_values(twins[source][0], similarity[target][source])
-            report = _transfer_run(tasks[target], seeds, config, q_init, scratch)
+            report = _transfer_run(tasks[target], seeds, config, q_init, scratch, should_stop)
             result.transfer_area[target][source] = report.total_reward
             result.reports[target][source] = report.to_dict()
             if on_run is not None:

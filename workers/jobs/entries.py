@@ -53,7 +53,9 @@ def consolidate(
         model_config,
         seed=trainer.seeds[0],
         extra={"service_task_id": task["id"]},
+        should_stop=run.should_stop,  # indexing and fitting a big dataset take long
     )
+    run.check()
     dataset_id = run.client.upload(
         local.directory / "dataset.npz", "dataset", f"{key}:dataset", run.id
     )

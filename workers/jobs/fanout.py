@@ -55,6 +55,8 @@ def finished_children(
 
     Idle workers get ``fan_out_grace_seconds`` to take the children before the parent runs
     them itself, so one worker still finishes alone and each extra worker takes a share.
+    ``stop`` is asked every ``POLL_SECONDS``; a child run here stops with the parent. A
+    stopped wait just ends: the caller must check its own stop before using the results.
 
     Raises:
         RuntimeError: a child failed or was cancelled (``describe(child_id)`` names it).
@@ -63,9 +65,11 @@ def finished_children(
     steal_from = time.monotonic() + run.settings.fan_out_grace_seconds
     while pending and not stop():
         for child_id in list(pending):
+            if stop():  # a child run here may have ended because the parent must stop
+                return
             job = run.client.job(child_id)
             if job["status"] == "queued" and time.monotonic() >= steal_from:
-                run_job(child_id, handler, run.settings)  # nobody took it: run it here
+                run_job(child_id, handler, run.settings, parent=run)  # nobody took it
                 job = run.client.job(child_id)
             if job["status"] == "succeeded":
                 pending.remove(child_id)

@@ -62,7 +62,7 @@ def forgetting(
             "current_return": record.current_return,
             "change": record.change,
         }
-        for record in check_forgetting(list(entries.values()), episodes, seed)
+        for record in check_forgetting(list(entries.values()), episodes, seed, run.should_stop)
     ]
 
 
@@ -288,6 +288,7 @@ def sequence(run: JobRun) -> dict[str, Any]:
             ratios.append(outcome.ratio)
         entry_ids.append(outcome.entry["id"])
         outcome.metrics["forgetting"] = forgetting(run, kb, outcome.eval_episodes, spec["seeds"][0])
+        run.check()
         publish_figures(run, sequence_id, position, task, outcome.shown)
         run.client.update_step(
             sequence_id,

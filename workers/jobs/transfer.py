@@ -209,13 +209,13 @@ def align(run: JobRun) -> dict[str, Any]:
         work = scratch_dir(run, "alignments")
         pairs = []
         for index, (seed, dataset) in enumerate(zip(spec["seeds"], datasets, strict=True)):
-            target = prepare(dataset, reba.k)
+            target = prepare(dataset, reba.k, should_stop=run.should_stop)
             pair = align_and_score(
                 source.id,
                 source_data,
                 source_models,
                 target,
-                train_target_models(target, models, seed),
+                train_target_models(target, models, seed, run.should_stop),
                 reba,
                 budget.similarity_actions,
                 seed,

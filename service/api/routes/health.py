@@ -1,4 +1,8 @@
-"""``/livez``, ``/readyz`` and ``/metrics`` (no token needed)."""
+"""``/livez``, ``/readyz`` and ``/metrics`` (no token needed; ``GET`` or ``HEAD``).
+
+``HEAD`` answers like ``GET`` without the body (load balancers and probes use it); it is left
+out of the OpenAPI document, which would otherwise list every operation twice.
+"""
 
 from __future__ import annotations
 
@@ -44,3 +48,8 @@ def metrics(request: Request) -> Response:
     return Response(
         generate_latest(request.app.state.metrics.registry), media_type=CONTENT_TYPE_LATEST
     )
+
+
+router.add_api_route("/livez", livez, methods=["HEAD"], include_in_schema=False)
+router.add_api_route("/readyz", readyz, methods=["HEAD"], include_in_schema=False)
+router.add_api_route("/metrics", metrics, methods=["HEAD"], include_in_schema=False)

@@ -10,6 +10,8 @@ from service.api.constants import API_PREFIX
 from service.api.deps import (
     DEFAULT_PAGE,
     Cursor,
+    IdFilter,
+    IdPath,
     Limit,
     OptionalKey,
     PrincipalDep,
@@ -43,8 +45,8 @@ async def list_jobs(
     _: PrincipalDep,
     limit: Limit = DEFAULT_PAGE,
     cursor: Cursor = None,
-    sequence_id: int | None = None,
-    parent_id: int | None = None,
+    sequence_id: IdFilter = None,
+    parent_id: IdFilter = None,
     status: Status | None = None,
     kind: Kind | None = None,
 ) -> Response:
@@ -57,13 +59,13 @@ async def list_jobs(
 
 
 @router.get("/{job_id}", response_model=JobOut)
-async def get_job(job_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
+async def get_job(job_id: IdPath, stores: StoresDep, _: PrincipalDep) -> Response:
     """A job's status, progress, phase, error and timestamps."""
     return json_body(stores.jobs.get(job_id))
 
 
 @router.post("/{job_id}/cancel", status_code=status.HTTP_202_ACCEPTED, response_model=JobOut)
-def cancel_job(job_id: int, stores: StoresDep, _: UserDep) -> Response:
+def cancel_job(job_id: IdPath, stores: StoresDep, _: UserDep) -> Response:
     """Cancel a job and its children.
 
     They are ``cancelled`` at once; a running worker stops at its next heartbeat. 409 for a

@@ -8,6 +8,7 @@ from service.api.constants import API_PREFIX
 from service.api.deps import (
     DEFAULT_PAGE,
     Cursor,
+    IdPath,
     Limit,
     OptionalKey,
     PrincipalDep,
@@ -40,14 +41,14 @@ async def list_knowledge_bases(
 
 @router.get("/{knowledge_base_id}", response_model=KnowledgeBaseOut)
 async def get_knowledge_base(
-    knowledge_base_id: int, stores: StoresDep, _: PrincipalDep
+    knowledge_base_id: IdPath, stores: StoresDep, _: PrincipalDep
 ) -> Response:
     """One knowledge base."""
     return json_body(stores.knowledge.get(knowledge_base_id))
 
 
 @router.delete("/{knowledge_base_id}", status_code=status.HTTP_204_NO_CONTENT)
-def delete_knowledge_base(knowledge_base_id: int, stores: StoresDep, _: UserDep) -> Response:
+def delete_knowledge_base(knowledge_base_id: IdPath, stores: StoresDep, _: UserDep) -> Response:
     """Delete a knowledge base and its entries (409 while sequences refer to it)."""
     stores.knowledge.delete(knowledge_base_id)
     return Response(status_code=status.HTTP_204_NO_CONTENT)
@@ -55,7 +56,7 @@ def delete_knowledge_base(knowledge_base_id: int, stores: StoresDep, _: UserDep)
 
 @router.get("/{knowledge_base_id}/entries", response_model=Page[EntryOut])
 async def list_entries(
-    knowledge_base_id: int,
+    knowledge_base_id: IdPath,
     stores: StoresDep,
     _: PrincipalDep,
     limit: Limit = DEFAULT_PAGE,
@@ -67,14 +68,16 @@ async def list_entries(
 
 @router.get("/{knowledge_base_id}/entries/{entry_id}", response_model=EntryOut)
 async def get_entry(
-    knowledge_base_id: int, entry_id: int, stores: StoresDep, _: PrincipalDep
+    knowledge_base_id: IdPath, entry_id: IdPath, stores: StoresDep, _: PrincipalDep
 ) -> Response:
     """One entry."""
     return json_body(stores.knowledge.entry(knowledge_base_id, entry_id))
 
 
 @router.delete("/{knowledge_base_id}/entries/{entry_id}", status_code=status.HTTP_204_NO_CONTENT)
-def delete_entry(knowledge_base_id: int, entry_id: int, stores: StoresDep, _: UserDep) -> Response:
+def delete_entry(
+    knowledge_base_id: IdPath, entry_id: IdPath, stores: StoresDep, _: UserDep
+) -> Response:
     """Delete one entry (409 while a sequence runs on this knowledge base)."""
     stores.knowledge.delete_entry(knowledge_base_id, entry_id)
     return Response(status_code=status.HTTP_204_NO_CONTENT)

@@ -12,6 +12,7 @@ from service.api.constants import API_PREFIX
 from service.api.deps import (
     DEFAULT_PAGE,
     Cursor,
+    IdPath,
     Limit,
     OptionalKey,
     PrincipalDep,
@@ -55,7 +56,7 @@ async def list_sequences(
 
 
 @router.get("/{sequence_id}", response_model=SequenceOut)
-async def get_sequence(sequence_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
+async def get_sequence(sequence_id: IdPath, stores: StoresDep, _: PrincipalDep) -> Response:
     """A sequence: status, and per step the chosen entry, similarity row and results."""
     return json_body(stores.sequences.get(sequence_id))
 
@@ -63,7 +64,7 @@ async def get_sequence(sequence_id: int, stores: StoresDep, _: PrincipalDep) -> 
 @router.post(
     "/{sequence_id}/cancel", status_code=status.HTTP_202_ACCEPTED, response_model=SequenceOut
 )
-def cancel_sequence(sequence_id: int, stores: StoresDep, _: UserDep) -> Response:
+def cancel_sequence(sequence_id: IdPath, stores: StoresDep, _: UserDep) -> Response:
     """Stop the running step's jobs.
 
     Unfinished steps become ``cancelled``; finished ones and their entries stay.
@@ -72,14 +73,14 @@ def cancel_sequence(sequence_id: int, stores: StoresDep, _: UserDep) -> Response
 
 
 @router.delete("/{sequence_id}", status_code=status.HTTP_204_NO_CONTENT)
-def delete_sequence(sequence_id: int, stores: StoresDep, _: UserDep) -> Response:
+def delete_sequence(sequence_id: IdPath, stores: StoresDep, _: UserDep) -> Response:
     """Delete a finished sequence with its jobs, runs and matrix (its entries stay)."""
     stores.sequences.delete(sequence_id)
     return Response(status_code=status.HTTP_204_NO_CONTENT)
 
 
 @router.get("/{sequence_id}/figures", response_model=dict[str, ArtifactOut])
-async def list_figures(sequence_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
+def list_figures(sequence_id: IdPath, stores: StoresDep, _: PrincipalDep) -> Response:
     """The sequence's figures by name (``similarity``, ``ratios``, ``curves-<step>``)."""
     figures = stores.sequences.figures(sequence_id)
     return Response(
@@ -94,7 +95,7 @@ async def list_figures(sequence_id: int, stores: StoresDep, _: PrincipalDep) -> 
     responses={200: {"content": {"image/png": {}}}},
 )
 def get_figure(
-    sequence_id: int, name: str, stores: StoresDep, _: PrincipalDep
+    sequence_id: IdPath, name: str, stores: StoresDep, _: PrincipalDep
 ) -> StreamingResponse:
     """One figure as PNG: the heatmap, the Eq. 6.1 bars, or a step's learning curves."""
     figure = stores.sequences.figures(sequence_id).get(name.removesuffix(".png"))

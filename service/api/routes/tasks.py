@@ -8,6 +8,7 @@ from service.api.constants import API_PREFIX
 from service.api.deps import (
     DEFAULT_PAGE,
     Cursor,
+    IdPath,
     Limit,
     OptionalKey,
     PrincipalDep,
@@ -41,13 +42,13 @@ async def list_tasks(
 
 
 @router.get("/{task_id}", response_model=TaskOut)
-async def get_task(task_id: int, stores: StoresDep, _: PrincipalDep) -> Response:
+async def get_task(task_id: IdPath, stores: StoresDep, _: PrincipalDep) -> Response:
     """One task, with its probed spaces once ready."""
     return json_body(stores.tasks.get(task_id))
 
 
 @router.delete("/{task_id}", status_code=status.HTTP_204_NO_CONTENT)
-def delete_task(task_id: int, stores: StoresDep, _: UserDep) -> Response:
+def delete_task(task_id: IdPath, stores: StoresDep, _: UserDep) -> Response:
     """Delete a task no entry or sequence uses (409 otherwise)."""
     stores.tasks.delete(task_id)
     return Response(status_code=status.HTTP_204_NO_CONTENT)

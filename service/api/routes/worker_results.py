@@ -9,7 +9,8 @@ from fastapi import APIRouter, Path, Request, Response, status
 from starlette.concurrency import run_in_threadpool
 
 from service.api.constants import API_PREFIX
-from service.api.deps import RequiredKey, StoresDep, WorkerDep
+from service.api.deps import IdPath, RequiredKey, StoresDep, WorkerDep
+from service.api.offloop import json_body_openapi, validated
 from service.api.responses import created, json_body
 from service.schemas.artifacts import ArtifactOut
 from service.schemas.knowledge import EntryOut
@@ -40,14 +41,26 @@ def create_run(body: RunCreate, stores: StoresDep, _: WorkerDep) -> Response:
     return json_body(run, code, {"Location": f"/api/v1/runs/{run.id}"})
 
 
-@router.post("/runs/{run_id}/metrics", response_model=MetricBatchAck)
-def post_metrics(run_id: int, body: MetricBatch, stores: StoresDep, _: WorkerDep) -> Response:
+@router.post(
+    "/runs/{run_id}/metrics",
+    response_model=MetricBatchAck,
+    openapi_extra=json_body_openapi(MetricBatch),
+)
+async def post_metrics(
+    run_id: IdPath, request: Request, stores: StoresDep, _: WorkerDep
+) -> Response:
     """A batch of points (up to ``SIMKNOT_MAX_METRIC_POINTS``, 100,000 by default).
 
     NaN and infinities are 422s; a step posted again replaces its value, so a redelivered job
-    stores each point once.
+    stores each point once. The body is parsed and validated in a thread (a large batch would
+    hold the event loop).
     """
-    return json_body(stores.runs.add_metrics(run_id, body))
+    raw = await request.body()
+
+    def store() -> MetricBatchAck:
+        return stores.runs.add_metrics(run_id, validated(MetricBatch, raw))
+
+    return json_body(await run_in_threadpool(store))
 
 
 @router.post("/artifacts", status_code=status.HTTP_201_CREATED, response_model=ArtifactOut)
@@ -68,7 +81,7 @@ def register_artifact(
     openapi_extra={"requestBody": {"content": {"application/octet-stream": {}}, "required": True}},
 )
 async def upload_artifact(
-    artifact_id: int, request: Request, stores: StoresDep, _: WorkerDep
+    artifact_id: IdPath, request: Request, stores: StoresDep, _: WorkerDep
 ) -> Response:
     """The artifact's bytes as the raw body (up to ``SIMKNOT_MAX_ARTIFACT_BYTES``)."""
     with tempfile.SpooledTemporaryFile(max_size=SPOOL_BYTES) as spool:
@@ -84,7 +97,7 @@ async def upload_artifact(
     response_model=EntryOut,
 )
 def add_entry(
-    knowledge_base_id: int,
+    knowledge_base_id: IdPath,
     body: EntryCreate,
     stores: StoresDep,
     _: WorkerDep,
@@ -114,7 +127,7 @@ def create_matrix(
 
 @router.put("/similarity-matrices/{matrix_id}/rows/{index}", response_model=SimilarityMatrixOut)
 def put_matrix_row(
-    matrix_id: int,
+    matrix_id: IdPath,
     index: Annotated[int, Path(ge=0, le=100_000)],
     body: SimilarityRowPut,
     stores: StoresDep,
@@ -126,7 +139,7 @@ def put_matrix_row(
 
 @router.patch("/sequences/{sequence_id}/steps/{position}", response_model=StepOut)
 def update_step(
-    sequence_id: int,
+    sequence_id: IdPath,
     position: Annotated[int, Path(ge=0)],
     body: StepUpdate,
     stores: StoresDep,

@@ -8,13 +8,14 @@ from typing import Any
 from sqlalchemy import BigInteger, ForeignKey, String
 from sqlalchemy.orm import Mapped, mapped_column
 
-from service.db.base import Base, JSONType, UTCDateTime, utcnow
+from service.db.base import NEVER_REUSE_IDS, Base, JSONType, UTCDateTime, utcnow
 
 
 class Artifact(Base):
     """A policy, dataset, checkpoint or figure file. ``uri`` is ``None`` until stored."""
 
     __tablename__ = "artifacts"
+    __table_args__ = NEVER_REUSE_IDS
 
     id: Mapped[int] = mapped_column(primary_key=True)
     kind: Mapped[str] = mapped_column(String(30))

@@ -7,13 +7,14 @@ from datetime import datetime
 from sqlalchemy import String
 from sqlalchemy.orm import Mapped, mapped_column
 
-from service.db.base import Base, UTCDateTime, utcnow
+from service.db.base import NEVER_REUSE_IDS, Base, UTCDateTime, utcnow
 
 
 class ApiToken(Base):
     """A bearer token. Only its SHA-256 is stored; the secret is shown once, at creation."""
 
     __tablename__ = "api_tokens"
+    __table_args__ = NEVER_REUSE_IDS
 
     id: Mapped[int] = mapped_column(primary_key=True)
     name: Mapped[str] = mapped_column(String(200))

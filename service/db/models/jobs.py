@@ -8,7 +8,7 @@ from typing import Any
 from sqlalchemy import Boolean, Float, ForeignKey, Integer, String, Text
 from sqlalchemy.orm import Mapped, mapped_column
 
-from service.db.base import Base, JSONType, UTCDateTime, utcnow
+from service.db.base import NEVER_REUSE_IDS, Base, JSONType, UTCDateTime, utcnow
 
 
 class Job(Base):
@@ -20,6 +20,7 @@ class Job(Base):
     """
 
     __tablename__ = "jobs"
+    __table_args__ = NEVER_REUSE_IDS
 
     id: Mapped[int] = mapped_column(primary_key=True)
     kind: Mapped[str] = mapped_column(String(20))

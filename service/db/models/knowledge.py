@@ -8,13 +8,14 @@ from typing import Any
 from sqlalchemy import BigInteger, Float, ForeignKey, String, Text
 from sqlalchemy.orm import Mapped, mapped_column
 
-from service.db.base import Base, JSONType, UTCDateTime, utcnow
+from service.db.base import NEVER_REUSE_IDS, Base, JSONType, UTCDateTime, utcnow
 
 
 class KnowledgeBase(Base):
     """A growing set of learned tasks that transfers draw from."""
 
     __tablename__ = "knowledge_bases"
+    __table_args__ = NEVER_REUSE_IDS
 
     id: Mapped[int] = mapped_column(primary_key=True)
     name: Mapped[str] = mapped_column(String(200))
@@ -29,6 +30,7 @@ class KnowledgeBaseEntry(Base):
     """
 
     __tablename__ = "knowledge_base_entries"
+    __table_args__ = NEVER_REUSE_IDS
 
     id: Mapped[int] = mapped_column(primary_key=True)
     knowledge_base_id: Mapped[int] = mapped_column(

@@ -8,7 +8,7 @@ from typing import Any
 from sqlalchemy import BigInteger, Float, ForeignKey, Integer, String, UniqueConstraint
 from sqlalchemy.orm import Mapped, mapped_column
 
-from service.db.base import Base, JSONType, UTCDateTime, utcnow
+from service.db.base import NEVER_REUSE_IDS, Base, JSONType, UTCDateTime, utcnow
 
 
 class Run(Base):
@@ -18,7 +18,7 @@ class Run(Base):
     """
 
     __tablename__ = "runs"
-    __table_args__ = (UniqueConstraint("job_id", "name", "seed"),)
+    __table_args__ = (UniqueConstraint("job_id", "name", "seed"), NEVER_REUSE_IDS)
 
     id: Mapped[int] = mapped_column(primary_key=True)
     job_id: Mapped[int] = mapped_column(ForeignKey("jobs.id", ondelete="CASCADE"))
@@ -33,7 +33,7 @@ class MetricSeries(Base):
     """The points of one metric key of one run."""
 
     __tablename__ = "metric_series"
-    __table_args__ = (UniqueConstraint("run_id", "key"),)
+    __table_args__ = (UniqueConstraint("run_id", "key"), NEVER_REUSE_IDS)
 
     id: Mapped[int] = mapped_column(primary_key=True)
     run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"))

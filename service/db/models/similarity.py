@@ -8,13 +8,14 @@ from typing import Any
 from sqlalchemy import Float, ForeignKey, Integer, String, UniqueConstraint
 from sqlalchemy.orm import Mapped, mapped_column
 
-from service.db.base import Base, JSONType, UTCDateTime, utcnow
+from service.db.base import NEVER_REUSE_IDS, Base, JSONType, UTCDateTime, utcnow
 
 
 class SimilarityMatrix(Base):
     """A matrix of similarity scores; a sequence's has one row per step."""
 
     __tablename__ = "similarity_matrices"
+    __table_args__ = NEVER_REUSE_IDS
 
     id: Mapped[int] = mapped_column(primary_key=True)
     name: Mapped[str] = mapped_column(String(200))
@@ -32,7 +33,7 @@ class SimilarityRow(Base):
     """One target of a matrix (``index`` orders rows; a sequence uses the step position)."""
 
     __tablename__ = "similarity_rows"
-    __table_args__ = (UniqueConstraint("matrix_id", "index"),)
+    __table_args__ = (UniqueConstraint("matrix_id", "index"), NEVER_REUSE_IDS)
 
     id: Mapped[int] = mapped_column(primary_key=True)
     matrix_id: Mapped[int] = mapped_column(ForeignKey("similarity_matrices.id", ondelete="CASCADE"))

@@ -231,8 +231,9 @@ def test_cancelling_a_parent_cancels_its_children(
     problem(no_key, 422, "Idempotency-Key")
     problem(child(api, 9999, "orphan"), 422, "parent_id")
 
-    second = child(api, parent["id"], "c-2", queue="gpu").json()
-    assert second["queue"] == "gpu"
+    problem(child(api, parent["id"], "c-gpu", queue="gpu"), 422, "queue")  # nobody consumes it
+    second = child(api, parent["id"], "c-2", queue="train").json()
+    assert second["queue"] == "train"
     finished = child(api, parent["id"], "c-3").json()
     fake_worker.start(finished["id"])
     fake_worker.succeed(finished["id"], {"similarity": 0.4})

@@ -1,11 +1,11 @@
-"""Reading runs and their learning curves: filters, metric keys, upserts, LTTB downsampling."""
+"""Reading runs and their learning curves: filters, metric keys, upserts, bounded reads."""
 
 from __future__ import annotations
 
 import math
 from typing import Any
 
-from service.downsample import lttb
+from service.downsample import minmax
 
 RUNS = "/api/v1/runs"
 
@@ -141,21 +141,39 @@ def test_max_points_downsamples_deterministically(api: Any, fake_worker: Any, ru
     first = _series(api, run_id, max_points=200)
     assert first["downsampled"] is True
     assert first["total_points"] == 5000
+    assert first["next_cursor"] is None
     points = first["points"]
-    assert len(points) == 200
+    assert len(points) == 200  # 99 buckets of ~50 points: a minimum and a maximum each
     assert points[0] == {"step": steps[0], "value": values[0]}
     assert points[-1] == {"step": steps[-1], "value": values[-1]}
     kept_steps = [p["step"] for p in points]
     assert kept_steps == sorted(set(kept_steps))
     original = dict(zip(steps, values, strict=True))
     assert all(original[p["step"]] == p["value"] for p in points)
-    # the sharp drop survives, and the choice is LTTB's
-    drop = steps[5000 // 3]
-    assert drop in kept_steps
-    assert kept_steps == [steps[i] for i in lttb(steps, values, 200)]
+    # the sharp drop and the extremes survive, and the choice is service.downsample's
+    assert steps[5000 // 3] in kept_steps
+    assert min(p["value"] for p in points) == min(values)
+    assert max(p["value"] for p in points) == max(values)
+    assert kept_steps == [steps[i] for i in minmax(steps, values, 200)]
 
     for _ in range(2):
         assert _series(api, run_id, max_points=200) == first
+
+
+def test_downsampling_keeps_each_buckets_extremes_with_uneven_steps(
+    api: Any, fake_worker: Any, run_id: int
+) -> None:
+    steps = [0, 1, 2, 3, 10, 11, 500, 501, 502, 900, 7000, 7001, 7003, 7004, 10_000]
+    values = [5.0, -1.0, 3.0, 3.0, 8.0, 8.0, 0.0, 2.0, 0.0, 4.0, 9.0, -9.0, 1.0, 1.0, 2.0]
+    fake_worker.metrics(run_id, "episode_return", steps, values)
+    for max_points in (2, 3, 4, 5, 6, 9, 14):
+        series = _series(api, run_id, max_points=max_points)
+        assert series["downsampled"] is True
+        assert len(series["points"]) <= max_points
+        expected = [
+            {"step": steps[i], "value": values[i]} for i in minmax(steps, values, max_points)
+        ]
+        assert series["points"] == expected, max_points
 
 
 def test_max_points_above_the_total_returns_every_point(
@@ -189,3 +207,75 @@ def test_max_points_below_two_is_rejected(
     for max_points in (1, 0, -5, "many"):
         response = api.as_user("GET", f"{RUNS}/{run_id}/metrics", params={"max_points": max_points})
         problem(response, 422, "max_points")
+
+
+# ---- raw pages ------------------------------------------------------------------------------
+
+
+def test_raw_points_are_paged_by_step(api: Any, fake_worker: Any, run_id: int) -> None:
+    steps, values = _curve(25)
+    fake_worker.metrics(run_id, "episode_return", steps, values)
+    seen: list[int] = []
+    cursor = None
+    for _ in range(10):
+        params: dict[str, Any] = {"limit": 10, **({"cursor": cursor} if cursor else {})}
+        page = _series(api, run_id, **params)
+        assert page["total_points"] == 25
+        assert page["downsampled"] is False
+        seen.extend(p["step"] for p in page["points"])
+        cursor = page["next_cursor"]
+        if cursor is None:
+            break
+        assert len(page["points"]) == 10
+    assert seen == steps
+
+
+def test_a_page_follows_points_written_after_it(api: Any, fake_worker: Any, run_id: int) -> None:
+    fake_worker.metrics(run_id, "episode_return", [0, 10, 20], [1.0, 2.0, 3.0])
+    page = _series(api, run_id, limit=2)
+    assert [p["step"] for p in page["points"]] == [0, 10]
+    fake_worker.metrics(run_id, "episode_return", [5, 30], [9.0, 4.0])  # 5 lands behind it
+    rest = _series(api, run_id, limit=2, cursor=page["next_cursor"])
+    assert [p["step"] for p in rest["points"]] == [20, 30]
+    assert rest["next_cursor"] is None
+
+
+def test_an_unbounded_read_is_capped(api: Any, fake_worker: Any, run_id: int) -> None:
+    from service.store.runs import MAX_POINTS
+
+    steps, values = _curve(MAX_POINTS + 5)
+    fake_worker.metrics(run_id, "episode_return", steps, values)
+    page = _series(api, run_id)
+    assert len(page["points"]) == MAX_POINTS
+    assert page["total_points"] == MAX_POINTS + 5
+    assert page["next_cursor"]
+    rest = _series(api, run_id, cursor=page["next_cursor"])
+    assert [p["step"] for p in rest["points"]] == steps[MAX_POINTS:]
+    assert rest["next_cursor"] is None
+
+
+def test_read_limits_are_refused_beyond_the_caps(
+    api: Any, fake_worker: Any, run_id: int, problem: Any
+) -> None:
+    from service.store.runs import MAX_POINTS
+
+    fake_worker.metrics(run_id, "episode_return", [0, 1, 2], [1.0, 2.0, 3.0])
+    url = f"{RUNS}/{run_id}/metrics"
+    problem(api.as_user("GET", url, params={"max_points": MAX_POINTS + 1}), 422, "max_points")
+    problem(api.as_user("GET", url, params={"limit": MAX_POINTS + 1}), 422, "limit")
+    problem(api.as_user("GET", url, params={"limit": 0}), 422, "limit")
+    problem(api.as_user("GET", url, params={"max_points": 10, "limit": 5}), 422, "limit")
+    cursor = _series(api, run_id, limit=1)["next_cursor"]
+    problem(api.as_user("GET", url, params={"max_points": 10, "cursor": cursor}), 422, "cursor")
+    for bad in ("nonsense", "eyJhZnRlciI6IDF9", "eyJhZnRlcl9zdGVwIjotMX0"):  # list cursor, -1
+        problem(api.as_user("GET", url, params={"cursor": bad}), 422, "cursor")
+
+
+def test_the_caps_are_in_the_openapi_document(api: Any) -> None:
+    from service.store.runs import MAX_POINTS
+
+    operation = api.client.get("/openapi.json").json()["paths"]["/api/v1/runs/{run_id}/metrics"]
+    parameters = {p["name"]: p for p in operation["get"]["parameters"]}
+    for name in ("max_points", "limit"):
+        assert parameters[name]["schema"]["anyOf"][0]["maximum"] == MAX_POINTS
+    assert f"{MAX_POINTS:,}" in operation["get"]["description"]

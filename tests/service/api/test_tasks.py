@@ -33,7 +33,6 @@ GOOD_TASKS = [
     },
     # Gymnasium 1.x registers Taxi-v4 only (Taxi-v3 is deprecated, see the 422 cases)
     {"name": "taxi", "env_id": "Taxi-v4"},
-    {"name": "third-party", "env_id": "gymnasium.envs:CartPole-v1"},
 ]
 
 

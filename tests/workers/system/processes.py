@@ -138,3 +138,17 @@ def wait_for(check: Any, seconds: float, every: float = 0.25) -> Any:
             return value
         time.sleep(every)
     return None
+
+
+def ready_task(client: Any, body: dict[str, Any]) -> int:
+    """Register a task and wait for its probe; its id (the task must come out ``ready``)."""
+    response = client.post("/tasks", json=body)
+    assert response.status_code == 201, response.text
+    task_id: int = response.json()["id"]
+    task = wait_for(
+        lambda: (t := client.get(f"/tasks/{task_id}").json())["status"] != "probing" and t,
+        120,
+        every=0.5,
+    )
+    assert task and task["status"] == "ready", task
+    return task_id

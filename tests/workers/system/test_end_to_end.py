@@ -12,7 +12,7 @@ from typing import Any
 
 import pytest
 
-from tests.workers.system.processes import System, wait_for
+from tests.workers.system.processes import System, ready_task, wait_for
 
 pytestmark = pytest.mark.slow
 
@@ -155,7 +155,8 @@ def test_alignments_fan_out_to_other_workers(system: System) -> None:
 
 def test_a_failing_step_fails_the_sequence_and_keeps_what_was_stored(system: System) -> None:
     with system.client() as client:
-        broken = {"name": "broken", "env_id": "InvertedPendulum-v5", "env_kwargs": {"nope": 1}}
+        # valid to the service (a string map name), but FrozenLake has no map "nope"
+        broken = {"name": "broken", "env_id": "FrozenLake-v1", "env_kwargs": {"map_name": "nope"}}
         created = _submit(client, [SMOKE_TASKS[0], broken], "smoke", baseline=False)
         done = wait_for(lambda: _finished(client, created["id"]), 300, every=1)
         assert done is not None and done["status"] == "failed", (done, system.logs())
@@ -166,26 +167,13 @@ def test_a_failing_step_fails_the_sequence_and_keeps_what_was_stored(system: Sys
         assert [e["id"] for e in entries["items"]] == [done["steps"][0]["entry_id"]]
 
 
-def _ready_task(client: Any, body: dict[str, Any]) -> int:
-    response = client.post("/tasks", json=body)
-    assert response.status_code == 201, response.text
-    task_id: int = response.json()["id"]
-    task = wait_for(
-        lambda: (t := client.get(f"/tasks/{task_id}").json())["status"] != "probing" and t,
-        120,
-        every=0.5,
-    )
-    assert task and task["status"] == "ready", task
-    return task_id
-
-
 def test_a_knowledge_base_prefilled_by_train_jobs_serves_a_sequence(system: System) -> None:
     """Table 6.1's setting over HTTP: one ``train`` job per task fills the KB first."""
     with system.client() as client:
         kb = client.post("/knowledge-bases", json={"name": "prefilled"})
         assert kb.status_code == 201, kb.text
         kb_id = kb.json()["id"]
-        task_ids = [_ready_task(client, task) for task in SMOKE_TASKS[:2]]
+        task_ids = [ready_task(client, task) for task in SMOKE_TASKS[:2]]
         jobs = []
         for task_id in task_ids:
             body = {"kind": "train", "task_id": task_id, "knowledge_base_id": kb_id}

@@ -14,7 +14,7 @@ from typing import Any
 
 import pytest
 
-from tests.workers.system.processes import System, wait_for
+from tests.workers.system.processes import System, ready_task, wait_for
 
 pytestmark = pytest.mark.slow
 
@@ -23,17 +23,6 @@ TASKS = [
     {"name": "idp", "env_id": "InvertedDoublePendulum-v5"},
 ]
 TERMINAL = ("succeeded", "failed", "cancelled")
-
-
-def _ready_task(client: Any, body: dict[str, Any]) -> int:
-    response = client.post("/tasks", json=body)
-    assert response.status_code == 201, response.text
-    task_id: int = response.json()["id"]
-    task = wait_for(
-        lambda: (t := client.get(f"/tasks/{task_id}").json())["status"] != "probing" and t, 120
-    )
-    assert task and task["status"] == "ready", task
-    return task_id
 
 
 def _finished_job(client: Any, job_id: int, seconds: float = 300) -> dict[str, Any]:
@@ -48,7 +37,7 @@ def _finished_job(client: Any, job_id: int, seconds: float = 300) -> dict[str, A
 
 def _prefilled(client: Any, system: System) -> tuple[int, list[int]]:
     kb_id = client.post("/knowledge-bases", json={"name": "matrix"}).json()["id"]
-    task_ids = [_ready_task(client, task) for task in TASKS]
+    task_ids = [ready_task(client, task) for task in TASKS]
     for task_id in task_ids:
         body = {"kind": "train", "task_id": task_id, "knowledge_base_id": kb_id}
         job = client.post("/jobs", json={**body, "budget": "smoke", "seeds": [0]}).json()

@@ -41,6 +41,7 @@ from workers.core.knowledge.prepared import PreparedData, prepare
 from workers.core.models.regression import ModelConfig, Regressors, train_models
 from workers.core.reba.neighbours import NeighbourIndex
 from workers.core.sac.policy import GaussianPolicy
+from workers.core.stopping import StopCheck, StoppedError
 
 SOURCE_MODELS = "models"
 Q_TABLE = "q_table.npy"
@@ -95,11 +96,23 @@ class KnowledgeEntry:
         return Regressors.load(self.directory, SOURCE_MODELS)
 
 
-def train_source_models(data: PreparedData, config: ModelConfig, seed: int) -> Regressors:
-    """Fit a source's reward and transition models on its normalised data."""
-    models, _ = train_models(
-        data.state_action(), {"reward": data.rewards, "transition": data.next_obs}, config, seed
+def train_source_models(
+    data: PreparedData, config: ModelConfig, seed: int, should_stop: StopCheck | None = None
+) -> Regressors:
+    """Fit a source's reward and transition models on its normalised data.
+
+    Raises:
+        StoppedError: ``should_stop`` said so before the models were fitted.
+    """
+    models, history = train_models(
+        data.state_action(),
+        {"reward": data.rewards, "transition": data.next_obs},
+        config,
+        seed,
+        should_stop,
     )
+    if history.stopped:
+        raise StoppedError("fitting the source models was stopped")
     return models
 
 
@@ -196,6 +209,7 @@ class KnowledgeBase:
         k: int = 2,
         seed: int = 0,
         extra: dict[str, Any] | None = None,
+        should_stop: StopCheck | None = None,
     ) -> KnowledgeEntry:
         """Consolidate a learned task: index its data, fit its models, store it all.
 
@@ -209,9 +223,13 @@ class KnowledgeBase:
             k: Neighbours per point in the stored indices.
             seed: Seeds the models.
             extra: More JSON-able facts to keep in ``entry.json``.
+            should_stop: Asked while indexing and fitting (both take long on a big dataset).
+
+        Raises:
+            StoppedError: ``should_stop`` said so; nothing was stored.
         """
-        data = prepare(dataset, k)
-        models = train_source_models(data, model_config or ModelConfig(), seed)
+        data = prepare(dataset, k, should_stop=should_stop)
+        models = train_source_models(data, model_config or ModelConfig(), seed, should_stop)
 
         def write(folder: Path) -> None:
             dataset.save(folder / "dataset.npz")

@@ -17,6 +17,7 @@ from workers.core.envs import TaskSpec, make_env
 from workers.core.knowledge.base import KnowledgeEntry
 from workers.core.sac.policy import GaussianPolicy
 from workers.core.seeding import Stream, derive_seed
+from workers.core.stopping import StopCheck, StopPoller
 from workers.core.tabular.qlearning import QLearningConfig, make_learner
 
 FORGETTING_KEY = 1_000_003  # keeps these evaluation episodes apart from training's
@@ -38,15 +39,28 @@ class ForgettingRecord:
         return None if self.stored_return is None else self.current_return - self.stored_return
 
 
-def evaluate_policy(policy: GaussianPolicy, task: TaskSpec, episodes: int, seed: int) -> float:
-    """The mean return of ``episodes`` deterministic episodes of ``policy`` on ``task``."""
+def evaluate_policy(
+    policy: GaussianPolicy,
+    task: TaskSpec,
+    episodes: int,
+    seed: int,
+    should_stop: StopCheck | None = None,
+) -> float:
+    """The mean return of ``episodes`` deterministic episodes of ``policy`` on ``task``.
+
+    Raises:
+        StoppedError: ``should_stop`` (asked at most every ``POLL_SECONDS`` inside the
+            episodes, which may never end under a huge time limit) said so.
+    """
     returns = []
     env = make_env(task)
+    poller = StopPoller(should_stop)
     try:
         for episode in range(episodes):
             obs, _ = env.reset(seed=derive_seed(seed, Stream.EVALUATION, FORGETTING_KEY, episode))
             total, done = 0.0, False
             while not done:
+                poller.check()
                 obs, reward, terminated, truncated, _ = env.step(policy.act(obs))
                 total += float(reward)
                 done = terminated or truncated
@@ -56,22 +70,36 @@ def evaluate_policy(policy: GaussianPolicy, task: TaskSpec, episodes: int, seed:
     return float(np.mean(returns))
 
 
-def evaluate_q_table(q: np.ndarray, task: TaskSpec, episodes: int, seed: int) -> float:
-    """The mean return of ``episodes`` greedy episodes of a Q table on ``task``."""
+def evaluate_q_table(
+    q: np.ndarray,
+    task: TaskSpec,
+    episodes: int,
+    seed: int,
+    should_stop: StopCheck | None = None,
+) -> float:
+    """The mean return of ``episodes`` greedy episodes of a Q table on ``task``.
+
+    Raises:
+        StoppedError: ``should_stop`` said so (see ``QLearner.evaluate``).
+    """
     learner = make_learner(task, [seed], QLearningConfig(eval_episodes=episodes), q_init=q)
     try:
-        return float(learner.evaluate().returns[0])
+        return float(learner.evaluate(should_stop).returns[0])
     finally:
         learner.close()
 
 
 def check_forgetting(
-    entries: Sequence[KnowledgeEntry], episodes: int, seed: int = 0
+    entries: Sequence[KnowledgeEntry],
+    episodes: int,
+    seed: int = 0,
+    should_stop: StopCheck | None = None,
 ) -> list[ForgettingRecord]:
     """Re-evaluate every entry's policy on its own task.
 
     Raises:
         RuntimeError: an entry's policy or dataset cannot be loaded.
+        StoppedError: ``should_stop`` said so during an evaluation.
     """
     records = []
     for entry in entries:
@@ -87,9 +115,9 @@ def check_forgetting(
                 f"knowledge-base entry {entry.id} cannot be loaded: {type(exc).__name__}: {exc}"
             ) from exc
         if entry.kind == "discrete":
-            current = evaluate_q_table(q, task, episodes, seed)
+            current = evaluate_q_table(q, task, episodes, seed, should_stop)
         else:
-            current = evaluate_policy(policy, task, episodes, seed)
+            current = evaluate_policy(policy, task, episodes, seed, should_stop)
         stored = entry.meta.get("final_return")
         records.append(
             ForgettingRecord(entry.id, None if stored is None else float(stored), current)

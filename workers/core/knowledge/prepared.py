@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from workers.core.dataset import Dataset, DatasetBounds
 from workers.core.reba.neighbours import NeighbourIndex, build_neighbour_index
+from workers.core.stopping import StopCheck
 
 
 @dataclass(frozen=True)
@@ -67,6 +68,7 @@ def prepare(
     state_neighbours: NeighbourIndex | None = None,
     action_neighbours: NeighbourIndex | None = None,
     index: bool = True,
+    should_stop: StopCheck | None = None,
 ) -> PreparedData:
     """Normalise ``dataset`` and build (or reuse) its neighbour indices.
 
@@ -77,12 +79,16 @@ def prepare(
         state_neighbours: A stored index of the states, reused instead of rebuilt.
         action_neighbours: A stored index of the actions.
         index: Build missing indices (``False``: leave them ``None``).
+        should_stop: Asked while indexing (see ``build_neighbour_index``).
+
+    Raises:
+        StoppedError: ``should_stop`` said so before the indices were built.
     """
     obs, actions, rewards, next_obs = normalise(dataset)
     if index and state_neighbours is None:
-        state_neighbours = build_neighbour_index(obs, k, workers)
+        state_neighbours = build_neighbour_index(obs, k, workers, should_stop=should_stop)
     if index and action_neighbours is None:
-        action_neighbours = build_neighbour_index(actions, k, workers)
+        action_neighbours = build_neighbour_index(actions, k, workers, should_stop=should_stop)
     assert dataset.bounds is not None
     return PreparedData(
         obs, actions, rewards, next_obs, dataset.bounds, state_neighbours, action_neighbours

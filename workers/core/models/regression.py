@@ -13,7 +13,7 @@ split) is held out; training stops once the held-out loss has not improved for
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,6 +28,7 @@ from workers.core.nn.files import load_network, save_network
 from workers.core.nn.flat import FlatMLPSet
 from workers.core.nn.optim import FusedAdam
 from workers.core.seeding import Stream, numpy_generator, torch_generator
+from workers.core.stopping import StopCheck, StopPoller
 
 
 @dataclass(frozen=True)
@@ -67,6 +68,8 @@ class TrainingHistory:
     train: list[dict[str, float]] = field(default_factory=list)
     holdout: list[dict[str, float]] = field(default_factory=list)
     best_epoch: int = -1
+    stopped: bool = False
+    """Whether ``should_stop`` ended training early (the models are then unfinished)."""
 
 
 class Regressors:
@@ -119,7 +122,7 @@ def train_models(
     targets: Mapping[str, NDArray[np.floating]],
     config: ModelConfig,
     seed: int = 0,
-    should_stop: Callable[[], bool] | None = None,
+    should_stop: StopCheck | None = None,
 ) -> tuple[Regressors, TrainingHistory]:
     """Fit one MLP per target on ``inputs`` (normalised ``(n, d)``) with MSE and Adam.
 
@@ -128,7 +131,9 @@ def train_models(
         targets: Name → ``(n, out)`` or ``(n,)`` regression targets.
         config: Hyperparameters.
         seed: Seeds the init, the split and the batch order.
-        should_stop: Checked after each epoch.
+        should_stop: Asked after each epoch and at most every ``POLL_SECONDS`` between
+            batches; ``True`` ends training early with ``history.stopped`` set (the best
+            epoch so far is kept, an unfinished epoch left out of the history).
     """
     x_all = torch.from_numpy(np.ascontiguousarray(inputs, dtype=np.float32))
     y_all = {
@@ -150,15 +155,21 @@ def train_models(
     names = list(y_all)
     n_batches = -(-len(train) // config.batch_size)
     epochs = max(config.epochs, -(-config.min_updates // max(n_batches, 1)))
+    poller = StopPoller(should_stop)
     for epoch in range(epochs):
         shuffled = train[torch.randperm(len(train), generator=generator)]
         sums, batches = torch.zeros(len(names)), 0
         for start in range(0, len(shuffled), config.batch_size):
+            if poller.poll():
+                break
             rows = shuffled[start : start + config.batch_size]
             terms = _mse_terms(models, x_all[rows], {k: v[rows] for k, v in y_all.items()})
             optimizer.step([models.nets.flat_gradient(terms.sum())])
             sums += terms.detach()
             batches += 1
+        if poller.stopped:  # inside the epoch: it counts for nothing
+            history.stopped = True
+            break
         history.train.append(dict(zip(names, (sums / max(batches, 1)).tolist(), strict=True)))
         if n_holdout:
             with torch.no_grad():
@@ -177,7 +188,8 @@ def train_models(
                     and done_updates >= config.min_updates
                 ):
                     break
-        if should_stop is not None and should_stop():
+        if epoch + 1 < epochs and poller.ask():
+            history.stopped = True
             break
     if n_holdout:
         models.nets.load_state_dict(best_state)

@@ -34,6 +34,7 @@ from workers.core.reba.losses import (
 )
 from workers.core.reba.neighbours import NeighbourIndex
 from workers.core.seeding import Stream, torch_generator
+from workers.core.stopping import StopCheck, StopPoller
 
 LOSS_TERMS = ("alignment", "geometry", "reconstruction", "cycle", "latent_norm", "total")
 SEED_LITERAL_CHOICES = {"init": "torch", "geometry": "neighbours", "unit_codes": False}
@@ -161,6 +162,8 @@ class AlignmentHistory:
     epochs: list[dict[str, float]] = field(default_factory=list)
     seconds_per_epoch: list[float] = field(default_factory=list)
     n_pairs: int = 0
+    stopped: bool = False
+    """Whether ``should_stop`` ended training before its last epoch."""
 
     def final(self) -> dict[str, float]:
         """The last epoch's mean loss terms (empty if no epoch ran)."""
@@ -280,7 +283,7 @@ def train_alignment(
     config: ReBAConfig,
     seed: int = 0,
     on_epoch: EpochCallback | None = None,
-    should_stop: Callable[[], bool] | None = None,
+    should_stop: StopCheck | None = None,
 ) -> tuple[SpaceAlignment, AlignmentHistory]:
     """Align X (source) and Y (target) by minimising Eq. 5.14 over ``pairs``.
 
@@ -291,7 +294,9 @@ def train_alignment(
         config: Hyperparameters.
         seed: Seeds the networks' init and the batch order.
         on_epoch: Called with (epoch, mean loss terms) after each epoch.
-        should_stop: Checked after each epoch; ``True`` ends training early.
+        should_stop: Asked after each epoch and at most every ``POLL_SECONDS`` between
+            batches (an epoch over many pairs takes long); ``True`` ends training early,
+            with ``history.stopped`` set and the unfinished epoch left out of the history.
     """
     x = torch.from_numpy(np.ascontiguousarray(source.points, dtype=np.float32))
     y = torch.from_numpy(np.ascontiguousarray(target.points, dtype=np.float32))
@@ -305,13 +310,17 @@ def train_alignment(
     optimizer = FusedAdam([alignment.nets.flat], config.lr)
     generator = torch_generator(seed, Stream.UPDATE_NOISE)
     history = AlignmentHistory(n_pairs=n_pairs)
-    n_batches = -(-n_pairs // config.batch_size)
-    for epoch in range(config.epochs_for(n_batches)):
+    poller = StopPoller(should_stop)
+    n_epochs = config.epochs_for(-(-n_pairs // config.batch_size))
+    for epoch in range(n_epochs):
         started = time.perf_counter()
         order = torch.randperm(n_pairs, generator=generator)
         sums = torch.zeros(len(LOSS_TERMS))
         n_batches = 0
         for start in range(0, n_pairs, config.batch_size):
+            if poller.poll():
+                history.stopped = True
+                return alignment, history
             chosen = order[start : start + config.batch_size]
             ix, iy = pair_x[chosen], pair_y[chosen]
             geometry = geometry_batch(config, source, target, x, y, ix, iy, generator)
@@ -332,6 +341,7 @@ def train_alignment(
         history.seconds_per_epoch.append(time.perf_counter() - started)
         if on_epoch is not None:
             on_epoch(epoch, means)
-        if should_stop is not None and should_stop():
+        if epoch + 1 < n_epochs and poller.ask():
+            history.stopped = True
             break
     return alignment, history

@@ -19,11 +19,17 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from workers.core.stopping import StopCheck, StopPoller
+
 EXACT_MAX_ROWS = 2_000_000
 """Datasets up to this many rows get exact neighbours."""
 
 APPROXIMATE_EPS = 0.5
 """Relative distance slack of the approximate search beyond ``EXACT_MAX_ROWS``."""
+
+ROWS_PER_QUERY = 65_536
+"""Rows queried at once: a cancel is seen between two such blocks (each row's neighbours are
+found independently, so the blocks give the same index as one query)."""
 
 
 @dataclass(frozen=True)
@@ -75,6 +81,7 @@ def build_neighbour_index(
     k: int = 2,
     workers: int = 1,
     exact_max_rows: int = EXACT_MAX_ROWS,
+    should_stop: StopCheck | None = None,
 ) -> NeighbourIndex:
     """The k nearest neighbours of every row of ``points`` (``(n, d)``, normalised).
 
@@ -83,6 +90,11 @@ def build_neighbour_index(
         k: Neighbours per point (Table A.2: 2).
         workers: Threads for the queries.
         exact_max_rows: Exact search up to this many rows, approximate beyond.
+        should_stop: Asked between blocks of ``ROWS_PER_QUERY`` rows (at most every
+            ``POLL_SECONDS``).
+
+    Raises:
+        StoppedError: ``should_stop`` said so before every row was indexed.
     """
     x = np.ascontiguousarray(points, dtype=np.float64)
     n, dim = x.shape
@@ -90,11 +102,21 @@ def build_neighbour_index(
         raise ValueError(f"need more than k={k} points for {k} neighbours, got {n}")
     exact = n <= exact_max_rows
     tree = cKDTree(x)
-    # k + 1: the closest hit is normally the point itself (or a duplicate at distance 0).
-    distances, indices = tree.query(
-        x, k=k + 1, eps=0.0 if exact else APPROXIMATE_EPS, workers=workers
-    )
-    indices, distances = _drop_self(indices, distances, k)
+    poller = StopPoller(should_stop)
+    blocks = []
+    for start in range(0, n, ROWS_PER_QUERY):
+        poller.check()
+        # k + 1: the closest hit is normally the point itself (or a duplicate at distance 0).
+        blocks.append(
+            tree.query(
+                x[start : start + ROWS_PER_QUERY],
+                k=k + 1,
+                eps=0.0 if exact else APPROXIMATE_EPS,
+                workers=workers,
+            )
+        )
+    distances = np.concatenate([d for d, _ in blocks])
+    indices, distances = _drop_self(np.concatenate([i for _, i in blocks]), distances, k)
     return NeighbourIndex(indices.astype(np.int64), cos_d(distances, dim), exact)
 
 

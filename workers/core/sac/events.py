@@ -8,6 +8,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from workers.core.stopping import StopCheck as StopCheck  # re-exported: the old home
+
 
 class EvaluationEvent(NamedTuple):
     """One point of the learning curve: deterministic episodes at env step ``step``."""
@@ -39,7 +41,6 @@ class ProgressEvent(NamedTuple):
 
 TrainingEvent = EvaluationEvent | EpisodeEvent | ProgressEvent
 Callback = Callable[[TrainingEvent], None]
-StopCheck = Callable[[], bool]
 BehaviourPolicy = Callable[[NDArray[np.float32]], NDArray[np.floating]]
 """Maps the seeds' observations ``(S, obs_dim)`` to actions ``(S, act_dim)`` in env units;
 row i belongs to seed i. Used instead of the agent's own actor (Algorithm 2)."""

@@ -35,14 +35,15 @@ from workers.core.sac.events import (
     EpisodeEvent,
     EvaluationEvent,
     ProgressEvent,
-    StopCheck,
 )
 from workers.core.sac.policy import GaussianPolicy, PolicyConfig
 from workers.core.sac.randomness import UpdateRandomness
 from workers.core.seeding import Stream, derive_seed, numpy_generator
+from workers.core.stopping import StopCheck, StoppedError, StopPoller
 
 PROGRESS_EVERY = 250
-"""Env steps (or updates) between progress events and stop checks."""
+"""Env steps (or updates) between progress events (``should_stop`` is asked at each, and at
+most ``POLL_SECONDS`` apart in between: :mod:`workers.core.stopping`)."""
 
 
 class UnsupportedTaskError(ValueError):
@@ -219,18 +220,27 @@ class SACTrainer:
         self.agent.update(self.buffer.sample(draws.indices), draws)
         self.num_updates += 1
 
-    def _maybe_evaluate(self, callback: Callback | None) -> None:
+    def _maybe_evaluate(self, callback: Callback | None, poller: StopPoller | None = None) -> bool:
+        """Evaluate if one is due at this step; ``False`` if stopped during it.
+
+        A stopped evaluation records nothing: its episodes did not end, so their returns are
+        no point of the learning curve (the next segment evaluates this step again).
+        """
         every = self.config.eval_every
         if (
             every
             and self.num_steps % every == 0
             and (not self.curve.steps or self.curve.steps[-1] != self.num_steps)
         ):
-            event = self.evaluate()
+            try:
+                event = self.evaluate(should_stop=None if poller is None else poller.ask)
+            except StoppedError:
+                return False
             self.curve.steps.append(event.step)
             self.curve.returns.append(event.returns)
             if callback is not None:
                 callback(event)
+        return True
 
     def train(
         self,
@@ -253,7 +263,9 @@ class SACTrainer:
             steps: Env steps per seed to take.
             behaviour: Optional policy acting instead of the agent (Algorithm 2).
             callback: Receives evaluation, episode and progress events.
-            should_stop: Checked every ``PROGRESS_EVERY`` steps; ``True`` ends the segment.
+            should_stop: Asked every ``PROGRESS_EVERY`` steps, at most every
+                ``POLL_SECONDS`` of work in between and inside evaluations (see
+                :mod:`workers.core.stopping`); ``True`` ends the segment.
             checkpoint_dir: Where to save checkpoints, if anywhere.
             checkpoint_every: Save a checkpoint every this many env steps (0: never).
             phase: Name of this segment in progress events (``sampling``, ``transfer``...).
@@ -265,14 +277,12 @@ class SACTrainer:
             self.num_steps,
             self.num_updates,
         )
-        self._maybe_evaluate(callback)
-        stopped = False
-        for done in range(1, steps + 1):
-            self._env_step(behaviour, callback)
-            if self.num_steps > self.config.learning_starts:
-                for _ in range(self.config.updates_per_step):
-                    self._update()
-            self._maybe_evaluate(callback)
+        poller = StopPoller(should_stop)
+        stopped = not self._maybe_evaluate(callback, poller)
+        done = 0
+        while not stopped and done < steps:
+            done += 1
+            stopped = not self._train_step(behaviour, callback, poller)
             if (
                 checkpoint_dir is not None
                 and checkpoint_every
@@ -282,15 +292,25 @@ class SACTrainer:
             if done % PROGRESS_EVERY == 0 or done == steps:
                 if callback is not None:
                     callback(ProgressEvent(phase, done, steps))
-                if should_stop is not None and done < steps and should_stop():
-                    stopped = True
-                    break
+                stopped = stopped or (done < steps and poller.ask())
+            else:
+                stopped = stopped or poller.poll()
         return SegmentResult(
             self.num_steps - start_steps,
             self.num_updates - start_updates,
             time.perf_counter() - start_time,
             stopped,
         )
+
+    def _train_step(
+        self, behaviour: BehaviourPolicy | None, callback: Callback | None, poller: StopPoller
+    ) -> bool:
+        """One env step, its updates and any evaluation due; ``False`` if stopped."""
+        self._env_step(behaviour, callback)
+        if self.num_steps > self.config.learning_starts:
+            for _ in range(self.config.updates_per_step):
+                self._update()
+        return self._maybe_evaluate(callback, poller)
 
     def optimize_fixed_buffer(
         self,
@@ -302,32 +322,45 @@ class SACTrainer:
         """Fixed-buffer optimisation: ``updates`` updates on the buffer, no env step.
 
         No new data is added (Algorithm 1, lines 13-15; E = 4000 in the seed).
+        ``should_stop`` is asked every ``PROGRESS_EVERY`` updates and at most every
+        ``POLL_SECONDS`` in between.
         """
         if updates < 0:
             raise ValueError(f"updates must be non-negative, not {updates}")
         if updates and self.buffer.size == 0:
             raise ValueError("fixed-buffer optimisation needs a non-empty buffer")
         start_time, start_updates = time.perf_counter(), self.num_updates
+        poller = StopPoller(should_stop)
         stopped = False
         for done in range(1, updates + 1):
             self._update()
             if done % PROGRESS_EVERY == 0 or done == updates:
                 if callback is not None:
                     callback(ProgressEvent("fbo", done, updates))
-                if should_stop is not None and done < updates and should_stop():
-                    stopped = True
-                    break
+                stopped = done < updates and poller.ask()
+            else:
+                stopped = poller.poll()
+            if stopped:
+                break
         return SegmentResult(
             0, self.num_updates - start_updates, time.perf_counter() - start_time, stopped
         )
 
     # ------------------------------------------------------------------------- evaluation
-    def evaluate(self) -> EvaluationEvent:
+    def evaluate(self, should_stop: StopCheck | None = None) -> EvaluationEvent:
         """``eval_episodes`` deterministic episodes per seed, each in its own env.
 
         All S × E episodes run in lockstep (one actor pass per step). Episode e of
         evaluation k of seed s resets with a seed fixed by (s, k, e), so evaluations are
         reproducible and independent of the training envs.
+
+        Args:
+            should_stop: Asked at most every ``POLL_SECONDS`` inside the episodes, so an
+                evaluation stops even when its episodes would never end (a huge time limit).
+
+        Raises:
+            StoppedError: ``should_stop`` said so before every episode ended (the evaluation
+                counts for nothing: the next one reuses its reset seeds).
         """
         n_eps = self.config.eval_episodes
         if self._eval_envs is None:
@@ -341,7 +374,9 @@ class SACTrainer:
         returns = np.zeros((self.n_seeds, n_eps))
         lengths = np.zeros((self.n_seeds, n_eps), dtype=np.int64)
         active = np.ones((self.n_seeds, n_eps), dtype=bool)
+        poller = StopPoller(should_stop)
         while active.any():
+            poller.check()
             actions = self.scaler.to_env(self.agent.act(obs))
             for s, e in zip(*np.nonzero(active), strict=True):
                 o, r, term, trunc, _ = self._eval_envs[s][e].step(actions[s, e])

@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from workers.core.knowledge.prepared import PreparedData
 from workers.core.models.regression import Regressors
 from workers.core.seeding import Stream, numpy_generator
+from workers.core.stopping import StopCheck, StopPoller
 
 ROWS_PER_CHUNK = 8192
 
@@ -87,6 +88,7 @@ def dynamics_similarity(
     target_models: Regressors,
     n_actions: int = 10,
     seed: int = 0,
+    should_stop: StopCheck | None = None,
 ) -> SimilarityResult:
     """Eq. 5.12 between a source (its models) and a target (its data and reward model).
 
@@ -99,6 +101,11 @@ def dynamics_similarity(
         target_models: ``R̂_Y`` as ``"reward"``.
         n_actions: ``|A_y|``.
         seed: Seeds the draw of ``A_y``.
+        should_stop: Asked between chunks of ``ROWS_PER_CHUNK`` rows (at most every
+            ``POLL_SECONDS``).
+
+    Raises:
+        StoppedError: ``should_stop`` said so before every row was scored.
     """
     if n_actions < 1:
         raise ValueError(f"n_actions must be at least 1, not {n_actions}")
@@ -111,7 +118,9 @@ def dynamics_similarity(
     a_x = torch.from_numpy(sampled_x)
     a_y = torch.from_numpy(sampled_y)
     gap_sum = 0.0
+    poller = StopPoller(should_stop)
     for start in range(0, len(target), ROWS_PER_CHUNK):
+        poller.check()
         stop = start + ROWS_PER_CHUNK
         s_x = torch.from_numpy(state_alignment.y_to_x(target.obs[start:stop]))
         act_x = torch.from_numpy(action_alignment.y_to_x(target.actions[start:stop]))

@@ -21,6 +21,7 @@ from workers.core.knowledge.prepared import PreparedData
 from workers.core.models.regression import Regressors
 from workers.core.seeding import Stream, derive_seed
 from workers.core.similarity.dynamics import TargetToSource, dynamics_similarity
+from workers.core.stopping import StopCheck
 
 REFERENCE_KEY = 5_120_000
 """Splits the uniform maps' random stream from the other uses of a seed."""
@@ -64,8 +65,13 @@ def reference_scores(
     target_models: Regressors,
     n_actions: int = 10,
     seed: int = 0,
+    should_stop: StopCheck | None = None,
 ) -> dict[str, float]:
-    """Eq. 5.12 of ``target`` against ``source``'s models with the reference maps."""
+    """Eq. 5.12 of ``target`` against ``source``'s models with the reference maps.
+
+    Raises:
+        StoppedError: ``should_stop`` said so (see ``dynamics_similarity``).
+    """
     maps: dict[str, tuple[TargetToSource, TargetToSource]] = {
         "collapse": (ConstantMap(source.obs.mean(axis=0)), ConstantMap(source.actions.mean(0))),
         "uniform": (UniformMap(source.obs_dim, seed), UniformMap(source.act_dim, seed + 1)),
@@ -74,7 +80,7 @@ def reference_scores(
         maps["identity"] = (IdentityMap(), IdentityMap())
     return {
         name: dynamics_similarity(
-            target, states, actions, source_models, target_models, n_actions, seed
+            target, states, actions, source_models, target_models, n_actions, seed, should_stop
         ).score
         for name, (states, actions) in maps.items()
     }

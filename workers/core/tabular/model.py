@@ -20,7 +20,7 @@ class TabularModel:
         family: One of the kernel family codes (``kernels.TABLE`` ...).
         n_states: Size of the (discretised) state space.
         n_actions: Size of the (discretised) action space.
-        max_steps: The env's time limit, in steps.
+        max_steps: The env's time limit, in steps (at most ``MAX_EPISODE_STEPS``).
         params: Physical constants of a classic-control family.
         levels: The continuous value of each action (torques), if the family has them.
         nxt, cumulative, rewards, terminals: A toy-text transition table ``(S, A, outcomes)``:
@@ -63,6 +63,16 @@ PLAIN_WRAPPERS = frozenset(
 
 DEFAULT_MAX_STEPS = 10_000
 """The episode cap of an env registered without a time limit."""
+
+MAX_EPISODE_STEPS = 1_000_000
+"""The longest episode the worker runs, whatever the task's time limit: a compiled episode
+runs to its end without a stop check (about 0.01-0.1 s at this length), so a cancel is seen
+within one episode even under a limit of 10^12 steps."""
+
+
+def episode_cap(limit: int | None) -> int:
+    """Steps an episode may take under the time limit ``limit`` (``None``: no limit)."""
+    return min(int(limit), MAX_EPISODE_STEPS) if limit else DEFAULT_MAX_STEPS
 
 
 def _transition_table(env: Any) -> tuple[np.ndarray, ...]:
@@ -160,7 +170,7 @@ def tabular_model(env: gym.Env[Any, Any]) -> TabularModel | None:
         family=family,
         n_states=int(env.observation_space.n),
         n_actions=int(env.action_space.n),
-        max_steps=int(limit) if limit else DEFAULT_MAX_STEPS,
+        max_steps=episode_cap(limit),
         params=params,
         levels=levels,
         nxt=nxt,

@@ -11,6 +11,7 @@ the Gymnasium env (any discrete or discretised task), with the same algorithm.
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, cast
@@ -20,14 +21,18 @@ import numpy as np
 
 from workers.core.envs import TaskSpec, make_env
 from workers.core.seeding import Stream, derive_seed
+from workers.core.stopping import StopCheck, StoppedError, StopPoller
 from workers.core.tabular import kernels
-from workers.core.tabular.model import DEFAULT_MAX_STEPS, TabularModel, tabular_model
+from workers.core.tabular.model import TabularModel, episode_cap, tabular_model
 
 run_compiled = cast(Callable[..., int], kernels.run_episodes)
 """The compiled episode loop (typed for mypy: numba's dispatcher is not)."""
 
 TABULAR_KEY = 4_000_001
 """Splits the tabular learner's random streams from the continuous learner's."""
+
+CHUNK_SECONDS = 0.05
+"""Episodes run in chunks that grow while they take less than this (see ``_episodes``)."""
 
 
 @dataclass(frozen=True)
@@ -129,13 +134,20 @@ class QLearner:
         """Size of the action space."""
         return int(self.q.shape[2])
 
-    def evaluate(self) -> CurvePoint:
-        """``eval_episodes`` greedy episodes per seed (no learning); appended to ``curve``."""
+    def evaluate(self, should_stop: StopCheck | None = None) -> CurvePoint:
+        """``eval_episodes`` greedy episodes per seed (no learning); appended to ``curve``.
+
+        Raises:
+            StoppedError: ``should_stop`` (asked between episodes, at most every
+                ``POLL_SECONDS``) said so; nothing is appended.
+        """
         means = np.empty(len(self.seeds))
         returns = np.empty(self.config.eval_episodes)
         none = np.zeros(self.config.eval_episodes)
+        poller = StopPoller(should_stop)
         for i in range(len(self.seeds)):
-            self._episodes(i, none, none, learn=False, returns=returns)
+            if not self._episodes(i, none, none, learn=False, returns=returns, poller=poller):
+                raise StoppedError("the evaluation was stopped")
             means[i] = returns.mean()
         point = CurvePoint(self.episodes_done, means)
         self.curve.append(point)
@@ -152,11 +164,15 @@ class QLearner:
 
         Evaluates first if nothing has been evaluated yet, then after every ``eval_every``
         episodes counted over the learner's life, and at the end of the phase.
+        ``should_stop`` is asked after every such block and, inside blocks and
+        evaluations, between episodes at most every ``POLL_SECONDS``. A run stopped inside
+        a block leaves its tables part-way through it (use the learner no further).
         """
         if len(learning_rates) != len(epsilons):
             raise ValueError("one learning rate and one ε per episode")
-        if not self.curve:
-            self._report(on_eval)
+        poller = StopPoller(should_stop)
+        if not self.curve and not self._report(on_eval, poller):
+            return False
         done, total = 0, len(learning_rates)
         while done < total:
             until_eval = self.config.eval_every - self.episodes_done % self.config.eval_every
@@ -164,24 +180,69 @@ class QLearner:
             returns = np.empty((len(self.seeds), block))
             for i in range(len(self.seeds)):
                 lr, eps = learning_rates[done : done + block], epsilons[done : done + block]
-                self._episodes(i, lr, eps, learn=True, returns=returns[i])
+                if not self._episodes(i, lr, eps, learn=True, returns=returns[i], poller=poller):
+                    return False
             self.train_returns.append(returns)
             done += block
             self.episodes_done += block
-            if self.episodes_done % self.config.eval_every == 0 or done == total:
-                self._report(on_eval)
-            if should_stop is not None and should_stop():
+            evaluating = self.episodes_done % self.config.eval_every == 0 or done == total
+            if (evaluating and not self._report(on_eval, poller)) or poller.ask():
                 return False
         return True
 
-    def _report(self, on_eval: Callable[[CurvePoint], None] | None) -> None:
-        point = self.evaluate()
+    def _report(self, on_eval: Callable[[CurvePoint], None] | None, poller: StopPoller) -> bool:
+        """Evaluate and hand the point on; ``False`` if stopped during the evaluation."""
+        try:
+            point = self.evaluate(poller.ask if poller.active else None)
+        except StoppedError:
+            return False
         if on_eval is not None:
             on_eval(point)
+        return True
 
     def _episodes(
-        self, i: int, lr: np.ndarray, eps: np.ndarray, *, learn: bool, returns: np.ndarray
+        self,
+        i: int,
+        lr: np.ndarray,
+        eps: np.ndarray,
+        *,
+        learn: bool,
+        returns: np.ndarray,
+        poller: StopPoller | None = None,
+    ) -> bool:
+        """Seed ``i``'s ``len(returns)`` episodes; ``False`` if ``poller`` stopped them.
+
+        With a stop check they run in chunks of episodes, doubled while a chunk takes under
+        ``CHUNK_SECONDS``, so that the check is asked between episodes: the kernels advance
+        the tables and random streams in place, so the chunks give the same episodes.
+        """
+        if poller is None or not poller.active:
+            self._run(i, lr, eps, learn, returns, None)
+            return True
+        done, size = 0, 1
+        while done < len(returns):
+            if poller.poll():
+                return False
+            end = min(done + size, len(returns))
+            started = time.perf_counter()
+            self._run(i, lr[done:end], eps[done:end], learn, returns[done:end], poller)
+            if poller.stopped:  # inside a generic episode
+                return False
+            if time.perf_counter() - started < CHUNK_SECONDS:
+                size *= 2
+            done = end
+        return True
+
+    def _run(
+        self,
+        i: int,
+        lr: np.ndarray,
+        eps: np.ndarray,
+        learn: bool,
+        returns: np.ndarray,
+        poller: StopPoller | None,
     ) -> None:
+        """Seed ``i``'s episodes in one call of the kernels (or of the generic loop)."""
         rng = self.train_rng[i : i + 1] if learn else self.eval_rng[i : i + 1]
         if self.model is not None:
             steps = run_compiled(
@@ -192,7 +253,7 @@ class QLearner:
             train_env, eval_env = self._envs[i]
             steps = _gym_episodes(
                 train_env if learn else eval_env, self.q[i], rng, lr, eps, self.config.gamma,
-                learn, returns,
+                learn, returns, poller,
             )  # fmt: skip
         if learn:
             self.env_steps[i] += steps
@@ -277,14 +338,21 @@ def _gym_episodes(
     gamma: float,
     learn: bool,
     returns: np.ndarray,
+    poller: StopPoller | None = None,
 ) -> int:
-    """:func:`kernels.run_episodes`, stepping a Gymnasium env (any discrete task)."""
+    """:func:`kernels.run_episodes`, stepping a Gymnasium env (any discrete task).
+
+    ``poller`` is polled every step (a Python step is slow enough to make an episode long);
+    when it says stop, the episode is abandoned where it is.
+    """
     total = 0
     limit = env.spec.max_episode_steps if env.spec is not None else None
     for e in range(len(returns)):
         s, _ = env.reset()
         episode_return = 0.0
-        for _ in range(limit or DEFAULT_MAX_STEPS):
+        for _ in range(episode_cap(limit)):
+            if poller is not None and poller.poll():
+                return total
             a = kernels.choose(q, int(s), float(epsilons[e]), rng)
             s2, r, terminated, truncated, _ = env.step(a)
             episode_return += float(r)

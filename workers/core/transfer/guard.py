@@ -11,7 +11,7 @@ when the best entry's score (mean over seeds) does not beat that null score.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -22,6 +22,7 @@ from workers.core.knowledge.prepared import PreparedData, prepare
 from workers.core.models.regression import ModelConfig, Regressors
 from workers.core.reba.config import ReBAConfig
 from workers.core.seeding import Stream, derive_seed
+from workers.core.stopping import StopCheck
 from workers.core.transfer.pairwise import PairResult, align_and_score
 
 GUARD_KEY = 7_777_777
@@ -48,13 +49,17 @@ def null_score(
     models: ModelConfig,
     n_actions: int,
     seed: int,
-    should_stop: Callable[[], bool] | None = None,
+    should_stop: StopCheck | None = None,
 ) -> float:
-    """Eq. 5.12 of the target against a copy of its data whose rewards are permuted."""
+    """Eq. 5.12 of the target against a copy of its data whose rewards are permuted.
+
+    Raises:
+        StoppedError: ``should_stop`` said so (indexing, fitting, aligning or scoring).
+    """
     rng = np.random.default_rng(derive_seed(seed, Stream.EVALUATION, GUARD_KEY))
     shuffled = replace(dataset, rewards=dataset.rewards[rng.permutation(len(dataset.rewards))])
-    source = prepare(shuffled, reba.k)
-    source_models = train_source_models(source, models, seed)
+    source = prepare(shuffled, reba.k, should_stop=should_stop)
+    source_models = train_source_models(source, models, seed, should_stop)
     pair = align_and_score(
         "null", source, source_models, target, target_models, reba, n_actions, seed, should_stop
     )

@@ -28,6 +28,7 @@ from workers.core.envs import TaskSpec
 from workers.core.knowledge.base import KnowledgeEntry
 from workers.core.metrics import total_reward
 from workers.core.metrics.ratios import total_reward_ratio
+from workers.core.stopping import StoppedError
 from workers.core.transfer.budget import TransferBudget
 from workers.core.transfer.simknot import TransferResult, run_transfer
 
@@ -90,11 +91,17 @@ def run_matrix_pair(
     seeds: Sequence[int],
     should_stop: Callable[[], bool] | None = None,
 ) -> PairOutcome:
-    """Algorithm 1 on ``task`` with ``source`` forced (``None``: plain SAC), every seed."""
+    """Algorithm 1 on ``task`` with ``source`` forced (``None``: plain SAC), every seed.
+
+    Raises:
+        StoppedError: ``should_stop`` ended the run (a part-run is no cell of the matrix).
+    """
     entries = [] if source is None else [source]
     method = "sac" if source is None else "simknot"
     result = run_transfer(task, entries, method, budget, seeds, should_stop=should_stop)
     try:
+        if result.stopped:
+            raise StoppedError("the transfer run was stopped")
         return outcome_of(result)
     finally:
         result.trainer.close()
@@ -193,7 +200,10 @@ def transfer_matrix(
         budget: The transfer budget of every run.
         seeds: Target seeds (the same for every run of a target).
         on_pair: Called with (target, source or ``SCRATCH``) after each run.
-        should_stop: Checked inside every run.
+        should_stop: Asked inside every run.
+
+    Raises:
+        StoppedError: ``should_stop`` said so.
     """
     rows = []
     for target, task in targets.items():

@@ -25,6 +25,7 @@ from workers.core.reba.diagnostics import mapping_diagnostics
 from workers.core.reba.pairing import pair_by_nearest_reward
 from workers.core.similarity.dynamics import SimilarityResult, dynamics_similarity
 from workers.core.similarity.references import reference_scores
+from workers.core.stopping import StopCheck, StoppedError
 
 
 @dataclass
@@ -96,12 +97,16 @@ def align(
     config: ReBAConfig,
     seed: int = 0,
     on_epoch: Callable[[str, int, dict[str, float]], None] | None = None,
-    should_stop: Callable[[], bool] | None = None,
+    should_stop: StopCheck | None = None,
 ) -> PairAlignment:
     """ReBA for states and for actions (X = source, Y = target), on the same reward pairs.
 
     The pairs of Eq. 5.10 depend on the rewards only, which states and actions share
     (§5.1.1), so they are matched once for both alignments.
+
+    Raises:
+        StoppedError: ``should_stop`` said so (an unfinished alignment maps nothing: the
+            actions are not aligned after stopped states, nor is anything measured).
     """
     started = time.perf_counter()
     pairs = pair_by_nearest_reward(source.rewards, target.rewards)
@@ -118,7 +123,10 @@ def align(
             if on_epoch is not None:
                 on_epoch(name, epoch, losses)
 
-        alignments.append(train_alignment(x, y, pairs, config, seed, report, should_stop))
+        alignment, history = train_alignment(x, y, pairs, config, seed, report, should_stop)
+        if history.stopped:
+            raise StoppedError(f"aligning the {space} was stopped")
+        alignments.append((alignment, history))
     (states, state_history), (actions, action_history) = alignments
     diagnostics = alignment_diagnostics(states, actions, target)
     return PairAlignment(
@@ -126,9 +134,22 @@ def align(
     )
 
 
-def train_target_models(target: PreparedData, config: ModelConfig, seed: int = 0) -> Regressors:
-    """``R̂_Y``: the target's reward model (``"reward"``) on its normalised data."""
-    models, _ = train_models(target.state_action(), {"reward": target.rewards}, config, seed)
+def train_target_models(
+    target: PreparedData,
+    config: ModelConfig,
+    seed: int = 0,
+    should_stop: StopCheck | None = None,
+) -> Regressors:
+    """``R̂_Y``: the target's reward model (``"reward"``) on its normalised data.
+
+    Raises:
+        StoppedError: ``should_stop`` said so before the model was fitted.
+    """
+    models, history = train_models(
+        target.state_action(), {"reward": target.rewards}, config, seed, should_stop
+    )
+    if history.stopped:
+        raise StoppedError("fitting the target's reward model was stopped")
     return models
 
 
@@ -150,12 +171,19 @@ def align_and_score(
     config: ReBAConfig,
     n_actions: int = 10,
     seed: int = 0,
-    should_stop: Callable[[], bool] | None = None,
+    should_stop: StopCheck | None = None,
 ) -> PairResult:
-    """Align the target with one source and score them with Eq. 5.12, beside its references."""
+    """Align the target with one source and score them with Eq. 5.12, beside its references.
+
+    Raises:
+        StoppedError: ``should_stop`` said so, aligning or scoring.
+    """
     alignment = align(source, target, config, seed, should_stop=should_stop)
     score = dynamics_similarity(
-        target, alignment.states, alignment.actions, source_models, target_models, n_actions, seed
+        target, alignment.states, alignment.actions, source_models, target_models, n_actions,
+        seed, should_stop,
+    )  # fmt: skip
+    references = reference_scores(
+        source, target, source_models, target_models, n_actions, seed, should_stop
     )
-    references = reference_scores(source, target, source_models, target_models, n_actions, seed)
     return PairResult(entry_id, replace(score, reference_scores=references), alignment)

@@ -29,9 +29,10 @@ from workers.core.envs import TaskSpec
 from workers.core.envs.rewards import env_family
 from workers.core.knowledge.base import KnowledgeEntry
 from workers.core.knowledge.prepared import PreparedData, prepare
-from workers.core.models.regression import Regressors
+from workers.core.models.regression import ModelConfig, Regressors
 from workers.core.reba.config import ReBAConfig
 from workers.core.sac import Callback, ProgressEvent, SACConfig, SACTrainer
+from workers.core.stopping import StopCheck, StoppedError
 from workers.core.transfer.budget import TransferBudget, budget_for
 from workers.core.transfer.guard import GuardDecision, decide, null_score
 from workers.core.transfer.mapping import PerSeedBehaviour, TransferredPolicy
@@ -222,59 +223,15 @@ def run_transfer(
     behaviour = None
     wants_transfer = method in ("simknot", "simknot-lss") and len(entries) > 0
     if wants_transfer and not result.stopped:
-        datasets = [
-            trainer.dataset(i).head(budget.sampling_steps) for i in range(len(trainer.seeds))
-        ]
-        targets = [prepare(d, reba.k) for d in datasets]
-        target_models = [
-            train_target_models(t, models, seed)
-            for t, seed in zip(targets, trainer.seeds, strict=True)
-        ]
-        scorer = score_entries or score_locally
-        rows = scorer(
-            ScoringRequest(
-                entries, datasets, targets, target_models, list(trainer.seeds), reba, budget
-            ),
-            report,
-            stop,
-        )
-        if stop():  # cancelled while aligning: no transfer, no further phases
+        try:
+            behaviour = _choose_sources(
+                trainer, entries, method, budget, reba, models, result, report, stop,
+                score_entries or score_locally, guard,
+            )  # fmt: skip
+        except StoppedError:  # cancelled while aligning: no transfer, no further phases
             result.stopped = True
             result.chosen = [None] * len(trainer.seeds)
             return result
-        if guard:
-            report("guard", 0, len(trainer.seeds))
-            nulls = [
-                null_score(d, t, m, reba, models, budget.similarity_actions, seed, stop)
-                for d, t, m, seed in zip(
-                    datasets, targets, target_models, trainer.seeds, strict=True
-                )
-            ]
-            result.guard = decide(rows, nulls)
-        source_bounds = {entry.id: entry.prepared().bounds for entry in entries}
-        report("similarity", len(trainer.seeds), len(trainer.seeds))
-        policies = []
-        by_id = {entry.id: entry for entry in entries}
-        for row, target in zip(rows, targets, strict=True):
-            result.similarity.append(row)
-            if result.guard is not None and result.guard.fired:
-                continue  # learn from scratch: no source is better than none
-            chosen = choose_entry({k: r.similarity.score for k, r in row.items()}, method)
-            result.chosen.append(chosen)
-            pair = row[chosen].alignment
-            policies.append(
-                TransferredPolicy(
-                    by_id[chosen].policy(),
-                    pair.states,
-                    pair.actions,
-                    source_bounds[chosen],
-                    target.bounds,
-                )
-            )
-        if policies:
-            behaviour = PerSeedBehaviour(policies)
-        else:
-            result.chosen = [None] * len(trainer.seeds)
     else:
         result.chosen = [None] * len(trainer.seeds)
     if not result.stopped:
@@ -303,3 +260,68 @@ def run_transfer(
             lambda: trainer.train(remaining, callback=callback, should_stop=stop, phase="training"),
         )
     return result
+
+
+def _choose_sources(
+    trainer: SACTrainer,
+    entries: Sequence[KnowledgeEntry],
+    method: str,
+    budget: TransferBudget,
+    reba: ReBAConfig,
+    models: ModelConfig,
+    result: TransferResult,
+    report: Report,
+    stop: StopCheck,
+    scorer: EntryScorer,
+    guard: bool,
+) -> PerSeedBehaviour | None:
+    """Align and score each seed's data against every entry, and act through the choices.
+
+    Fills ``result.similarity``, ``chosen`` and ``guard``; returns the behaviour policy of
+    the transfer phase (``None``: the guard fired, learn from scratch).
+
+    Raises:
+        StoppedError: ``stop`` said so (indexing, fitting, aligning or scoring).
+    """
+    datasets = [trainer.dataset(i).head(budget.sampling_steps) for i in range(len(trainer.seeds))]
+    targets = [prepare(d, reba.k, should_stop=stop) for d in datasets]
+    target_models = [
+        train_target_models(t, models, seed, stop)
+        for t, seed in zip(targets, trainer.seeds, strict=True)
+    ]
+    seeds = list(trainer.seeds)
+    request = ScoringRequest(entries, datasets, targets, target_models, seeds, reba, budget)
+    rows = scorer(request, report, stop)
+    if stop():  # a scorer may end early on a stop and hand back what it had
+        raise StoppedError("stopped while scoring the entries")
+    if guard:
+        report("guard", 0, len(trainer.seeds))
+        nulls = [
+            null_score(d, t, m, reba, models, budget.similarity_actions, seed, stop)
+            for d, t, m, seed in zip(datasets, targets, target_models, trainer.seeds, strict=True)
+        ]
+        result.guard = decide(rows, nulls)
+    source_bounds = {entry.id: entry.prepared().bounds for entry in entries}
+    report("similarity", len(trainer.seeds), len(trainer.seeds))
+    policies = []
+    by_id = {entry.id: entry for entry in entries}
+    for row, target in zip(rows, targets, strict=True):
+        result.similarity.append(row)
+        if result.guard is not None and result.guard.fired:
+            continue  # learn from scratch: no source is better than none
+        chosen = choose_entry({k: r.similarity.score for k, r in row.items()}, method)
+        result.chosen.append(chosen)
+        pair = row[chosen].alignment
+        policies.append(
+            TransferredPolicy(
+                by_id[chosen].policy(),
+                pair.states,
+                pair.actions,
+                source_bounds[chosen],
+                target.bounds,
+            )
+        )
+    if policies:
+        return PerSeedBehaviour(policies)
+    result.chosen = [None] * len(trainer.seeds)
+    return None

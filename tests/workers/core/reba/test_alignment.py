@@ -138,10 +138,16 @@ def test_geometry_over_neighbours_needs_both_neighbour_indices(problem: Problem)
 
 def test_should_stop_and_on_epoch(problem: Problem) -> None:
     seen: list[tuple[int, dict[str, float]]] = []
+    # Yes once an epoch is done (a yes inside an epoch is the mid-epoch case).
     _, history = problem.train(
-        on_epoch=lambda epoch, means: seen.append((epoch, means)), should_stop=lambda: True
+        on_epoch=lambda epoch, means: seen.append((epoch, means)), should_stop=lambda: bool(seen)
     )
     assert len(history.epochs) == 1 and seen == [(0, history.epochs[0])]
-    calls = iter([False, False, True])
-    _, history = problem.train(should_stop=lambda: next(calls))
-    assert len(history.epochs) == 3
+    assert history.stopped
+    epochs: list[int] = []
+    _, history = problem.train(
+        on_epoch=lambda epoch, _: epochs.append(epoch), should_stop=lambda: len(epochs) >= 3
+    )
+    assert len(history.epochs) == 3 and history.stopped
+    _, history = problem.train(dataclasses.replace(CONFIG, epochs=2), should_stop=lambda: False)
+    assert len(history.epochs) == 2 and not history.stopped

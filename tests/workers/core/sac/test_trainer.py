@@ -164,7 +164,11 @@ def test_policy_export_acts_like_the_agent(
 def test_events_and_cooperative_stop(pendulum: TaskSpec, small_config: SACConfig) -> None:
     events: list[TrainingEvent] = []
     trainer = SACTrainer(pendulum, [0], small_config)
-    result = trainer.train(600, callback=events.append, should_stop=lambda: True)
+    # Asked at every progress report and, between them, on a timer: only the report at
+    # step 250 sees a yes.
+    result = trainer.train(
+        600, callback=events.append, should_stop=lambda: trainer.num_steps >= 250
+    )
     assert result.stopped and trainer.num_steps == 250
     assert any(isinstance(e, EpisodeEvent) for e in events)
     evals = [e for e in events if isinstance(e, EvaluationEvent)]

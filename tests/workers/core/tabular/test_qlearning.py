@@ -140,7 +140,12 @@ def test_phases_keep_the_learners_evaluation_rhythm() -> None:
 
 
 def test_should_stop_ends_a_run_after_the_current_block() -> None:
-    result = learn_from_scratch(SLIPPERY, [0], SMALL, should_stop=lambda: True)
+    # Yes from the second evaluation on (the end of the first block): a yes inside a block,
+    # asked on a timer, would stop the run there instead.
+    points: list[CurvePoint] = []
+    result = learn_from_scratch(
+        SLIPPERY, [0], SMALL, on_eval=points.append, should_stop=lambda: len(points) >= 2
+    )
     assert not result.completed
     assert result.episodes.tolist() == [0, 100]
 

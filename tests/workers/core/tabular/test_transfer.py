@@ -162,7 +162,10 @@ def test_a_bad_score_is_a_value_error(sources: list[ValueSource]) -> None:
 
 
 def test_stopping_during_sampling_ends_the_run(sources: list[ValueSource]) -> None:
-    result = run_value_transfer(LAKE, sources, BUDGET, [0], should_stop=lambda: True)
+    points: list[CurvePoint] = []  # yes once the first block of sampling is over
+    result = run_value_transfer(
+        LAKE, sources, BUDGET, [0], on_eval=points.append, should_stop=lambda: len(points) >= 2
+    )
     try:
         assert not result.completed and result.phases == [] and result.chosen == [None]
         assert result.learner.episodes_done == 50
