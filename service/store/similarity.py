@@ -20,7 +20,7 @@ from service.db.models import (
     Task,
 )
 from service.errors import Conflict, InvalidInput, NotFound
-from service.schemas.common import Page
+from service.schemas.common import MAX_ID, Page
 from service.schemas.similarity import (
     CellDetails,
     MatrixColumnOut,
@@ -33,8 +33,6 @@ from service.store.context import StoreContext
 from service.store.idempotency import IdempotencyKey, find_replay, remember, request_hash
 from service.store.pagination import paginate
 
-_MAX_ENTRY_ID = 2**31 - 1  # ids are 32-bit: a larger one is no entry's, not a database error
-
 
 def _entry_id(key: str) -> int | None:
     """The entry id a row's key names, or ``None`` if it names none.
@@ -44,7 +42,7 @@ def _entry_id(key: str) -> int | None:
     if not (key.isascii() and key.isdigit()) or len(key) > 10:
         return None
     entry_id = int(key)
-    return entry_id if 1 <= entry_id <= _MAX_ENTRY_ID else None
+    return entry_id if 1 <= entry_id <= MAX_ID else None
 
 
 def write_row(
