@@ -11,12 +11,13 @@ import asyncio
 import contextlib
 import gc
 import logging
-from collections.abc import AsyncIterator
-from contextlib import asynccontextmanager
+from collections.abc import AsyncIterator, Callable
+from contextlib import AbstractAsyncContextManager, asynccontextmanager
 
 import anyio
 from fastapi import FastAPI
 from fastapi.routing import APIRoute
+from sqlalchemy import Engine
 from starlette.concurrency import run_in_threadpool
 
 from service.api.deps import Stores
@@ -92,6 +93,13 @@ async def _reaper_loop(stores: Stores, interval: float) -> None:
             log.exception("reaper pass failed")
 
 
+RESOURCE_MODULES = (
+    tasks, knowledge_bases, sequences, jobs, runs, similarity, artifacts, worker_jobs,
+    worker_results,
+)  # fmt: skip
+"""One router per resource; each carries its full prefix, so route templates are whole."""
+
+
 def create_app(
     settings: Settings | None = None,
     dispatcher: Dispatcher | None = None,
@@ -118,6 +126,46 @@ def create_app(
     metrics.add_jobs_collector(
         JobsCollector(stores.jobs.counts_by_status, stores.jobs.queue_depths)
     )
+    app = FastAPI(
+        title="SimKnoT",
+        version="0.1.0",
+        description=DESCRIPTION,
+        lifespan=_lifespan(settings, stores, dispatcher, engine),
+    )
+    app.state.settings = settings
+    app.state.sessions = sessions
+    app.state.dispatcher = dispatcher
+    app.state.stores = stores
+    app.state.metrics = metrics
+    install_problem_handlers(app)
+    add_body_schemas(app)
+    _add_routes(app)
+    app.add_middleware(
+        BodyLimitMiddleware,
+        max_body=settings.max_body_bytes,
+        max_upload=settings.max_artifact_bytes,
+    )
+    app.add_middleware(MetricsMiddleware, metrics=metrics)
+    return app
+
+
+def _add_routes(app: FastAPI) -> None:
+    """Every resource's router and the health routes (``route_methods``: for 405 answers)."""
+    for module in RESOURCE_MODULES:
+        app.include_router(module.router)
+    app.include_router(health.router)
+    app.state.route_methods = [
+        (route.path_regex, route.methods or set())
+        for module in (*RESOURCE_MODULES, health)
+        for route in module.router.routes
+        if isinstance(route, APIRoute)
+    ]
+
+
+def _lifespan(
+    settings: Settings, stores: Stores, dispatcher: Dispatcher, engine: Engine
+) -> Callable[[FastAPI], AbstractAsyncContextManager[None]]:
+    """Start: migrate, bootstrap tokens, start the reaper. Stop: the reaper, then the pools."""
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -147,44 +195,4 @@ def create_app(
             dispatcher.close()
             engine.dispose()
 
-    app = FastAPI(
-        title="SimKnoT",
-        version="0.1.0",
-        description=DESCRIPTION,
-        lifespan=lifespan,
-    )
-    app.state.settings = settings
-    app.state.sessions = sessions
-    app.state.dispatcher = dispatcher
-    app.state.stores = stores
-    app.state.metrics = metrics
-    install_problem_handlers(app)
-    add_body_schemas(app)
-    resource_modules = (
-        tasks,
-        knowledge_bases,
-        sequences,
-        jobs,
-        runs,
-        similarity,
-        artifacts,
-        worker_jobs,
-        worker_results,
-    )
-    for module in resource_modules:
-        # Each router carries its full prefix, so route templates (metrics labels) are whole.
-        app.include_router(module.router)
-    app.include_router(health.router)
-    app.state.route_methods = [
-        (route.path_regex, route.methods or set())
-        for module in (*resource_modules, health)
-        for route in module.router.routes
-        if isinstance(route, APIRoute)
-    ]
-    app.add_middleware(
-        BodyLimitMiddleware,
-        max_body=settings.max_body_bytes,
-        max_upload=settings.max_artifact_bytes,
-    )
-    app.add_middleware(MetricsMiddleware, metrics=metrics)
-    return app
+    return lifespan

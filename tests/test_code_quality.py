@@ -1,5 +1,6 @@
-"""ruff and mypy, configured in pyproject.toml, are part of the test suite."""
+"""ruff, mypy (configured in pyproject.toml) and function length are part of the test suite."""
 
+import ast
 import shutil
 import subprocess
 import sys
@@ -39,3 +40,19 @@ def test_ruff_format_is_clean() -> None:
         check=False,
     )
     assert done.returncode == 0, done.stdout + done.stderr
+
+
+MAX_FUNCTION_LINES = 80
+"""One screen: a function longer than this is split (issue 14)."""
+
+
+def test_functions_fit_on_one_screen() -> None:
+    long = []
+    for package in ("contract", "service", "workers"):
+        for path in (ROOT / package).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                    lines = (node.end_lineno or node.lineno) - node.lineno + 1
+                    if lines > MAX_FUNCTION_LINES:
+                        long.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name} {lines}")
+    assert not long, long

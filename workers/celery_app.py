@@ -25,39 +25,31 @@ from typing import Any
 from celery import Celery
 from celery.exceptions import Reject, SoftTimeLimitExceeded
 
+from contract.jobs import QUEUES as KIND_QUEUES
+from contract.jobs import TASK_NAMES
 from workers.broker import broker_options
 from workers.jobs.runner import Handler, request_shutdown, run_job, running_jobs, shutting_down
 from workers.settings import WorkerSettings
 
 log = logging.getLogger(__name__)
 
-# Must match service/jobs/kinds.py (tests/workers/test_celery_app.py checks).
-QUEUES = ("probe", "train", "align", "sequence")
-TASK_QUEUES = {
-    "probe": "probe",
-    "train": "train",
-    "align": "align",
-    "transfer": "train",
-    "sequence": "sequence",
-    "transfer-matrix": "sequence",
-}
-
 
 def handlers() -> dict[str, Handler]:
     """Job kind → the function that does it (imported on first use: they pull in torch)."""
-    from workers.jobs.probe import probe
-    from workers.jobs.sequence import sequence
-    from workers.jobs.train import train
-    from workers.jobs.transfer import align, transfer
-    from workers.jobs.transfer_matrix import transfer_matrix
+    from workers.jobs.align import align_job
+    from workers.jobs.probe import probe_job
+    from workers.jobs.sequence import sequence_job
+    from workers.jobs.train import train_job
+    from workers.jobs.transfer import transfer_job
+    from workers.jobs.transfer_matrix import transfer_matrix_job
 
     return {
-        "probe": probe,
-        "train": train,
-        "align": align,
-        "transfer": transfer,
-        "sequence": sequence,
-        "transfer-matrix": transfer_matrix,
+        "probe": probe_job,
+        "train": train_job,
+        "align": align_job,
+        "transfer": transfer_job,
+        "sequence": sequence_job,
+        "transfer-matrix": transfer_matrix_job,
     }
 
 
@@ -85,9 +77,9 @@ def create_celery(settings: WorkerSettings | None = None) -> Celery:
         worker_send_task_events=False,
         result_backend=None,
         task_ignore_result=True,
-        task_routes={f"simknot.{kind}": {"queue": queue} for kind, queue in TASK_QUEUES.items()},
+        task_routes={TASK_NAMES[kind]: {"queue": queue} for kind, queue in KIND_QUEUES.items()},
     )
-    for kind in TASK_QUEUES:
+    for kind in KIND_QUEUES:
         _register(app, kind, settings)
     return app
 

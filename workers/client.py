@@ -12,11 +12,31 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+from pydantic import BaseModel
+
+from contract.jobs import JobKind
+from contract.worker import (
+    ArtifactCreate,
+    ArtifactKind,
+    ChildJobCreate,
+    EntryCreate,
+    Heartbeat,
+    JobFail,
+    JobStart,
+    JobSucceed,
+    RunCreate,
+    StepUpdate,
+)
 
 log = logging.getLogger(__name__)
 
 RETRY_STATUSES = frozenset({502, 503, 504})
 METRIC_CHUNK = 10_000
+
+
+def body_of(model: BaseModel) -> dict[str, Any]:
+    """A request body built and checked with its ``contract.worker`` model: the fields set."""
+    return model.model_dump(mode="json", exclude_unset=True)
 
 
 class ServiceError(Exception):
@@ -87,7 +107,7 @@ class ServiceClient:
     def start(self, job_id: int, worker: str) -> dict[str, Any]:
         """Claim a job; its body and the delivery number."""
         body: dict[str, Any] = self.request(
-            "POST", f"/worker/jobs/{job_id}/start", json={"worker": worker}
+            "POST", f"/worker/jobs/{job_id}/start", json=body_of(JobStart(worker=worker))
         )
         return body
 
@@ -98,22 +118,21 @@ class ServiceClient:
         body: dict[str, Any] = self.request(
             "POST",
             f"/worker/jobs/{job_id}/heartbeat",
-            json={"worker": worker, "progress": progress, "phase": phase},
+            json=body_of(Heartbeat(worker=worker, progress=progress, phase=phase)),
         )
         return body
 
     def succeed(self, job_id: int, worker: str, result: dict[str, Any]) -> None:
         """Finish a job."""
-        self.request(
-            "POST", f"/worker/jobs/{job_id}/succeed", json={"worker": worker, "result": result}
-        )
+        body = body_of(JobSucceed(worker=worker, result=result))
+        self.request("POST", f"/worker/jobs/{job_id}/succeed", json=body)
 
     def fail(self, job_id: int, worker: str, error: str, phase: str | None) -> None:
         """Fail a job with the exception's message and its phase."""
         self.request(
             "POST",
             f"/worker/jobs/{job_id}/fail",
-            json={"worker": worker, "error": error[:20_000], "phase": phase},
+            json=body_of(JobFail(worker=worker, error=error[:20_000], phase=phase)),
         )
 
     def job(self, job_id: int) -> dict[str, Any]:
@@ -122,13 +141,15 @@ class ServiceClient:
         return body
 
     def create_child(
-        self, kind: str, parent_id: int, spec: dict[str, Any], task_id: int | None, key: str
+        self, kind: JobKind, parent_id: int, spec: dict[str, Any], task_id: int | None, key: str
     ) -> dict[str, Any]:
         """Fan out a child job (keyed: a redelivered parent finds the same child)."""
         body: dict[str, Any] = self.request(
             "POST",
             "/worker/jobs",
-            json={"kind": kind, "parent_id": parent_id, "spec": spec, "task_id": task_id},
+            json=body_of(
+                ChildJobCreate(kind=kind, parent_id=parent_id, spec=spec, task_id=task_id)
+            ),
             headers={"Idempotency-Key": key},
         )
         return body
@@ -142,7 +163,7 @@ class ServiceClient:
         body = self.request(
             "POST",
             "/worker/runs",
-            json={"job_id": job_id, "name": name, "seed": seed, "config": config, "info": info},
+            json=body_of(RunCreate(job_id=job_id, name=name, seed=seed, config=config, info=info)),
         )
         run_id: int = body["id"]
         return run_id
@@ -161,7 +182,7 @@ class ServiceClient:
                             "values": values[start : start + METRIC_CHUNK],
                         }
                     ]
-                },
+                },  # validated by the service (a model here would walk 10k points twice)
             )
 
     def point(self, run_id: int, step: int, values: dict[str, float]) -> None:
@@ -172,7 +193,7 @@ class ServiceClient:
     def upload(
         self,
         path: Path,
-        kind: str,
+        kind: ArtifactKind,
         key: str,
         job_id: int,
         media_type: str = "application/octet-stream",
@@ -182,13 +203,15 @@ class ServiceClient:
         body = self.request(
             "POST",
             "/worker/artifacts",
-            json={
-                "kind": kind,
-                "filename": path.name,
-                "media_type": media_type,
-                "metadata": metadata or {},
-                "job_id": job_id,
-            },
+            json=body_of(
+                ArtifactCreate(
+                    kind=kind,
+                    filename=path.name,
+                    media_type=media_type,
+                    metadata=metadata or {},
+                    job_id=job_id,
+                )
+            ),
             headers={"Idempotency-Key": key},
         )
         artifact_id: int = body["id"]
@@ -218,7 +241,7 @@ class ServiceClient:
         entry: dict[str, Any] = self.request(
             "POST",
             f"/worker/knowledge-bases/{knowledge_base_id}/entries",
-            json=body,
+            json=body_of(EntryCreate.model_validate(body)),
             headers={"Idempotency-Key": key},
         )
         return entry
@@ -232,9 +255,10 @@ class ServiceClient:
         body: dict[str, Any] = self.request("GET", f"/sequences/{sequence_id}")
         return body
 
-    def update_step(self, sequence_id: int, position: int, **fields: Any) -> None:
-        """What this worker knows about a step."""
-        self.request("PATCH", f"/worker/sequences/{sequence_id}/steps/{position}", json=fields)
+    def update_step(self, sequence_id: int, position: int, update: StepUpdate) -> None:
+        """What this worker knows about a step (the fields it sets; the rest stay)."""
+        path = f"/worker/sequences/{sequence_id}/steps/{position}"
+        self.request("PATCH", path, json=body_of(update))
 
     def _pages(self, path: str) -> Iterator[dict[str, Any]]:
         cursor = None

@@ -9,9 +9,9 @@ from fastapi import Depends, Header, Path, Query, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from starlette.concurrency import run_in_threadpool
 
+from contract.common import MAX_ID
 from service.auth import Principal, TokenStore
 from service.errors import Forbidden, InvalidInput, Unauthorized
-from service.schemas.common import MAX_ID
 from service.settings import Settings
 from service.store.artifacts import ArtifactStore
 from service.store.idempotency import IdempotencyKey

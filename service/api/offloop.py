@@ -18,7 +18,9 @@ from fastapi.exceptions import RequestValidationError
 from pydantic import BaseModel, ValidationError
 from pydantic.json_schema import models_json_schema
 
-from service.schemas.worker import MetricBatch
+from contract.worker import (
+    MetricBatch,
+)
 
 M = TypeVar("M", bound=BaseModel)
 

@@ -7,7 +7,7 @@ from typing import Any
 
 from pydantic import Field
 
-from service.schemas.common import Output
+from contract.common import Output
 
 
 class ArtifactOut(Output):

@@ -6,7 +6,7 @@ from typing import Annotated, Any, Final, Literal
 
 from pydantic import BeforeValidator, Field
 
-from service.schemas.common import MAX_STEPS
+from contract.common import MAX_STEPS
 
 Profile = Literal["smoke", "cpu", "paper"]
 

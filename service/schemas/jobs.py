@@ -7,8 +7,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, field_validator
 
+from contract.common import Input, Output, ResourceId, Seeds, Steps
 from service.schemas.budgets import Budget
-from service.schemas.common import Input, Output, ResourceId, Seeds, Steps
 from service.schemas.sequences import Method
 
 

@@ -7,7 +7,7 @@ from typing import Any
 
 from pydantic import Field
 
-from service.schemas.common import Input, Name, Output
+from contract.common import Input, Name, Output
 
 
 class KnowledgeBaseCreate(Input):

@@ -8,7 +8,7 @@ from typing import Any
 from pydantic import BaseModel, Field
 from typing_extensions import TypedDict  # pydantic needs it (not typing.TypedDict) before 3.12
 
-from service.schemas.common import Output
+from contract.common import Output
 
 
 class RunOut(Output):

@@ -5,11 +5,11 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any, Literal
 
-from pydantic import Field, field_validator
+from pydantic import Field
 
+from contract.common import Input, Name, Output, ResourceId, Seeds
+from contract.similarity import CellDetails
 from service.schemas.budgets import Budget
-from service.schemas.common import Input, Name, Output, ResourceId, Seeds
-from service.schemas.similarity import CellDetails
 from service.schemas.tasks import TaskCreate
 
 Method = Literal["simknot", "simknot-lss", "sac", "sac-fbo"]
@@ -49,7 +49,11 @@ class SequenceCreated(Output):
 
 
 class StepOut(Output):
-    """One task of a sequence. ``similarity`` maps entry ids (as strings) to scores."""
+    """One task of a sequence. ``similarity`` maps entry ids (as strings) to scores.
+
+    ``similarity`` and ``similarity_details`` are the step's row of the sequence's similarity
+    matrix (the cells are their only copy: a deleted entry leaves both at once).
+    """
 
     position: int
     task_id: int
@@ -62,12 +66,6 @@ class StepOut(Output):
     similarity_details: dict[str, CellDetails]
     """Beside each score of ``similarity``: references, margin, diagnostics (empty where
     none were recorded)."""
-
-    @field_validator("similarity_details", mode="before")
-    @classmethod
-    def _none_is_empty(cls, value: Any) -> Any:
-        return {} if value is None else value
-
     total_reward_ratio: float | None
     metrics: dict[str, Any]
     error: str | None

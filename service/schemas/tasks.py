@@ -9,7 +9,7 @@ from typing import Annotated, Any, Final, Literal
 from pydantic import Field, ValidatorFunctionWrapHandler, WrapValidator, model_validator
 from pydantic_core import PydanticCustomError
 
-from service.schemas.common import FiniteFloat, Input, JsonObject, Name, Output
+from contract.common import FiniteFloat, Input, JsonObject, Name, Output
 
 Reward = Literal["default", "dense", "sparse"]
 

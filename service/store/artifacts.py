@@ -17,6 +17,10 @@ from typing import IO
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from contract.common import Page
+from contract.worker import (
+    ArtifactCreate,
+)
 from service.artifact_storage import (
     ArtifactStorage,
     Content,
@@ -27,8 +31,6 @@ from service.artifact_storage import (
 from service.db.models import Artifact, Job
 from service.errors import Conflict, InvalidInput, NotFound
 from service.schemas.artifacts import ArtifactOut
-from service.schemas.common import Page
-from service.schemas.worker import ArtifactCreate
 from service.store.context import StoreContext
 from service.store.idempotency import IdempotencyKey, find_replay, remember, request_hash
 from service.store.pagination import paginate

@@ -17,7 +17,6 @@ from service.db.models import (
     KnowledgeBase,
     KnowledgeBaseEntry,
     Sequence,
-    SimilarityMatrix,
     Task,
 )
 from service.errors import Conflict, InvalidInput
@@ -28,7 +27,6 @@ RESOURCES: dict[str, type[Base]] = {
     "artifact": Artifact,
     "knowledge_base": KnowledgeBase,
     "entry": KnowledgeBaseEntry,
-    "similarity_matrix": SimilarityMatrix,
     "sequence": Sequence,
 }
 """The model of each ``resource_type`` a key can have made."""

@@ -17,26 +17,27 @@ from typing import Any
 from sqlalchemy import BindParameter, Executable, bindparam, func, select, update
 from sqlalchemy.orm import Session
 
-from service.db.base import Base, utcnow
-from service.db.models import Job, KnowledgeBase, KnowledgeBaseEntry, SequenceStep, Task
-from service.db.models import Sequence as SequenceRow
-from service.errors import Conflict, InvalidInput, NotFound
-from service.jobs.kinds import QUEUES, TERMINAL_STATUSES
-from service.schemas.common import Page
-from service.schemas.jobs import AlignJob, JobOut, TransferJob, TransferMatrixJob, UserJob
-from service.schemas.worker import (
+from contract.common import Page
+from contract.specs import spec_for
+from contract.worker import (
     ChildJobCreate,
     Heartbeat,
     HeartbeatAck,
     JobFail,
     JobStart,
-    JobStarted,
     JobSucceed,
 )
+from service.db.base import Base, utcnow
+from service.db.models import Job, KnowledgeBase, KnowledgeBaseEntry, SequenceStep, Task
+from service.db.models import Sequence as SequenceRow
+from service.errors import Conflict, InvalidInput, NotFound
+from service.jobs.kinds import QUEUES, TERMINAL_STATUSES
+from service.schemas.jobs import AlignJob, JobOut, TransferJob, TransferMatrixJob, UserJob
+from service.schemas.worker import JobStarted
 from service.store.context import StoreContext
 from service.store.idempotency import IdempotencyKey, find_replay, remember, request_hash
 from service.store.pagination import paginate
-from service.store.probe import apply_probe, task_spec
+from service.store.probe import apply_probe, task_record
 
 log = logging.getLogger(__name__)
 
@@ -215,11 +216,11 @@ class JobStore:
                     _usable_task(session, task_id, f"task_ids.{i}")
                     for i, task_id in enumerate(body.task_ids)
                 ]
-                spec: dict[str, Any] = {**payload, "targets": [task_spec(t) for t in tasks]}
+                spec: dict[str, Any] = {**payload, "targets": [task_record(t) for t in tasks]}
                 task_id = None
             else:
                 task = _usable_task(session, body.task_id, "task_id")
-                spec, task_id = {**payload, "task": task_spec(task)}, task.id
+                spec, task_id = {**payload, "task": task_record(task)}, task.id
             if isinstance(body, AlignJob):
                 entry = session.get(KnowledgeBaseEntry, body.entry_id)
                 if entry is None:
@@ -235,7 +236,7 @@ class JobStore:
                     )
                 if body.method != "simknot":
                     raise InvalidInput("source_entry_id", "only method simknot takes a source")
-            job = new_job(session, body.kind, spec, task_id=task_id)
+            job = new_job(session, body.kind, spec_for(body.kind, spec), task_id=task_id)
             remember(session, key, "job", fingerprint, job.id)
             out = JobOut.model_validate(job)
         dispatch_new_jobs(self.ctx, [job])

@@ -5,11 +5,13 @@ from __future__ import annotations
 from sqlalchemy import exists, func, select
 from sqlalchemy.orm import Session
 
+from contract.common import Page
+from contract.worker import (
+    EntryCreate,
+)
 from service.db.models import Artifact, Job, KnowledgeBase, KnowledgeBaseEntry, Sequence, Task
 from service.errors import Conflict, InvalidInput, NotFound
-from service.schemas.common import Page
 from service.schemas.knowledge import EntryOut, KnowledgeBaseCreate, KnowledgeBaseOut
-from service.schemas.worker import EntryCreate
 from service.store.context import StoreContext
 from service.store.idempotency import IdempotencyKey, find_replay, remember, request_hash
 from service.store.pagination import paginate

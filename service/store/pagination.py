@@ -10,8 +10,8 @@ from typing import Any, TypeVar
 from sqlalchemy import Select
 from sqlalchemy.orm import InstrumentedAttribute, Session
 
+from contract.common import MAX_ID
 from service.errors import InvalidInput
-from service.schemas.common import MAX_ID
 
 T = TypeVar("T")
 

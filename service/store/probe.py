@@ -34,8 +34,8 @@ def apply_probe(task: Task, result: dict[str, Any]) -> None:
     task.error = None
 
 
-def task_spec(task: Task) -> dict[str, Any]:
-    """What a worker needs to build the task's env."""
+def task_record(task: Task) -> dict[str, Any]:
+    """The task as job specs carry it (``contract.specs.TaskRecord``)."""
     return {
         "id": task.id,
         "name": task.name,

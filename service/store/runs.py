@@ -21,13 +21,17 @@ from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from contract.common import Page
+from contract.worker import (
+    MetricBatch,
+    MetricBatchAck,
+    RunCreate,
+)
 from service.db.base import Base
 from service.db.models import Job, MetricPoint, MetricSeries, Run
 from service.downsample import buckets
 from service.errors import Conflict, InvalidInput, NotFound, PayloadTooLarge
-from service.schemas.common import Page
 from service.schemas.runs import CurvePoint, MetricSeriesPage, RunOut
-from service.schemas.worker import MetricBatch, MetricBatchAck, RunCreate
 from service.store.context import StoreContext
 from service.store.pagination import decode_cursor, encode_cursor, paginate
 

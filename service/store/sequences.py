@@ -11,6 +11,11 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from contract.common import Page
+from contract.specs import spec_for
+from contract.worker import (
+    StepUpdate,
+)
 from service.db.base import utcnow
 from service.db.models import (
     Artifact,
@@ -26,7 +31,6 @@ from service.db.models import (
 from service.errors import Conflict, InvalidInput, NotFound
 from service.jobs.kinds import TERMINAL_STATUSES
 from service.schemas.artifacts import ArtifactOut
-from service.schemas.common import Page
 from service.schemas.sequences import (
     SequenceCreate,
     SequenceCreated,
@@ -34,14 +38,13 @@ from service.schemas.sequences import (
     SequenceSummary,
     StepOut,
 )
-from service.schemas.worker import StepUpdate
 from service.store.context import StoreContext
 from service.store.idempotency import IdempotencyKey, find_replay, remember, request_hash
 from service.store.jobs import cancel_jobs, dispatch_new_jobs, finish_sequence, new_job
 from service.store.knowledge import get_knowledge_base
 from service.store.pagination import paginate
-from service.store.probe import task_spec
-from service.store.similarity import write_row
+from service.store.probe import task_record
+from service.store.similarity import RowScores, sequence_rows, write_row
 from service.store.tasks import add_task
 
 
@@ -70,9 +73,30 @@ def _steps(session: Session, sequence_id: int) -> list[SequenceStep]:
     )
 
 
+def step_out(step: SequenceStep, row: RowScores) -> StepOut:
+    """A step's body, with ``row`` (its row of the sequence's matrix) as its similarity."""
+    return StepOut(
+        position=step.position,
+        task_id=step.task_id,
+        status=step.status,
+        phase=step.phase,
+        job_id=step.job_id,
+        source_entry_id=step.source_entry_id,
+        entry_id=step.entry_id,
+        similarity=row.scores,
+        similarity_details=row.details,
+        total_reward_ratio=step.total_reward_ratio,
+        metrics=step.metrics,
+        error=step.error,
+        started_at=step.started_at,
+        finished_at=step.finished_at,
+    )
+
+
 def sequence_out(session: Session, sequence: Sequence) -> SequenceOut:
-    """The full body of a sequence."""
+    """The full body of a sequence (its steps' similarity in one query)."""
     job = _sequence_job(session, sequence.id)
+    rows = sequence_rows(session, sequence.id)
     return SequenceOut(
         id=sequence.id,
         name=sequence.name,
@@ -85,11 +109,68 @@ def sequence_out(session: Session, sequence: Sequence) -> SequenceOut:
         error=sequence.error,
         job_id=job.id if job else None,
         similarity_matrix_id=_matrix_id(session, sequence.id),
-        steps=[StepOut.model_validate(step) for step in _steps(session, sequence.id)],
+        steps=[
+            step_out(step, rows.get(step.position, RowScores()))
+            for step in _steps(session, sequence.id)
+        ],
         created_at=sequence.created_at,
         started_at=sequence.started_at,
         finished_at=sequence.finished_at,
     )
+
+
+def _knowledge_base_for(session: Session, body: SequenceCreate) -> KnowledgeBase:
+    """The sequence's knowledge base: the one it names, or a new, empty one."""
+    if body.knowledge_base_id is None:
+        kb = KnowledgeBase(name=body.name, description=f"made for sequence {body.name!r}")
+        session.add(kb)
+        session.flush()
+        return kb
+    try:
+        return get_knowledge_base(session, body.knowledge_base_id)
+    except NotFound as exc:
+        raise InvalidInput("knowledge_base_id", exc.detail) from exc
+
+
+def _options(body: SequenceCreate) -> dict[str, Any]:
+    return {
+        "baseline": body.baseline,
+        "guard": body.guard,
+        "discrete_similarity": body.discrete_similarity,
+    }
+
+
+def _sequence_rows(
+    session: Session, body: SequenceCreate, kb: KnowledgeBase, tasks: list[Task]
+) -> tuple[Sequence, SimilarityMatrix]:
+    """The sequence, its matrix, and one step and one matrix row per task."""
+    sequence = Sequence(
+        name=body.name, knowledge_base_id=kb.id, method=body.method, budget=body.budget,
+        seeds=body.seeds, options=_options(body), status="queued",
+    )  # fmt: skip
+    session.add(sequence)
+    session.flush()
+    matrix = SimilarityMatrix(name=f"sequence {sequence.id}: {body.name}", sequence_id=sequence.id)
+    session.add(matrix)
+    session.flush()
+    for position, task in enumerate(tasks):
+        session.add(SequenceStep(sequence_id=sequence.id, position=position, task_id=task.id))
+        label = f"{position}: {task.name}"
+        session.add(
+            SimilarityRow(matrix_id=matrix.id, index=position, label=label, task_id=task.id)
+        )
+    return sequence, matrix
+
+
+def _job_spec(
+    body: SequenceCreate, sequence: Sequence, matrix: SimilarityMatrix, tasks: list[Task]
+) -> dict[str, Any]:
+    """The ``sequence`` job's spec (``contract.specs.SequenceSpec``)."""
+    return spec_for("sequence", {
+        "sequence_id": sequence.id, "knowledge_base_id": sequence.knowledge_base_id,
+        "similarity_matrix_id": matrix.id, "method": body.method, "budget": body.budget,
+        "seeds": body.seeds, **_options(body), "tasks": [task_record(task) for task in tasks],
+    })  # fmt: skip
 
 
 class SequenceStore:
@@ -114,63 +195,12 @@ class SequenceStore:
             tasks, probes = self._resolve_tasks(
                 session, body, self.ctx.settings.allowed_env_modules()
             )
-            if body.knowledge_base_id is None:
-                kb = KnowledgeBase(name=body.name, description=f"made for sequence {body.name!r}")
-                session.add(kb)
-                session.flush()
-            else:
-                try:
-                    kb = get_knowledge_base(session, body.knowledge_base_id)
-                except NotFound as exc:
-                    raise InvalidInput("knowledge_base_id", exc.detail) from exc
-            options = {
-                "baseline": body.baseline,
-                "guard": body.guard,
-                "discrete_similarity": body.discrete_similarity,
-            }
-            sequence = Sequence(
-                name=body.name,
-                knowledge_base_id=kb.id,
-                method=body.method,
-                budget=body.budget,
-                seeds=body.seeds,
-                options=options,
-                status="queued",
-            )
-            session.add(sequence)
-            session.flush()
-            matrix = SimilarityMatrix(
-                name=f"sequence {sequence.id}: {body.name}", sequence_id=sequence.id
-            )
-            session.add(matrix)
-            session.flush()
-            for position, task in enumerate(tasks):
-                session.add(
-                    SequenceStep(sequence_id=sequence.id, position=position, task_id=task.id)
-                )
-                session.add(
-                    SimilarityRow(
-                        matrix_id=matrix.id,
-                        index=position,
-                        label=f"{position}: {task.name}",
-                        task_id=task.id,
-                    )
-                )
+            kb = _knowledge_base_for(session, body)
+            sequence, matrix = _sequence_rows(session, body, kb, tasks)
             job = new_job(
-                session,
-                "sequence",
-                spec={
-                    "sequence_id": sequence.id,
-                    "knowledge_base_id": kb.id,
-                    "similarity_matrix_id": matrix.id,
-                    "method": body.method,
-                    "budget": body.budget,
-                    "seeds": body.seeds,
-                    **options,
-                    "tasks": [task_spec(task) for task in tasks],
-                },
+                session, "sequence", spec=_job_spec(body, sequence, matrix, tasks),
                 sequence_id=sequence.id,
-            )
+            )  # fmt: skip
             session.flush()
             remember(session, key, "sequence", fingerprint, sequence.id)
             created = self._created(session, sequence)
@@ -242,23 +272,10 @@ class SequenceStore:
                     self._check_entry(session, sequence.knowledge_base_id, field, changes[field])
             if changes.get("job_id") is not None and session.get(Job, changes["job_id"]) is None:
                 raise InvalidInput("job_id", f"job {changes['job_id']} does not exist")
-            similarity = changes.pop("similarity", None)
-            details = changes.pop("similarity_details", None)
-            if details is not None and similarity is None:
-                raise InvalidInput("similarity_details", "send it with the similarity it describes")
-            if similarity is not None:
-                matrix_id = _matrix_id(session, sequence_id)
-                assert matrix_id is not None
-                scores = write_row(
-                    session, matrix_id, position, similarity, "similarity",
-                    body.similarity_details, "similarity_details",
-                )  # fmt: skip
-                step.similarity = {str(k): v for k, v in scores.items()}
-                step.similarity_details = {
-                    k: d.model_dump(mode="json") for k, d in (body.similarity_details or {}).items()
-                }
+            self._write_similarity(session, sequence_id, position, changes)
             self._apply(step, changes, now)
-            return StepOut.model_validate(step)
+            row = sequence_rows(session, sequence_id, position).get(position, RowScores())
+            return step_out(step, row)
 
     def figures(self, sequence_id: int) -> dict[str, ArtifactOut]:
         """The newest figure artifact of each name its jobs uploaded."""
@@ -279,6 +296,26 @@ class SequenceStore:
             return newest
 
     # ---- helpers -----------------------------------------------------------------------
+
+    @staticmethod
+    def _write_similarity(
+        session: Session, sequence_id: int, position: int, changes: dict[str, Any]
+    ) -> None:
+        """Move ``similarity`` (and its details) out of ``changes`` into the step's matrix row.
+
+        The row's cells are the only place a step's similarity is stored.
+        """
+        similarity = changes.pop("similarity", None)
+        details = changes.pop("similarity_details", None)
+        if details is not None and similarity is None:
+            raise InvalidInput("similarity_details", "send it with the similarity it describes")
+        if similarity is None:
+            return
+        matrix_id = _matrix_id(session, sequence_id)
+        assert matrix_id is not None
+        write_row(
+            session, matrix_id, position, similarity, "similarity", details, "similarity_details"
+        )
 
     @staticmethod
     def _apply(step: SequenceStep, changes: dict[str, Any], now: Any) -> None:

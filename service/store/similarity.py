@@ -1,7 +1,13 @@
-"""Similarity matrices: rows of scores against knowledge-base entries."""
+"""Similarity matrices: rows of scores against knowledge-base entries.
+
+A sequence's matrix has one row per step, and its cells are the only place a step's similarity
+is stored: ``write_row`` writes them from a step update, ``sequence_rows`` reads them back for
+the steps.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from collections import OrderedDict
 from datetime import datetime
@@ -10,27 +16,24 @@ from functools import cache
 from sqlalchemy import BindParameter, Connection, Executable, bindparam, select, update
 from sqlalchemy.orm import Session
 
+from contract.common import MAX_ID, Page
+from contract.similarity import CellDetails
 from service.db.base import utcnow
 from service.db.models import (
-    Job,
     KnowledgeBaseEntry,
     SimilarityCell,
     SimilarityMatrix,
     SimilarityRow,
     Task,
 )
-from service.errors import Conflict, InvalidInput, NotFound
-from service.schemas.common import MAX_ID, Page
+from service.errors import InvalidInput, NotFound
 from service.schemas.similarity import (
-    CellDetails,
     MatrixColumnOut,
     MatrixRowOut,
     SimilarityMatrixOut,
     SimilarityMatrixSummary,
 )
-from service.schemas.worker import SimilarityMatrixCreate, SimilarityRowPut
 from service.store.context import StoreContext
-from service.store.idempotency import IdempotencyKey, find_replay, remember, request_hash
 from service.store.pagination import paginate
 
 
@@ -51,9 +54,9 @@ def write_row(
     index: int,
     values: dict[str, float],
     field: str,
-    details: dict[str, CellDetails] | None = None,
-    details_field: str = "details",
-) -> dict[int, float]:
+    details: dict[str, CellDetails] | None,
+    details_field: str,
+) -> None:
     """Replace the scores of row ``index`` (which must exist) with ``values``.
 
     ``details`` (keyed like ``values``) are stored beside the scores they describe.
@@ -98,7 +101,46 @@ def write_row(
     matrix = session.get(SimilarityMatrix, matrix_id)
     assert matrix is not None
     matrix.updated_at = utcnow()
-    return scores
+
+
+@dataclasses.dataclass(frozen=True)
+class RowScores:
+    """One row's cells as a sequence step shows them, keyed by entry id (as a string)."""
+
+    scores: dict[str, float] = dataclasses.field(default_factory=dict)
+    details: dict[str, CellDetails] = dataclasses.field(default_factory=dict)
+    """Only for the cells that have details."""
+
+
+def sequence_rows(
+    session: Session, sequence_id: int, index: int | None = None
+) -> dict[int, RowScores]:
+    """The scored rows of a sequence's matrix by index (all, or only row ``index``).
+
+    One query (cells ⋈ rows ⋈ matrix) however many steps the sequence has; rows without a
+    cell are left out.
+    """
+    statement = (
+        select(
+            SimilarityRow.index,
+            SimilarityCell.entry_id,
+            SimilarityCell.value,
+            SimilarityCell.details,
+        )
+        .join(SimilarityCell, SimilarityCell.row_id == SimilarityRow.id)
+        .join(SimilarityMatrix, SimilarityMatrix.id == SimilarityRow.matrix_id)
+        .where(SimilarityMatrix.sequence_id == sequence_id)
+        .order_by(SimilarityRow.index, SimilarityCell.entry_id)
+    )
+    if index is not None:
+        statement = statement.where(SimilarityRow.index == index)
+    rows: dict[int, RowScores] = {}
+    for row_index, entry_id, value, details in session.execute(statement):
+        row = rows.setdefault(row_index, RowScores())
+        row.scores[str(entry_id)] = value
+        if details is not None:
+            row.details[str(entry_id)] = CellDetails.model_validate(details)
+    return rows
 
 
 def collapse_warning(details: CellDetails) -> str:
@@ -204,12 +246,6 @@ def touch_matrices_scoring(session: Session, entry_ids: list[int]) -> None:
     )
 
 
-def _flushed(session: Session) -> Connection:
-    """The session's connection, once its pending changes are written (Core reads next)."""
-    session.flush()
-    return session.connection()
-
-
 @cache
 def _updated_at_statement() -> Executable:
     matrix_id: BindParameter[int] = bindparam("matrix_id")
@@ -265,54 +301,3 @@ class SimilarityStore:
                 items=[SimilarityMatrixSummary.model_validate(m) for m in rows],
                 next_cursor=next_cursor,
             )
-
-    def create(
-        self, body: SimilarityMatrixCreate, key: IdempotencyKey
-    ) -> tuple[SimilarityMatrixOut, bool]:
-        """A matrix outside any sequence (worker)."""
-        fingerprint = request_hash(body.model_dump(mode="json"))
-        with self.ctx.writing() as session:
-            replayed = find_replay(session, key, "similarity_matrix", fingerprint)
-            if replayed is not None:
-                return matrix_out(_flushed(session), replayed), True
-            if body.job_id is not None and session.get(Job, body.job_id) is None:
-                raise InvalidInput("job_id", f"job {body.job_id} does not exist")
-            matrix = SimilarityMatrix(name=body.name, job_id=body.job_id)
-            session.add(matrix)
-            session.flush()
-            remember(session, key, "similarity_matrix", fingerprint, matrix.id)
-            return matrix_out(_flushed(session), matrix.id), False
-
-    def put_row(self, matrix_id: int, index: int, body: SimilarityRowPut) -> SimilarityMatrixOut:
-        """Create or replace row ``index`` of a matrix (its natural key: re-puts are harmless).
-
-        A sequence's rows are written through its steps instead.
-        """
-        with self.ctx.writing() as session:
-            matrix = self._get(session, matrix_id)
-            if matrix.sequence_id is not None:
-                raise Conflict(
-                    f"matrix {matrix_id} belongs to sequence {matrix.sequence_id}; "
-                    "post its rows as step similarity"
-                )
-            if body.task_id is not None and session.get(Task, body.task_id) is None:
-                raise InvalidInput("task_id", f"task {body.task_id} does not exist")
-            row = session.scalar(
-                select(SimilarityRow).where(
-                    SimilarityRow.matrix_id == matrix_id, SimilarityRow.index == index
-                )
-            )
-            if row is None:
-                row = SimilarityRow(matrix_id=matrix_id, index=index, label=body.label)
-                session.add(row)
-            row.label, row.task_id = body.label, body.task_id
-            session.flush()
-            write_row(session, matrix_id, index, body.values, "values", body.details)
-            return matrix_out(_flushed(session), matrix.id)
-
-    @staticmethod
-    def _get(session: Session, matrix_id: int) -> SimilarityMatrix:
-        matrix = session.get(SimilarityMatrix, matrix_id)
-        if matrix is None:
-            raise NotFound("similarity matrix", matrix_id)
-        return matrix

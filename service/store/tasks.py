@@ -5,16 +5,17 @@ from __future__ import annotations
 from sqlalchemy import exists, func, select
 from sqlalchemy.orm import Session
 
+from contract.common import Page
+from contract.specs import spec_for
 from service.db.models import Job, KnowledgeBaseEntry, SequenceStep, Task
 from service.envcheck import check_env_id, check_env_kwargs
 from service.errors import Conflict, NotFound
-from service.schemas.common import Page
 from service.schemas.tasks import TaskCreate, TaskOut, discretize_json
 from service.store.context import StoreContext
 from service.store.idempotency import IdempotencyKey, find_replay, remember, request_hash
 from service.store.jobs import dispatch_new_jobs, new_job
 from service.store.pagination import paginate
-from service.store.probe import task_spec
+from service.store.probe import task_record
 
 
 def _probe_job_ids(session: Session, task_ids: list[int]) -> dict[int, int]:
@@ -54,7 +55,8 @@ def add_task(
     )
     session.add(task)
     session.flush()
-    probe = new_job(session, "probe", spec={"task": task_spec(task)}, task_id=task.id)
+    probe_spec = spec_for("probe", {"task": task_record(task)})
+    probe = new_job(session, "probe", spec=probe_spec, task_id=task.id)
     return task, probe
 
 

@@ -1,10 +1,11 @@
-"""Names the service duplicates so it never imports ``workers``: kept in step here."""
+"""What the service and the workers must agree on, checked with both imported."""
 
 from __future__ import annotations
 
 import dataclasses
 from typing import get_args
 
+from contract.specs import SPEC_MODELS, SequenceOptions
 from service.jobs.kinds import JOB_KINDS, TASK_NAMES
 from service.schemas.budgets import (
     BUDGET_FIELDS,
@@ -12,9 +13,11 @@ from service.schemas.budgets import (
     PROFILES,
     REBA_VARIANTS,
 )
-from service.schemas.sequences import Method
+from service.schemas.sequences import Method, SequenceCreate
 from service.schemas.tasks import Reward
+from workers.celery_app import handlers
 from workers.core.envs import REWARD_VARIANTS
+from workers.core.lifelong import LifelongSettings
 from workers.core.reba.config import VARIANTS
 from workers.core.tabular.budget import PROFILES as TABULAR_PROFILES
 from workers.core.tabular.budget import TabularBudget
@@ -44,3 +47,15 @@ def test_methods_and_rewards_match_the_core() -> None:
 def test_every_job_kind_has_a_task_name() -> None:
     assert set(TASK_NAMES) == set(JOB_KINDS)
     assert all(name == f"simknot.{kind}" for kind, name in TASK_NAMES.items())
+
+
+def test_every_job_kind_has_a_spec_model_and_a_handler() -> None:
+    assert set(SPEC_MODELS) == set(JOB_KINDS) == set(handlers())
+
+
+def test_sequence_defaults_are_the_same_in_the_api_the_contract_and_the_core() -> None:
+    core = LifelongSettings()
+    contract = SequenceOptions()
+    api = SequenceCreate.model_fields
+    for name in ("method", "budget", "baseline", "guard", "discrete_similarity"):
+        assert getattr(core, name) == getattr(contract, name) == api[name].default, name

@@ -164,14 +164,17 @@ def _fill_run(user: httpx.Client, worker: httpx.Client) -> tuple[int, int]:
 
 
 def _fill_matrix(user: httpx.Client, worker: httpx.Client) -> int:
-    kb = _ok(user.post(f"{API}/knowledge-bases", json={"name": "load"}), 201)["id"]
+    """A sequence's MATRIX_SIDE × MATRIX_SIDE matrix, each row written as a step's similarity."""
     task = {"name": "load-entries", "env_id": "InvertedPendulum-v5"}
     task_id = _ok(user.post(f"{API}/tasks", json=task), 201)["id"]
+    body = {"name": "load-matrix", "tasks": [task_id] * MATRIX_SIDE}
+    sequence = _ok(user.post(f"{API}/sequences", json=body), 202)
+    _ok(worker.post(f"{API}/worker/jobs/{sequence['job_id']}/start", json={"worker": "load"}))
     entry = {"task_id": task_id, "n_transitions": 1000, "final_return": 1.0}
     entries = [
         _ok(
             worker.post(
-                f"{API}/worker/knowledge-bases/{kb}/entries",
+                f"{API}/worker/knowledge-bases/{sequence['knowledge_base_id']}/entries",
                 json=entry,
                 headers={"Idempotency-Key": f"load-{i}"},
             ),
@@ -179,16 +182,11 @@ def _fill_matrix(user: httpx.Client, worker: httpx.Client) -> int:
         )["id"]
         for i in range(MATRIX_SIDE)
     ]
-    matrix = worker.post(
-        f"{API}/worker/similarity-matrices",
-        json={"name": "load"},
-        headers={"Idempotency-Key": "load-matrix"},
-    )
-    matrix_id: int = _ok(matrix, 201)["id"]
     for i in range(MATRIX_SIDE):
-        values = {str(e): ((i * 7 + j * 3) % 50) / 50 for j, e in enumerate(entries)}
-        row = {"label": f"target {i}", "values": values}
-        _ok(worker.put(f"{API}/worker/similarity-matrices/{matrix_id}/rows/{i}", json=row))
+        similarity = {str(e): ((i * 7 + j * 3) % 50) / 50 for j, e in enumerate(entries)}
+        step = f"{API}/worker/sequences/{sequence['id']}/steps/{i}"
+        _ok(worker.patch(step, json={"similarity": similarity}))
+    matrix_id: int = sequence["similarity_matrix_id"]
     return matrix_id
 
 

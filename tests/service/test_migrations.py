@@ -3,18 +3,32 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
-from sqlalchemy import inspect, select
+from sqlalchemy import Integer, String, inspect, select
+from sqlalchemy import column as sa_column
+from sqlalchemy import table as sa_table
 from sqlalchemy.orm import Session
 
 import service.db.models  # noqa: F401  (every table on the metadata)
-from service.db.base import Base
+from contract.similarity import CellDetails
+from service.db.base import Base, JSONType
 from service.db.engine import make_engine
 from service.db.migrate import current_revision, downgrade, head_revision, upgrade
-from service.db.models import Job, Task
+from service.db.models import (
+    Job,
+    KnowledgeBase,
+    KnowledgeBaseEntry,
+    Sequence,
+    SimilarityCell,
+    SimilarityMatrix,
+    SimilarityRow,
+    Task,
+)
+from service.store.similarity import RowScores, sequence_rows
 from tests.service.databases import drop_postgres_database, new_postgres_database
 
 
@@ -155,4 +169,148 @@ def test_ids_are_never_reused_and_0004_keeps_rows(empty_database: str) -> None:
             )
     finally:
         engine.dispose()
+    assert _differences(empty_database) == []
+
+
+# ---- 0005: a step's similarity lives only in its matrix row ----------------------------------
+
+STEPS_AT_0004 = sa_table(
+    "sequence_steps",
+    sa_column("sequence_id", Integer),
+    sa_column("position", Integer),
+    sa_column("task_id", Integer),
+    sa_column("status", String),
+    sa_column("metrics", JSONType),
+    sa_column("similarity", JSONType),
+    sa_column("similarity_details", JSONType),
+)
+"""``sequence_steps`` before 0005 (the models no longer have its similarity columns)."""
+
+DETAILS = {
+    "seeds": 2,
+    "score_std": 0.02,
+    "reference_scores": {"collapse": 0.7},
+    "margin": 0.1,
+    "diagnostics": None,
+    "collapsed": False,
+}
+OTHER_DETAILS = {**DETAILS, "margin": -0.2}
+
+
+def _sequence_at_0004(url: str) -> tuple[int, int, int]:
+    """A three-step sequence whose step JSON and cells disagree as they could before 0005.
+
+    Step 0 scores entries 1 and 2 and a deleted one (987654) but only entry 1 has a cell;
+    step 1 scores nothing (details null, as rows before 0003); step 2 scores entry 2 and its
+    matrix row is missing. Returns the sequence id and the two entry ids.
+    """
+    engine = make_engine(url)
+    try:
+        with Session(engine) as session, session.begin():
+            task = Task(name="ip", env_id="InvertedPendulum-v5", env_kwargs={})
+            kb = KnowledgeBase(name="kb")
+            session.add_all([task, kb])
+            session.flush()
+            first, second = (
+                KnowledgeBaseEntry(
+                    knowledge_base_id=kb.id, task_id=task.id, kind="continuous", n_transitions=1
+                )
+                for _ in range(2)
+            )
+            sequence = Sequence(
+                name="s", knowledge_base_id=kb.id, method="simknot", budget="smoke", seeds=[0]
+            )
+            session.add_all([first, second, sequence])
+            session.flush()
+            matrix = SimilarityMatrix(name="sequence matrix", sequence_id=sequence.id)
+            session.add(matrix)
+            session.flush()
+            rows = [
+                SimilarityRow(matrix_id=matrix.id, index=i, label=f"{i}: ip", task_id=task.id)
+                for i in (0, 1)
+            ]
+            session.add_all(rows)
+            session.flush()
+            session.add(
+                SimilarityCell(row_id=rows[0].id, entry_id=first.id, value=0.5, details=DETAILS)
+            )
+            e1, e2 = str(first.id), str(second.id)
+            step_json = [
+                (
+                    {e1: 0.5, e2: 0.25, "987654": 0.1},
+                    {e2: OTHER_DETAILS, "987654": DETAILS},
+                ),
+                ({}, None),
+                ({e2: 0.75}, {}),
+            ]
+            session.execute(
+                STEPS_AT_0004.insert(),
+                [
+                    {
+                        "sequence_id": sequence.id,
+                        "position": position,
+                        "task_id": task.id,
+                        "status": "succeeded",
+                        "metrics": {},
+                        "similarity": similarity,
+                        "similarity_details": details,
+                    }
+                    for position, (similarity, details) in enumerate(step_json)
+                ],
+            )
+            return sequence.id, first.id, second.id
+    finally:
+        engine.dispose()
+
+
+def _rows_from_cells(url: str, sequence_id: int) -> dict[int, RowScores]:
+    engine = make_engine(url)
+    try:
+        with Session(engine) as session:
+            return sequence_rows(session, sequence_id)
+    finally:
+        engine.dispose()
+
+
+def _step_json(url: str) -> list[tuple[Any, Any]]:
+    engine = make_engine(url)
+    try:
+        with engine.connect() as connection:
+            statement = select(
+                STEPS_AT_0004.c.similarity, STEPS_AT_0004.c.similarity_details
+            ).order_by(STEPS_AT_0004.c.position)
+            return [tuple(row) for row in connection.execute(statement)]
+    finally:
+        engine.dispose()
+
+
+def test_0005_moves_step_similarity_into_the_cells_and_back(empty_database: str) -> None:
+    """The upgrade keeps every score of an existing entry (as a cell) and drops the rest;
+    the downgrade rebuilds the step columns from the cells."""
+    upgrade(empty_database, "0004")
+    sequence_id, first, second = _sequence_at_0004(empty_database)
+    e1, e2 = str(first), str(second)
+    cell_details = {e1: CellDetails(**DETAILS), e2: CellDetails(**OTHER_DETAILS)}
+    expected = {
+        0: RowScores(scores={e1: 0.5, e2: 0.25}, details=cell_details),
+        2: RowScores(scores={e2: 0.75}),
+    }
+
+    upgrade(empty_database)
+    step_columns = {c["name"] for c in _columns(empty_database, "sequence_steps")}
+    assert {"similarity", "similarity_details"}.isdisjoint(step_columns)
+    assert _rows_from_cells(empty_database, sequence_id) == expected
+    assert _differences(empty_database) == []
+
+    downgrade(empty_database, "0004")
+    assert _step_json(empty_database) == [
+        ({e1: 0.5, e2: 0.25}, {e1: DETAILS, e2: OTHER_DETAILS}),
+        ({}, {}),
+        ({e2: 0.75}, {}),
+    ]
+    nullable = {c["name"]: c["nullable"] for c in _columns(empty_database, "sequence_steps")}
+    assert (nullable["similarity"], nullable["similarity_details"]) == (False, True)
+
+    upgrade(empty_database)
+    assert _rows_from_cells(empty_database, sequence_id) == expected
     assert _differences(empty_database) == []

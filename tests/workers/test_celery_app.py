@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from service.jobs.kinds import QUEUES as SERVICE_QUEUES
-from service.jobs.kinds import TASK_NAMES
+from contract.jobs import QUEUE_NAMES, TASK_NAMES
+from contract.jobs import QUEUES as KIND_QUEUES
 from workers.broker import FastPollingSQLTransport, broker_options
-from workers.celery_app import QUEUES, TASK_QUEUES, create_celery
+from workers.celery_app import create_celery
 from workers.settings import WorkerSettings
 
 
@@ -15,10 +15,9 @@ def test_every_service_task_name_is_registered_on_its_queue(tmp_path: Path) -> N
     app = create_celery(WorkerSettings(data_dir=tmp_path))
     registered = {name for name in app.tasks if name.startswith("simknot.")}
     assert registered == set(TASK_NAMES.values())
-    assert TASK_QUEUES == SERVICE_QUEUES
-    assert set(QUEUES) == set(SERVICE_QUEUES.values())
+    assert set(QUEUE_NAMES) == set(KIND_QUEUES.values())
     for kind, name in TASK_NAMES.items():
-        assert app.conf.task_routes[name] == {"queue": SERVICE_QUEUES[kind]}
+        assert app.conf.task_routes[name] == {"queue": KIND_QUEUES[kind]}
 
 
 def test_redelivery_settings(tmp_path: Path) -> None:

@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from pydantic import ValidationError
+
+from contract.specs import SequenceOptions
 from workers.cli.arguments import existing_file, new_run_folder, seed_list
 from workers.cli.errors import CliError
 
@@ -48,20 +54,30 @@ def add_parser(commands: Any) -> None:
     parser.set_defaults(handler=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    """Execute ``simknot lifelong``."""
-    import torch
+@dataclass(frozen=True)
+class SequenceFile:
+    """A sequence file with the command line's overrides applied."""
+
+    name: str
+    tasks: list[Any]
+    """``LifelongTask`` s, in order."""
+    options: SequenceOptions
+    seeds: tuple[int, ...]
+    knowledge_base: Path | None
+    """The file's knowledge-base folder, if it names one."""
+
+
+def read_sequence_file(args: argparse.Namespace) -> SequenceFile:
+    """Parse ``--sequence`` (defaults: ``contract.specs``) and apply the overrides.
+
+    Raises:
+        CliError: the file is not a sequence file (one line, exit 2).
+    """
     import yaml
-    from tqdm import tqdm
 
     from workers.core.envs import TaskSpec
-    from workers.core.knowledge import KnowledgeBase
-    from workers.core.lifelong import LifelongTask, run_lifelong
-    from workers.core.run_info import write_run_record
-    from workers.core.sac import ProgressEvent
-    from workers.reports.writer import write_report
+    from workers.core.lifelong import LifelongTask
 
-    torch.set_num_threads(1)
     try:
         document = yaml.safe_load(args.sequence.read_text())
     except yaml.YAMLError as exc:
@@ -70,89 +86,106 @@ def run(args: argparse.Namespace) -> int:
         raise CliError("a sequence file is a mapping with a non-empty tasks list")
     try:
         tasks = [
-            LifelongTask(
-                t.get("name", t["env_id"]),
-                TaskSpec.from_dict(t),
-                t.get("threshold"),
-            )
+            LifelongTask(t.get("name", t["env_id"]), TaskSpec.from_dict(t), t.get("threshold"))
             for t in document["tasks"]
         ]
-    except (KeyError, TypeError, ValueError) as exc:
+    except (AttributeError, KeyError, TypeError, ValueError) as exc:
         raise CliError(f"bad task in {args.sequence}: {exc}") from exc
-    budget = args.budget or document.get("budget", "cpu")
-    if isinstance(budget, str) and budget.lstrip().startswith("{"):
-        budget = json.loads(budget)
-    seeds = args.seeds or document.get("seeds", [0])
-    method = document.get("method", "simknot")
-    out = new_run_folder(args.out)
-    kb_dir = args.kb or (
-        Path(document["knowledge_base"])
-        if isinstance(document.get("knowledge_base"), str)
-        else out / "kb"
-    )
-    header = {
-        "name": document.get("name", args.sequence.stem),
-        "method": method,
-        "budget": budget,
-        "seeds": seeds,
-        "kb": str(kb_dir),
-        "guard": bool(document.get("guard", False) if args.guard is None else args.guard),
-        "discrete_similarity": args.discrete_similarity
-        or document.get("discrete_similarity")
-        or "state",
+    overrides = {
+        "budget": _budget_argument(args.budget),
+        "guard": args.guard,
+        "discrete_similarity": args.discrete_similarity,
     }
-    if header["discrete_similarity"] not in ("state", "action"):
-        raise CliError("discrete_similarity must be 'state' or 'action'")
+    chosen = {key: document[key] for key in SequenceOptions.model_fields if key in document}
+    chosen |= {key: value for key, value in overrides.items() if value is not None}
+    try:
+        options = SequenceOptions.model_validate(chosen)
+    except ValidationError as exc:
+        error = exc.errors()[0]
+        field = ".".join(str(part) for part in error["loc"])
+        raise CliError(f"{args.sequence}: {field}: {error['msg']}") from exc
+    kb = document.get("knowledge_base")
+    return SequenceFile(
+        document.get("name", args.sequence.stem), tasks, options,
+        tuple(args.seeds or document.get("seeds", [0])),
+        Path(kb) if isinstance(kb, str) else None,
+    )  # fmt: skip
+
+
+def _budget_argument(value: str | None) -> Any:
+    """``--budget``: a profile name or a JSON override object."""
+    if value is not None and value.lstrip().startswith("{"):
+        try:
+            return json.loads(value)
+        except json.JSONDecodeError as exc:
+            raise CliError(f"--budget is not a JSON object: {exc}") from exc
+    return value
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``simknot lifelong``."""
+    import torch
+
+    from workers.core.knowledge import KnowledgeBase
+    from workers.core.lifelong import LifelongSettings, run_lifelong_in_folder
+    from workers.core.run_info import write_run_record
+    from workers.reports.writer import write_report
+
+    torch.set_num_threads(1)
+    sequence = read_sequence_file(args)
+    options = sequence.options
+    out = new_run_folder(args.out)
+    kb_dir = args.kb or sequence.knowledge_base or out / "kb"
+    header = {
+        "name": sequence.name, "method": options.method, "budget": options.budget,
+        "seeds": list(sequence.seeds), "kb": str(kb_dir), "guard": options.guard,
+        "discrete_similarity": options.discrete_similarity,
+    }  # fmt: skip
+    tasks = sequence.tasks
     write_run_record(
-        out,
-        kind="lifelong",
-        sequence=str(args.sequence),
-        **header,
+        out, kind="lifelong", sequence=str(args.sequence), **header,
         tasks=[{"name": t.name, **t.spec.to_dict()} for t in tasks],
-    )
-    bar = tqdm(total=len(tasks), unit="task", file=sys.stderr, desc="lifelong")
+    )  # fmt: skip
+    settings = LifelongSettings(
+        options.method, options.budget, sequence.seeds, options.baseline, options.guard,
+        options.discrete_similarity,
+    )  # fmt: skip
+    with _progress_bar(len(tasks)) as (on_event, on_step):
+        try:
+            results = run_lifelong_in_folder(
+                tasks, KnowledgeBase(kb_dir), settings, on_event, on_step
+            )
+        except ValueError as exc:
+            raise CliError(str(exc)) from exc
+    summary = write_report(results, out, options.method, header)
+    steps = [
+        {
+            "task": s["task"]["name"],
+            "chosen_entry": s["chosen_entry"],
+            "total_reward_ratio": s["metrics"].get("total_reward_ratio"),
+        }
+        for s in summary["steps"]
+    ]
+    total = summary["total_reward_ratio_sum"]
+    print(json.dumps({"out": str(out), "total_reward_ratio_sum": total, "steps": steps}))
+    return 0
 
-    def events(position: int, name: str) -> Any:
-        def on(event: Any) -> None:
-            if isinstance(event, ProgressEvent):
-                bar.set_description(
-                    f"task {position} {name} {event.phase} {event.done}/{event.total}"
-                )
 
-        return on
+@contextlib.contextmanager
+def _progress_bar(n_tasks: int) -> Iterator[tuple[Any, Any]]:
+    """A bar on stderr: one tick per task, the phase of the training in its description."""
+    from tqdm import tqdm
+
+    from workers.core.sac import ProgressEvent
+
+    bar = tqdm(total=n_tasks, unit="task", file=sys.stderr, desc="lifelong")
+
+    def on_event(run: Any, event: Any) -> None:
+        if isinstance(event, ProgressEvent):
+            done = f"{event.done}/{event.total}"
+            bar.set_description(f"task {run.position} {run.role} {event.phase} {done}")
 
     try:
-        results = run_lifelong(
-            tasks,
-            KnowledgeBase(kb_dir),
-            method,
-            budget,
-            seeds,
-            baseline=document.get("baseline", True),
-            callback=events,
-            on_step=lambda _: bar.update(1),
-            guard=header["guard"],
-            discrete_similarity=header["discrete_similarity"],
-        )
-    except ValueError as exc:
-        raise CliError(str(exc)) from exc
+        yield on_event, lambda _: bar.update(1)
     finally:
         bar.close()
-    summary = write_report(results, out, method, header)
-    print(
-        json.dumps(
-            {
-                "out": str(out),
-                "total_reward_ratio_sum": summary["total_reward_ratio_sum"],
-                "steps": [
-                    {
-                        "task": s["task"]["name"],
-                        "chosen_entry": s["chosen_entry"],
-                        "total_reward_ratio": s["metrics"].get("total_reward_ratio"),
-                    }
-                    for s in summary["steps"]
-                ],
-            }
-        )
-    )
-    return 0

@@ -16,6 +16,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from contract.jobs import QUEUE_NAMES
 from workers.cli.arguments import positive
 from workers.cli.errors import CliError
 
@@ -43,6 +44,12 @@ def add_data_dir(parser: argparse.ArgumentParser) -> None:
 
 def add_parsers(commands: Any) -> None:
     """Register ``serve``, ``api``, ``worker``, ``migrate`` and ``token``."""
+    for add in (_add_serve, _add_worker, _add_api, _add_migrate, _add_token):
+        add(commands)
+
+
+def _add_serve(commands: Any) -> None:
+    """``serve``: the API and one worker (the embedded default)."""
     serve = commands.add_parser(
         "serve",
         help="start the API and one Celery worker (the embedded default: nothing else needed)",
@@ -56,6 +63,10 @@ def add_parsers(commands: Any) -> None:
     serve.add_argument("--concurrency", type=positive, default=1, help="worker processes")
     serve.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
     serve.set_defaults(handler=run_serve)
+
+
+def _add_worker(commands: Any) -> None:
+    """``worker``: a Celery worker."""
     worker = commands.add_parser(
         "worker",
         help="run a Celery worker that executes jobs (add more to go faster)",
@@ -67,7 +78,7 @@ def add_parsers(commands: Any) -> None:
     worker.add_argument("--api-url", default=None, help="the service (default $SIMKNOT_API_URL)")
     worker.add_argument(
         "--queues",
-        default="probe,train,align,sequence",
+        default=",".join(QUEUE_NAMES),
         help="comma-separated queues to consume (default: all)",
     )
     worker.add_argument("--concurrency", type=positive, default=1, help="processes")
@@ -75,6 +86,10 @@ def add_parsers(commands: Any) -> None:
         "--log-level", default="info", choices=["debug", "info", "warning", "error"]
     )
     worker.set_defaults(handler=run_worker)
+
+
+def _add_api(commands: Any) -> None:
+    """``api``: the REST service alone."""
     api = commands.add_parser(
         "api",
         help="start the REST service alone (embedded SQLite default, or $SIMKNOT_DATABASE_URL)",
@@ -94,6 +109,10 @@ def add_parsers(commands: Any) -> None:
     )
     api.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
     api.set_defaults(handler=run_api)
+
+
+def _add_migrate(commands: Any) -> None:
+    """``migrate``: apply the migrations."""
     migrate = commands.add_parser(
         "migrate",
         help="apply the database migrations (alembic upgrade head) and exit",
@@ -102,6 +121,10 @@ def add_parsers(commands: Any) -> None:
     )
     add_data_dir(migrate)
     migrate.set_defaults(handler=run_migrate)
+
+
+def _add_token(commands: Any) -> None:
+    """``token create|list|revoke``."""
     token = commands.add_parser(
         "token",
         help="create, list or revoke API tokens (user or worker)",
@@ -251,7 +274,7 @@ def run_worker(args: argparse.Namespace) -> int:
     """Execute ``simknot worker``."""
     from pydantic import ValidationError
 
-    from workers.celery_app import QUEUES, create_celery
+    from workers.celery_app import create_celery
     from workers.settings import WorkerSettings
 
     try:
@@ -263,9 +286,9 @@ def run_worker(args: argparse.Namespace) -> int:
     if args.api_url is not None:
         settings.api_url = args.api_url
     queues = [q.strip() for q in args.queues.split(",") if q.strip()]
-    unknown = sorted(set(queues) - set(QUEUES))
+    unknown = sorted(set(queues) - set(QUEUE_NAMES))
     if not queues or unknown:
-        raise CliError(f"unknown queues {unknown or queues}; use some of {', '.join(QUEUES)}")
+        raise CliError(f"unknown queues {unknown or queues}; use some of {', '.join(QUEUE_NAMES)}")
     try:
         settings.token()
     except RuntimeError as exc:

@@ -87,74 +87,20 @@ def run(args: argparse.Namespace) -> int:
     """Execute ``simknot train``."""
     import torch
 
-    from workers.core.sac import ProgressEvent, SACTrainer, TrainingEvent, UnsupportedTaskError
     from workers.core.sac.outputs import write_curve, write_seed_artifacts
 
     torch.set_num_threads(args.threads)
     out: Path = args.out
     checkpoint = out / "checkpoint"
-    config = _sac_config(args)
     try:
         task = TaskSpec(args.env, args.env_kwargs, args.reward)
     except ValueError as exc:
         raise CliError(str(exc)) from exc
-    if args.resume:
-        if not (checkpoint / "state.json").exists():
-            raise CliError(f"--resume: {checkpoint} holds no checkpoint")
-        trainer = SACTrainer.load_checkpoint(checkpoint)
-        if trainer.task != task or trainer.seeds != args.seeds:
-            raise CliError("--resume: the checkpoint is of another task or other seeds")
-    else:
-        if out.exists() and any(out.iterdir()):
-            raise CliError(f"--out: {out} exists and is not empty (use --resume to continue)")
-        try:
-            trainer = SACTrainer(task, args.seeds, config)
-        except (TaskSpecError, UnsupportedTaskError) as exc:
-            raise CliError(str(exc)) from exc
-        out.mkdir(parents=True, exist_ok=True)
-        write_run_record(
-            out,
-            kind="train",
-            task=task.to_dict(),
-            seeds=args.seeds,
-            steps=args.steps,
-            config=config.to_dict(),
-            env=trainer.env_info.to_dict(),
-        )
-
-    remaining = max(args.steps - trainer.num_steps, 0)
-    bar = None
-    if not args.no_progress:
-        from tqdm import tqdm
-
-        bar = tqdm(
-            total=args.steps,
-            initial=trainer.num_steps,
-            unit="step",
-            desc=f"{args.env} x{len(args.seeds)} seeds",
-            file=sys.stderr,
-        )
-    last_done = 0
-
-    def on_event(event: TrainingEvent) -> None:
-        nonlocal last_done
-        if bar is not None and isinstance(event, ProgressEvent):
-            bar.update(event.done - last_done)
-            last_done = event.done
-            if trainer.curve.steps:
-                bar.set_postfix(eval_return=f"{trainer.curve.mean_returns()[-1].mean():.1f}")
-
+    trainer = _resumed(args, task, checkpoint) if args.resume else _started(args, task)
     started = time.perf_counter()
-    segment = trainer.train(
-        remaining,
-        callback=on_event,
-        checkpoint_dir=checkpoint,
-        checkpoint_every=max(args.checkpoint_every, 0),
-    )
+    segment = _train_with_progress(args, trainer, checkpoint)
     seconds = time.perf_counter() - started
-    if bar is not None:
-        bar.close()
-    if trainer.curve.steps[-1:] != [trainer.num_steps]:
+    if trainer.curve.steps[-1:] != [trainer.num_steps]:  # the curve ends where training did
         final = trainer.evaluate()
         trainer.curve.steps.append(final.step)
         trainer.curve.returns.append(final.returns)
@@ -182,3 +128,67 @@ def run(args: argparse.Namespace) -> int:
     trainer.close()
     print(json.dumps(summary))
     return 0
+
+
+def _resumed(args: argparse.Namespace, task: TaskSpec, checkpoint: Path) -> Any:
+    """``--resume``: the trainer saved in ``checkpoint`` (same task, same seeds)."""
+    from workers.core.sac import SACTrainer
+
+    if not (checkpoint / "state.json").exists():
+        raise CliError(f"--resume: {checkpoint} holds no checkpoint")
+    trainer = SACTrainer.load_checkpoint(checkpoint)
+    if trainer.task != task or trainer.seeds != args.seeds:
+        raise CliError("--resume: the checkpoint is of another task or other seeds")
+    return trainer
+
+
+def _started(args: argparse.Namespace, task: TaskSpec) -> Any:
+    """A new trainer, and the run record (seed, config, env, versions) in ``--out``."""
+    from workers.core.sac import SACTrainer, UnsupportedTaskError
+
+    out: Path = args.out
+    if out.exists() and any(out.iterdir()):
+        raise CliError(f"--out: {out} exists and is not empty (use --resume to continue)")
+    config = _sac_config(args)
+    try:
+        trainer = SACTrainer(task, args.seeds, config)
+    except (TaskSpecError, UnsupportedTaskError) as exc:
+        raise CliError(str(exc)) from exc
+    out.mkdir(parents=True, exist_ok=True)
+    write_run_record(
+        out, kind="train", task=task.to_dict(), seeds=args.seeds, steps=args.steps,
+        config=config.to_dict(), env=trainer.env_info.to_dict(),
+    )  # fmt: skip
+    return trainer
+
+
+def _train_with_progress(args: argparse.Namespace, trainer: Any, checkpoint: Path) -> Any:
+    """Train up to ``--steps``, a bar on stderr unless ``--no-progress``; the segment."""
+    from workers.core.sac import ProgressEvent, TrainingEvent
+
+    bar = None
+    if not args.no_progress:
+        from tqdm import tqdm
+
+        bar = tqdm(
+            total=args.steps, initial=trainer.num_steps, unit="step",
+            desc=f"{args.env} x{len(args.seeds)} seeds", file=sys.stderr,
+        )  # fmt: skip
+    last_done = 0
+
+    def on_event(event: TrainingEvent) -> None:
+        nonlocal last_done
+        if bar is not None and isinstance(event, ProgressEvent):
+            bar.update(event.done - last_done)
+            last_done = event.done
+            if trainer.curve.steps:
+                bar.set_postfix(eval_return=f"{trainer.curve.mean_returns()[-1].mean():.1f}")
+
+    try:
+        return trainer.train(
+            max(args.steps - trainer.num_steps, 0), callback=on_event,
+            checkpoint_dir=checkpoint, checkpoint_every=max(args.checkpoint_every, 0),
+        )  # fmt: skip
+    finally:
+        if bar is not None:
+            bar.close()

@@ -11,51 +11,53 @@ from __future__ import annotations
 
 import json
 import shutil
-import tarfile
-from pathlib import Path
+from dataclasses import replace
 from typing import Any
 
-from workers.core.envs import TaskSpec
-from workers.core.envs.factory import EnvInfo
+from contract.specs import TaskRecord
 from workers.core.knowledge import KnowledgeBase, KnowledgeEntry
-from workers.core.sac import SACTrainer
+from workers.core.lifelong import Knowledge
+from workers.core.lifelong.folder import FolderEntries
+from workers.jobs.archives import pack_folder, unpack_folder
 from workers.jobs.runner import JobRun
 
 BUNDLE = "entry.tar.gz"
 
 
 def consolidate(
-    run: JobRun,
-    knowledge_base_id: int,
-    trainer: SACTrainer,
-    task: dict[str, Any],
-    env_info: EnvInfo,
-    model_config: Any,
-    key: str,
-    metadata: dict[str, Any] | None = None,
+    run: JobRun, knowledge_base_id: int, knowledge: Knowledge, task: TaskRecord, key: str
 ) -> dict[str, Any]:
-    """Store seed 0's policy and replay data as an entry (keyed by ``key``: once only).
+    """Store a step's (or a training's) knowledge as an entry, keyed by ``key``: once only.
 
-    ``metadata`` joins the entry's record (a sequence step adds the source it transferred
-    from and that alignment's references, margin and diagnostics).
+    It is consolidated locally (``KnowledgeBase.add``: index, models), then uploaded: the
+    policy (``policy.pt`` with ``policy.json`` as its metadata) and dataset (``.npz``), or
+    the Q table (``.npy``), and the entry bundle. ``knowledge.metadata`` joins the entry's
+    record (a sequence step adds the source it transferred from and that alignment's
+    references, margin and diagnostics).
     """
     run.report(phase="consolidating")
-    spec = TaskSpec.from_dict(task)
-    final = trainer.curve.mean_returns()[-1] if trainer.curve.steps else None
     scratch = run.settings.resolved_cache_dir() / "consolidating" / key
     shutil.rmtree(scratch, ignore_errors=True)
-    local = KnowledgeBase(scratch).add(
-        trainer.dataset(0),
-        trainer.policy(0),
-        spec,
-        env_info,
-        None if final is None else float(final[0]),
-        model_config,
-        seed=trainer.seeds[0],
-        extra={"service_task_id": task["id"]},
-        should_stop=run.should_stop,  # indexing and fitting a big dataset take long
+    folder = KnowledgeBase(scratch)
+    local_metadata = {**knowledge.metadata, "service_task_id": task.id}
+    local_id = FolderEntries(folder).store(
+        replace(knowledge, metadata=local_metadata),
+        run.should_stop,  # indexing takes long
     )
+    local = folder.entry(local_id)
     run.check()
+    record = {"seed": knowledge.seed, **knowledge.metadata}
+    if knowledge.kind == "discrete":
+        fields = {"task_id": task.id, "kind": "discrete", **_upload_q_table(run, local, key)}
+        record |= {"n_states": local.meta["n_states"], "n_actions": local.meta["n_actions"]}
+    else:
+        fields = {"task_id": task.id, "kind": "continuous", **_upload_policy(run, local, key)}
+    entry = publish_entry(run, knowledge_base_id, local, key, fields, record)
+    shutil.rmtree(scratch, ignore_errors=True)
+    return entry
+
+
+def _upload_policy(run: JobRun, local: KnowledgeEntry, key: str) -> dict[str, int]:
     dataset_id = run.client.upload(
         local.directory / "dataset.npz", "dataset", f"{key}:dataset", run.id
     )
@@ -63,16 +65,16 @@ def consolidate(
     policy_id = run.client.upload(
         local.directory / "policy.pt", "policy", f"{key}:policy", run.id, metadata=policy_config
     )
-    fields = {
-        "task_id": task["id"],
-        "kind": "continuous",
-        "policy_artifact_id": policy_id,
-        "dataset_artifact_id": dataset_id,
-    }
-    record = {"seed": trainer.seeds[0], **(metadata or {})}
-    entry = publish_entry(run, knowledge_base_id, local, key, fields, record)
-    shutil.rmtree(scratch, ignore_errors=True)
-    return entry
+    return {"policy_artifact_id": policy_id, "dataset_artifact_id": dataset_id}
+
+
+def _upload_q_table(run: JobRun, local: KnowledgeEntry, key: str) -> dict[str, int]:
+    shape = [int(local.meta["n_states"]), int(local.meta["n_actions"])]
+    table_id = run.client.upload(
+        local.directory / "q_table.npy", "policy", f"{key}:q-table", run.id,
+        metadata={"format": "npy", "content": "Q table", "shape": shape},
+    )  # fmt: skip
+    return {"policy_artifact_id": table_id}
 
 
 def publish_entry(
@@ -88,9 +90,7 @@ def publish_entry(
     ``fields`` are the entry's own (task, kind, artifact ids); the bundle, the key and the
     job are added here. Keyed by ``key``, so a redelivery registers it once only.
     """
-    bundle = local.directory.parent / f".{local.id}.{BUNDLE}"
-    with tarfile.open(bundle, "w:gz") as archive:
-        archive.add(local.directory, arcname="entry")
+    bundle = pack_folder(local.directory, local.directory.parent / f".{local.id}.{BUNDLE}")
     bundle_id = run.client.upload(
         bundle, "entry", f"{key}:bundle", run.id, "application/gzip", {"format": "tar.gz"}
     )
@@ -107,10 +107,24 @@ def publish_entry(
 
 def find_entry(run: JobRun, knowledge_base_id: int, key: str) -> dict[str, Any] | None:
     """The entry consolidated under ``key`` before (a redelivered job), if any."""
-    for entry in run.client.entries(knowledge_base_id):
-        if entry["metadata"].get("key") == key:
-            return entry
-    return None
+    return next(
+        (e for e in run.client.entries(knowledge_base_id) if e["metadata"].get("key") == key),
+        None,
+    )
+
+
+def load_entry(run: JobRun, record: dict[str, Any]) -> KnowledgeEntry:
+    """A service entry as a local one: its bundle downloaded into the cache once."""
+    cache = run.settings.resolved_cache_dir() / "entries"
+    folder = cache / str(record["id"])
+    if not (folder / "entry.json").exists():
+        bundle_id = record["metadata"].get("bundle_artifact_id")
+        if bundle_id is None:
+            raise RuntimeError(f"entry {record['id']} has no bundle artifact to load")
+        archive = run.client.download(bundle_id, cache / f".{record['id']}.tar.gz")
+        unpack_folder(archive, folder)
+        archive.unlink()
+    return KnowledgeEntry(folder)
 
 
 def local_entries(
@@ -124,37 +138,13 @@ def local_entries(
     ``only``: just these ids. ``kind``: only entries of this kind (a target is only compared
     with entries of its own kind); ``None``: all of them.
     """
-    found: dict[int, KnowledgeEntry] = {}
-    cache = run.settings.resolved_cache_dir() / "entries"
-    for entry in run.client.entries(knowledge_base_id):
-        if only is not None and entry["id"] not in only:
-            continue
-        if kind is not None and entry["kind"] != kind:
-            continue
-        folder = cache / str(entry["id"])
-        if not (folder / "entry.json").exists():
-            bundle_id = entry["metadata"].get("bundle_artifact_id")
-            if bundle_id is None:
-                raise RuntimeError(f"entry {entry['id']} has no bundle artifact to load")
-            archive = run.client.download(bundle_id, cache / f".{entry['id']}.tar.gz")
-            partial = cache / f".{entry['id']}.partial"
-            shutil.rmtree(partial, ignore_errors=True)
-            with tarfile.open(archive) as bundle:
-                bundle.extractall(partial, filter="data")
-            (partial / "entry").replace(folder)
-            shutil.rmtree(partial, ignore_errors=True)
-            archive.unlink()
-        found[entry["id"]] = KnowledgeEntry(folder)
-    return found
+    return {
+        record["id"]: load_entry(run, record)
+        for record in run.client.entries(knowledge_base_id)
+        if (only is None or record["id"] in only) and (kind is None or record["kind"] == kind)
+    }
 
 
 def service_ids(entries: dict[int, KnowledgeEntry]) -> dict[str, int]:
     """Local entry id (the core's) → service entry id."""
     return {entry.id: service_id for service_id, entry in entries.items()}
-
-
-def scratch_dir(run: JobRun, name: str) -> Path:
-    """A per-job scratch folder in the cache."""
-    path = run.settings.resolved_cache_dir() / "jobs" / str(run.id) / name
-    path.mkdir(parents=True, exist_ok=True)
-    return path

@@ -9,39 +9,20 @@ act through the chosen one (Algorithm 2).
 
 from __future__ import annotations
 
-import shutil
-import tarfile
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+from contract.specs import AlignSpec, TaskRecord
 from workers.core.similarity.dynamics import SimilarityResult
 from workers.core.transfer.pairwise import PairAlignment, PairResult
 from workers.core.transfer.simknot import Report, ScoringRequest
-from workers.jobs.entries import scratch_dir
+from workers.jobs.align import align_job
+from workers.jobs.archives import unpack_folder
 from workers.jobs.runner import Handler, JobRun, run_job
 
 POLL_SECONDS = 0.5
-
-
-def pack(directory: Path, archive: Path) -> Path:
-    """``directory`` as a ``.tar.gz``."""
-    with tarfile.open(archive, "w:gz") as tar:
-        tar.add(directory, arcname="content")
-    return archive
-
-
-def unpack(archive: Path, directory: Path) -> Path:
-    """The folder packed by ``pack``, extracted to ``directory``."""
-    partial = directory.with_name(directory.name + ".partial")
-    shutil.rmtree(partial, ignore_errors=True)
-    with tarfile.open(archive) as tar:
-        tar.extractall(partial, filter="data")
-    shutil.rmtree(directory, ignore_errors=True)
-    (partial / "content").replace(directory)
-    shutil.rmtree(partial, ignore_errors=True)
-    return directory
 
 
 def finished_children(
@@ -86,7 +67,7 @@ class FannedOutScoring:
     def __init__(
         self,
         run: JobRun,
-        task: dict[str, Any],
+        task: TaskRecord,
         knowledge_base_id: int,
         budget: Any,
         to_service: dict[str, int],
@@ -103,9 +84,7 @@ class FannedOutScoring:
         self, request: ScoringRequest, report: Report, stop: Callable[[], bool]
     ) -> list[dict[str, PairResult]]:
         """Create the children, help run them, and collect their results per seed."""
-        from workers.jobs.transfer import align
-
-        run, work = self.run, scratch_dir(self.run, self.label)
+        run, work = self.run, self.run.scratch(self.label)
         targets = {}
         for seed, dataset in zip(request.seeds, request.datasets, strict=True):
             path = dataset.save(work / f"target-seed-{seed}.npz")
@@ -115,25 +94,19 @@ class FannedOutScoring:
         children: dict[int, str] = {}
         for entry in request.entries:
             service_id = self.to_service[entry.id]
+            child_spec = AlignSpec(
+                task=self.task, task_id=self.task.id, knowledge_base_id=self.knowledge_base_id,
+                entry_id=service_id, budget=self.budget, seeds=request.seeds, targets=targets,
+            )  # fmt: skip
             child = run.client.create_child(
-                "align",
-                run.id,
-                {
-                    "task": self.task,
-                    "knowledge_base_id": self.knowledge_base_id,
-                    "entry_id": service_id,
-                    "budget": self.budget,
-                    "seeds": request.seeds,
-                    "targets": targets,
-                },
-                self.task.get("id"),
+                "align", run.id, child_spec.model_dump(mode="json"), self.task.id,
                 f"job-{run.id}:{self.label}:align-{service_id}",
-            )
+            )  # fmt: skip
             children[child["id"]] = entry.id
         rows: list[dict[str, PairResult]] = [{} for _ in request.seeds]
         for done, job in enumerate(
             finished_children(
-                run, list(children), align, stop,
+                run, list(children), align_job, stop,
                 lambda c: f"alignment job {c} (entry {self.to_service[children[c]]})",
             ),
             start=1,
@@ -156,7 +129,7 @@ class FannedOutScoring:
             archive = self.run.client.download(
                 pair["alignment_artifact_id"], work / f"alignment-{job['id']}-{seed}.tar.gz"
             )
-            folder = unpack(archive, work / f"alignment-{job['id']}-{seed}")
+            folder = unpack_folder(archive, work / f"alignment-{job['id']}-{seed}")
             alignment = PairAlignment.load(folder)
             alignment.diagnostics = pair.get("diagnostics", {})
             rows[index][local_id] = PairResult(

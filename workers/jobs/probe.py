@@ -4,16 +4,13 @@ from __future__ import annotations
 
 from typing import Any
 
-from workers.core.envs import TaskSpec, probe_task
+from contract.specs import ProbeSpec
+from workers.core.envs import probe_task
 from workers.jobs.runner import JobRun
+from workers.jobs.specs import task_spec
 
 
-def task_spec(task: dict[str, Any]) -> TaskSpec:
-    """The core's spec of a service task."""
-    return TaskSpec.from_dict(task)
-
-
-def probe(run: JobRun) -> dict[str, Any]:
+def probe_job(run: JobRun) -> dict[str, Any]:
     """The spaces and episode limit (a failure marks the task invalid)."""
     run.report(phase="probing")
-    return probe_task(task_spec(run.spec["task"])).to_dict()
+    return probe_task(task_spec(run.spec_as(ProbeSpec).task)).to_dict()

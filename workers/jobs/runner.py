@@ -20,12 +20,16 @@ import socket
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import Any, TypeVar
 
+from contract.specs import Spec
 from workers.client import JobTakenError, ServiceClient
 from workers.settings import WorkerSettings
 
 log = logging.getLogger(__name__)
+
+SpecT = TypeVar("SpecT", bound=Spec)
 
 SHUTDOWN_JOIN_SECONDS = 0.5
 """How long a stopping process waits for a heartbeat in flight (the service may be gone)."""
@@ -83,9 +87,23 @@ class JobRun:
 
     @property
     def spec(self) -> dict[str, Any]:
-        """What to do."""
+        """What to do, as stored (``spec_as`` reads it typed)."""
         spec: dict[str, Any] = self.job["spec"]
         return spec
+
+    def spec_as(self, model: type[SpecT]) -> SpecT:
+        """The spec as its kind's contract model (``contract.specs``).
+
+        Raises:
+            pydantic.ValidationError: the stored spec is not one of that kind.
+        """
+        return model.model_validate(self.job["spec"])
+
+    def scratch(self, name: str) -> Path:
+        """A folder of this job's own in the worker's cache (made if missing)."""
+        path = self.settings.resolved_cache_dir() / "jobs" / str(self.id) / name
+        path.mkdir(parents=True, exist_ok=True)
+        return path
 
     def report(self, phase: str | None = None, progress: float | None = None) -> None:
         """Remember the phase and progress (the next heartbeat sends them)."""

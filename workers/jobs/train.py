@@ -7,44 +7,39 @@ the seed's scratch schedules (``steps``: episodes), and its entry is its Q table
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import replace
 from typing import Any
 
-from workers.core.envs import describe_env
-from workers.core.envs.rewards import env_family
-from workers.core.lifelong import is_discrete
+from contract.specs import TaskRecord, TrainSpec
+from workers.core.envs import describe_env, is_discrete_task, make_env
+from workers.core.envs.factory import EnvInfo
+from workers.core.lifelong import Knowledge, LifelongTask
 from workers.core.sac import SACTrainer
-from workers.core.tabular.budget import tabular_budget
+from workers.core.tabular.budget import tabular_budget_for
 from workers.core.tabular.qlearning import curve_of, linear_schedule, make_learner
-from workers.core.transfer import budget_for
 from workers.jobs.entries import consolidate, find_entry
-from workers.jobs.probe import task_spec
 from workers.jobs.recording import CurveRecorder
 from workers.jobs.runner import JobRun
-from workers.jobs.values import EpisodeCurveRecorder, consolidate_q_table
+from workers.jobs.specs import budget_for_task, task_spec
 
 
-def train(run: JobRun) -> dict[str, Any]:
+def train_job(run: JobRun) -> dict[str, Any]:
     """Train for ``steps`` (default: the budget's ``total_steps``) on every seed."""
-    spec = run.spec
+    spec = run.spec_as(TrainSpec)
     key = f"job-{run.id}:entry"
-    if spec.get("knowledge_base_id"):
-        done = find_entry(run, spec["knowledge_base_id"], key)
+    if spec.knowledge_base_id is not None:
+        done = find_entry(run, spec.knowledge_base_id, key)
         if done is not None:  # a redelivery after the entry was stored: nothing to redo
             return {"entry_id": done["id"], "redelivered": True}
-    if is_discrete(task_spec(spec["task"])):
-        return _train_discrete(run, key)
-    trainer = SACTrainer(task_spec(spec["task"]), spec["seeds"])
+    if is_discrete_task(task_spec(spec.task)):
+        return _train_discrete(run, spec, key)
+    budget = budget_for_task(spec.task, spec.budget)
+    steps = spec.steps or budget.total_steps
+    trainer = SACTrainer(task_spec(spec.task), spec.seeds, budget.sac_config())
     try:
-        budget = budget_for(spec["budget"], env_family(trainer.envs[0]))
-        steps = spec.get("steps") or budget.total_steps
-        trainer.config = replace(
-            trainer.config, eval_every=budget.eval_every, eval_episodes=budget.eval_episodes
-        )
-        recorder = CurveRecorder(run, "train", spec["seeds"], steps, {"budget": budget.to_dict()})
         run.report(phase="training", progress=0.0)
-        trainer.train(steps, callback=recorder, should_stop=run.should_stop, phase="training")
-        recorder.flush_episodes()
+        config = {"budget": budget.to_dict()}
+        with CurveRecorder(run, "train", spec.seeds, steps, config) as recorder:
+            trainer.train(steps, callback=recorder, should_stop=run.should_stop, phase="training")
         run.check()
         result: dict[str, Any] = {
             "steps": trainer.num_steps,
@@ -53,41 +48,37 @@ def train(run: JobRun) -> dict[str, Any]:
             else None,
             "run_ids": recorder.run_ids,
         }
-        if spec.get("knowledge_base_id"):
-            entry = consolidate(
-                run,
-                spec["knowledge_base_id"],
-                trainer,
-                spec["task"],
-                describe_env(trainer.envs[0]),
-                budget.model_config(),
-                key=key,
-            )
+        if spec.knowledge_base_id is not None:
+            knowledge = Knowledge(
+                "continuous", 0, _task(spec.task), describe_env(trainer.envs[0]),
+                result["final_mean_returns"][0] if result["final_mean_returns"] else None,
+                trainer.seeds[0], {}, dataset=trainer.dataset(0), policy=trainer.policy(0),
+                model_config=budget.model_config(),
+            )  # fmt: skip
+            entry = consolidate(run, spec.knowledge_base_id, knowledge, spec.task, key)
             result["entry_id"] = entry["id"]
         return result
     finally:
         trainer.close()
 
 
-def _train_discrete(run: JobRun, key: str) -> dict[str, Any]:
+def _train_discrete(run: JobRun, spec: TrainSpec, key: str) -> dict[str, Any]:
     """Q-learning from zero tables; the seed-0 table consolidated if a KB is named."""
-    spec = run.spec
-    budget = tabular_budget(spec["budget"])
-    config = dataclasses.replace(budget.q_learning(), episodes=spec.get("steps") or budget.episodes)
-    learner = make_learner(task_spec(spec["task"]), spec["seeds"], config)
+    budget = tabular_budget_for(spec.budget)
+    config = dataclasses.replace(budget.q_learning(), episodes=spec.steps or budget.episodes)
+    learner = make_learner(task_spec(spec.task), spec.seeds, config)
     try:
-        recorder = EpisodeCurveRecorder(
-            run, "train", spec["seeds"], config.episodes, {"budget": budget.to_dict()}, (0.0, 1.0)
-        )
-        recorder.phase = "training"
         run.report(phase="training", progress=0.0)
-        learner.train(
-            linear_schedule(*config.learning_rate, config.episodes),
-            linear_schedule(*config.epsilon, config.episodes),
-            recorder,
-            run.should_stop,
-        )
-        recorder.flush()
+        with CurveRecorder(
+            run, "train", spec.seeds, config.episodes, {"budget": budget.to_dict()},
+            phase="training",
+        ) as recorder:  # fmt: skip
+            learner.train(
+                linear_schedule(*config.learning_rate, config.episodes),
+                linear_schedule(*config.epsilon, config.episodes),
+                recorder.on_eval,
+                run.should_stop,
+            )
         run.check()
         _, curves = curve_of(learner)
         result: dict[str, Any] = {
@@ -96,9 +87,26 @@ def _train_discrete(run: JobRun, key: str) -> dict[str, Any]:
             "final_mean_returns": curves[:, -1].tolist(),
             "run_ids": recorder.run_ids,
         }
-        if spec.get("knowledge_base_id"):
-            entry = consolidate_q_table(run, spec["knowledge_base_id"], learner, spec["task"], key)
+        if spec.knowledge_base_id is not None:
+            knowledge = Knowledge(
+                "discrete", 0, _task(spec.task), _env_info(spec.task),
+                float(curves[0, -1]), learner.seeds[0], {}, q_table=learner.q[0],
+                env_steps=int(learner.env_steps[0]),
+            )  # fmt: skip
+            entry = consolidate(run, spec.knowledge_base_id, knowledge, spec.task, key)
             result["entry_id"] = entry["id"]
         return result
     finally:
         learner.close()
+
+
+def _task(task: TaskRecord) -> LifelongTask:
+    return LifelongTask(task.name or task.env_id, task_spec(task))
+
+
+def _env_info(task: TaskRecord) -> EnvInfo:
+    env = make_env(task_spec(task))
+    try:
+        return describe_env(env)
+    finally:
+        env.close()

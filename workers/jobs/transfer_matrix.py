@@ -12,83 +12,77 @@ from __future__ import annotations
 
 from typing import Any
 
+from contract.specs import TransferMatrixSpec, TransferSpec
 from workers.core.transfer.matrix import (
     SCRATCH,
     PairOutcome,
     summarise_matrix,
     summarise_target,
 )
-from workers.jobs.entries import scratch_dir
 from workers.jobs.fanout import finished_children
 from workers.jobs.runner import JobRun
+from workers.jobs.transfer import transfer_job
 from workers.reports.transfer_matrix import transfer_matrix_figure
 
 
-def _children(run: JobRun, entry_ids: list[int]) -> dict[int, tuple[int, str]]:
+def _children(
+    run: JobRun, spec: TransferMatrixSpec, entry_ids: list[int]
+) -> dict[int, tuple[int, str]]:
     """Create (or find again) every pair's child: child id → (target index, source key)."""
-    spec = run.spec
     children: dict[int, tuple[int, str]] = {}
-    for index, task in enumerate(spec["targets"]):
+    for index, task in enumerate(spec.targets):
         for source in [SCRATCH, *(str(e) for e in entry_ids)]:
             forced = source != SCRATCH
+            child_spec = TransferSpec(
+                task=task, task_id=task.id, knowledge_base_id=spec.knowledge_base_id,
+                method="simknot" if forced else "sac", budget=spec.budget, seeds=spec.seeds,
+                source_entry_id=int(source) if forced else None,
+            )  # fmt: skip
             child = run.client.create_child(
-                "transfer",
-                run.id,
-                {
-                    "task": task,
-                    "knowledge_base_id": spec["knowledge_base_id"],
-                    "method": "simknot" if forced else "sac",
-                    "budget": spec["budget"],
-                    "seeds": spec["seeds"],
-                    "source_entry_id": int(source) if forced else None,
-                },
-                task.get("id"),
+                "transfer", run.id, child_spec.model_dump(mode="json"), task.id,
                 f"job-{run.id}:matrix:{index}:{source}",
-            )
+            )  # fmt: skip
             children[child["id"]] = (index, source)
     return children
 
 
 def _wait(run: JobRun, children: dict[int, tuple[int, str]]) -> dict[int, dict[str, Any]]:
     """Every child's result, running here those that no other worker took in time."""
-    from workers.jobs.transfer import transfer
 
     def describe(child_id: int) -> str:
         target, source = children[child_id]
         return f"transfer job {child_id} (target {target}, source {source})"
 
     results: dict[int, dict[str, Any]] = {}
-    for job in finished_children(run, list(children), transfer, run.should_stop, describe):
+    for job in finished_children(run, list(children), transfer_job, run.should_stop, describe):
         results[job["id"]] = job["result"]
         run.report(phase="matrix", progress=len(results) / len(children))
     run.check()  # stopped while waiting: cancelled
     return results
 
 
-def transfer_matrix(run: JobRun) -> dict[str, Any]:
+def transfer_matrix_job(run: JobRun) -> dict[str, Any]:
     """The realised-transfer matrix of the job's targets against its knowledge base."""
-    spec = run.spec
-    entries = [
-        e for e in run.client.entries(spec["knowledge_base_id"]) if e["kind"] == "continuous"
-    ]
+    spec = run.spec_as(TransferMatrixSpec)
+    entries = [e for e in run.client.entries(spec.knowledge_base_id) if e["kind"] == "continuous"]
     if not entries:
-        raise ValueError(f"knowledge base {spec['knowledge_base_id']} has no continuous entries")
+        raise ValueError(f"knowledge base {spec.knowledge_base_id} has no continuous entries")
     names = {str(e["id"]): f"entry {e['id']}" for e in entries}
     run.report(phase="matrix", progress=0.0)
-    children = _children(run, [e["id"] for e in entries])
+    children = _children(run, spec, [e["id"] for e in entries])
     results = _wait(run, children)
-    by_target: list[dict[str, PairOutcome]] = [{} for _ in spec["targets"]]
+    by_target: list[dict[str, PairOutcome]] = [{} for _ in spec.targets]
     for child_id, (index, source) in children.items():
         by_target[index][source] = PairOutcome.from_dict(results[child_id]["matrix_pair"])
     rows = []
-    for task, pairs in zip(spec["targets"], by_target, strict=True):
-        label = task.get("name") or task["env_id"]
+    for task, pairs in zip(spec.targets, by_target, strict=True):
+        label = task.name or task.env_id
         rows.append(summarise_target(label, {names.get(k, k): v for k, v in pairs.items()}))
     matrix = summarise_matrix(rows)
     matrix["entry_ids"] = {names[k]: int(k) for k in names}
     matrix["child_job_ids"] = sorted(children)
     figure = transfer_matrix_figure(
-        matrix, scratch_dir(run, "matrix") / "transfer-matrix.png", f"job {run.id}"
+        matrix, run.scratch("matrix") / "transfer-matrix.png", f"job {run.id}"
     )
     matrix["figure_artifact_id"] = run.client.upload(
         figure, "figure", f"job-{run.id}:transfer-matrix.png", run.id, "image/png",

@@ -28,8 +28,8 @@ def write_report(
     figures.mkdir(parents=True, exist_ok=True)
     summary = {**header, **sequence_summary(results)}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    names = {r.entry_id: f"{r.position}: {r.task.name}" for r in results}
-    columns = [r.entry_id for r in results[:-1]]
+    names = {r.entry_id: f"{r.position}: {r.task.name}" for r in results if r.entry_id}
+    columns = [r.entry_id for r in results[:-1] if r.entry_id]
     values = [[r.similarity.get(c) for c in columns] for r in results]
     similarity_heatmap(
         [f"{r.position}: {r.task.name}" for r in results],

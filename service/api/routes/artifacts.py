@@ -15,11 +15,11 @@ from urllib.parse import quote
 from fastapi import APIRouter, Response
 from fastapi.responses import StreamingResponse
 
+from contract.common import Page
 from service.api.constants import API_PREFIX
 from service.api.deps import DEFAULT_PAGE, Cursor, IdFilter, IdPath, Limit, PrincipalDep, StoresDep
 from service.api.responses import json_body
 from service.schemas.artifacts import ArtifactOut
-from service.schemas.common import Page
 from service.store.artifacts import MEDIA_TYPE
 
 router = APIRouter(prefix=f"{API_PREFIX}/artifacts", tags=["artifacts"])

@@ -6,6 +6,7 @@ from typing import Literal
 
 from fastapi import APIRouter, Response, status
 
+from contract.common import Page
 from service.api.constants import API_PREFIX
 from service.api.deps import (
     DEFAULT_PAGE,
@@ -19,12 +20,11 @@ from service.api.deps import (
     UserDep,
 )
 from service.api.responses import created, json_body
-from service.schemas.common import Page
+from service.jobs.kinds import JobStatus
 from service.schemas.jobs import JobCreate, JobOut
 
 router = APIRouter(prefix=f"{API_PREFIX}/jobs", tags=["jobs"])
 
-Status = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 Kind = Literal["probe", "train", "align", "transfer", "sequence"]
 
 
@@ -47,7 +47,7 @@ async def list_jobs(
     cursor: Cursor = None,
     sequence_id: IdFilter = None,
     parent_id: IdFilter = None,
-    status: Status | None = None,
+    status: JobStatus | None = None,
     kind: Kind | None = None,
 ) -> Response:
     """Jobs in creation order, filtered by sequence, parent, status or kind."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Response, status
 
+from contract.common import Page
 from service.api.constants import API_PREFIX
 from service.api.deps import (
     DEFAULT_PAGE,
@@ -16,7 +17,6 @@ from service.api.deps import (
     UserDep,
 )
 from service.api.responses import created, json_body
-from service.schemas.common import Page
 from service.schemas.knowledge import EntryOut, KnowledgeBaseCreate, KnowledgeBaseOut
 
 router = APIRouter(prefix=f"{API_PREFIX}/knowledge-bases", tags=["knowledge bases"])

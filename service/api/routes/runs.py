@@ -17,6 +17,7 @@ import anyio
 from fastapi import APIRouter, Query, Response
 from pydantic import BaseModel
 
+from contract.common import Page
 from service.api.constants import API_PREFIX
 from service.api.deps import (
     DEFAULT_PAGE,
@@ -28,7 +29,6 @@ from service.api.deps import (
     StoresDep,
 )
 from service.api.responses import json_body
-from service.schemas.common import Page
 from service.schemas.runs import MetricSeriesPage, RunOut
 from service.store.runs import MAX_POINTS
 

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import json
-from typing import Literal
 
 from fastapi import APIRouter, Response, status
 from fastapi.responses import StreamingResponse
 
+from contract.common import Page
 from service.api.constants import API_PREFIX
 from service.api.deps import (
     DEFAULT_PAGE,
@@ -21,13 +21,11 @@ from service.api.deps import (
 )
 from service.api.responses import created, json_body
 from service.errors import NotFound
+from service.jobs.kinds import JobStatus
 from service.schemas.artifacts import ArtifactOut
-from service.schemas.common import Page
 from service.schemas.sequences import SequenceCreate, SequenceCreated, SequenceOut, SequenceSummary
 
 router = APIRouter(prefix=f"{API_PREFIX}/sequences", tags=["sequences"])
-
-Status = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 
 
 @router.post("", status_code=status.HTTP_202_ACCEPTED, response_model=SequenceCreated)
@@ -49,7 +47,7 @@ async def list_sequences(
     _: PrincipalDep,
     limit: Limit = DEFAULT_PAGE,
     cursor: Cursor = None,
-    status: Status | None = None,
+    status: JobStatus | None = None,
 ) -> Response:
     """Sequences in submission order."""
     return json_body(stores.sequences.page(limit, cursor, status))

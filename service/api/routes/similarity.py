@@ -15,6 +15,7 @@ from fastapi import APIRouter, Header, Query
 from fastapi.responses import Response
 from starlette.concurrency import run_in_threadpool
 
+from contract.common import Page
 from service.api.constants import API_PREFIX
 from service.api.deps import (
     DEFAULT_PAGE,
@@ -29,7 +30,6 @@ from service.api.deps import (
 from service.api.negotiation import choose_media_type
 from service.api.responses import json_body
 from service.render import MAX_PNG_SIDE, Representation, draw, represent
-from service.schemas.common import Page
 from service.schemas.similarity import SimilarityMatrixOut, SimilarityMatrixSummary
 
 router = APIRouter(prefix=f"{API_PREFIX}/similarity-matrices", tags=["similarity"])

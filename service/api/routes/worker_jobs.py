@@ -4,19 +4,19 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Response, status
 
-from service.api.constants import API_PREFIX
-from service.api.deps import IdPath, RequiredKey, StoresDep, WorkerDep
-from service.api.responses import created, json_body
-from service.schemas.jobs import JobOut
-from service.schemas.worker import (
+from contract.worker import (
     ChildJobCreate,
     Heartbeat,
     HeartbeatAck,
     JobFail,
     JobStart,
-    JobStarted,
     JobSucceed,
 )
+from service.api.constants import API_PREFIX
+from service.api.deps import IdPath, RequiredKey, StoresDep, WorkerDep
+from service.api.responses import created, json_body
+from service.schemas.jobs import JobOut
+from service.schemas.worker import JobStarted
 
 router = APIRouter(prefix=f"{API_PREFIX}/worker/jobs", tags=["worker"])
 

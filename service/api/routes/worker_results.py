@@ -1,4 +1,4 @@
-"""``/api/v1/worker/...``: results workers post (runs, metrics, artifacts, entries, rows)."""
+"""``/api/v1/worker/...``: results workers post (runs, metrics, artifacts, entries, steps)."""
 
 from __future__ import annotations
 
@@ -8,6 +8,14 @@ from typing import Annotated
 from fastapi import APIRouter, Path, Request, Response, status
 from starlette.concurrency import run_in_threadpool
 
+from contract.worker import (
+    ArtifactCreate,
+    EntryCreate,
+    MetricBatch,
+    MetricBatchAck,
+    RunCreate,
+    StepUpdate,
+)
 from service.api.constants import API_PREFIX
 from service.api.deps import IdPath, RequiredKey, StoresDep, WorkerDep
 from service.api.offloop import json_body_openapi, validated
@@ -16,17 +24,6 @@ from service.schemas.artifacts import ArtifactOut
 from service.schemas.knowledge import EntryOut
 from service.schemas.runs import RunOut
 from service.schemas.sequences import StepOut
-from service.schemas.similarity import SimilarityMatrixOut
-from service.schemas.worker import (
-    ArtifactCreate,
-    EntryCreate,
-    MetricBatch,
-    MetricBatchAck,
-    RunCreate,
-    SimilarityMatrixCreate,
-    SimilarityRowPut,
-    StepUpdate,
-)
 
 router = APIRouter(prefix=f"{API_PREFIX}/worker", tags=["worker"])
 
@@ -109,34 +106,6 @@ def add_entry(
     return created(entry, location, replayed)
 
 
-@router.post(
-    "/similarity-matrices",
-    status_code=status.HTTP_201_CREATED,
-    response_model=SimilarityMatrixOut,
-)
-def create_matrix(
-    body: SimilarityMatrixCreate,
-    stores: StoresDep,
-    _: WorkerDep,
-    key: RequiredKey,
-) -> Response:
-    """A similarity matrix outside a sequence (needs ``Idempotency-Key``)."""
-    matrix, replayed = stores.similarity.create(body, key)
-    return created(matrix, f"/api/v1/similarity-matrices/{matrix.id}", replayed)
-
-
-@router.put("/similarity-matrices/{matrix_id}/rows/{index}", response_model=SimilarityMatrixOut)
-def put_matrix_row(
-    matrix_id: IdPath,
-    index: Annotated[int, Path(ge=0, le=100_000)],
-    body: SimilarityRowPut,
-    stores: StoresDep,
-    _: WorkerDep,
-) -> Response:
-    """Create or replace one row (its index is its natural key)."""
-    return json_body(stores.similarity.put_row(matrix_id, index, body))
-
-
 @router.patch("/sequences/{sequence_id}/steps/{position}", response_model=StepOut)
 def update_step(
     sequence_id: IdPath,
@@ -145,5 +114,5 @@ def update_step(
     stores: StoresDep,
     _: WorkerDep,
 ) -> Response:
-    """What a worker knows about a step; ``similarity`` also fills the matrix row."""
+    """What a worker knows about a step; ``similarity`` is stored as its matrix row."""
     return json_body(stores.sequences.update_step(sequence_id, position, body))

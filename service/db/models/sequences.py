@@ -38,7 +38,11 @@ class Sequence(Base):
 
 
 class SequenceStep(Base):
-    """One task of a sequence: the chosen source, its similarity row and its results."""
+    """One task of a sequence: the chosen source and its results.
+
+    Its similarity scores are the cells of row ``position`` of the sequence's similarity
+    matrix, stored only there (revision 0005), so deleting an entry removes its score once.
+    """
 
     __tablename__ = "sequence_steps"
     __table_args__ = (UniqueConstraint("sequence_id", "position"), NEVER_REUSE_IDS)
@@ -57,10 +61,6 @@ class SequenceStep(Base):
     )
     entry_id: Mapped[int | None] = mapped_column(
         ForeignKey("knowledge_base_entries.id", ondelete="SET NULL"), default=None
-    )
-    similarity: Mapped[dict[str, float]] = mapped_column(JSONType, default=dict)
-    similarity_details: Mapped[dict[str, Any] | None] = mapped_column(
-        JSONType, default=dict, nullable=True
     )
     total_reward_ratio: Mapped[float | None] = mapped_column(Float, default=None)
     metrics: Mapped[dict[str, Any]] = mapped_column(JSONType, default=dict)

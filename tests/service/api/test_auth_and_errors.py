@@ -180,13 +180,6 @@ def test_user_token_cannot_use_worker_endpoints(api: Any, world: dict, problem: 
             {"task_id": world["task"]["id"], "n_transitions": 1},
             key,
         ),
-        ("POST", f"{API}/worker/similarity-matrices", {"name": "m"}, key),
-        (
-            "PUT",
-            f"{API}/worker/similarity-matrices/{world['sequence']['similarity_matrix_id']}/rows/0",
-            {"label": "r", "values": {}},
-            {},
-        ),
         (
             "PATCH",
             f"{API}/worker/sequences/{world['sequence']['id']}/steps/0",

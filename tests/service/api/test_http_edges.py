@@ -13,7 +13,6 @@ import pytest
 import uvicorn
 
 WORKER_JOBS = "/api/v1/worker/jobs"
-WORKER_MATRICES = "/api/v1/worker/similarity-matrices"
 
 
 # ---- a 5xx closes the connection, and says so -----------------------------------------------
@@ -99,33 +98,14 @@ def test_head_routes_stay_out_of_the_openapi_document(api: Any) -> None:
 # ---- similarity row keys: ids in ASCII digits -----------------------------------------------
 
 
-@pytest.fixture
-def matrix_id(api: Any) -> int:
-    """An empty matrix outside any sequence."""
-    response = api.as_worker(
-        "POST", WORKER_MATRICES, json={"name": "m"}, headers={"Idempotency-Key": "m"}
-    )
-    assert response.status_code == 201, response.text
-    mid: int = response.json()["id"]
-    return mid
-
-
 @pytest.mark.parametrize("key", ["²", "١", "①", "9" * 30, "2147483648", "0", "-1", " 1", ""])
-def test_a_row_key_that_is_no_entry_id_is_422(
-    api: Any, matrix_id: int, problem: Any, key: str
-) -> None:
-    body = {"label": "target", "values": {key: 0.5}}
-    response = api.as_worker("PUT", f"{WORKER_MATRICES}/{matrix_id}/rows/0", json=body)
-    problem(response, 422, f"values.{key}")
-    matrix = api.as_user("GET", f"/api/v1/similarity-matrices/{matrix_id}").json()
-    assert matrix["rows"] == []
-
-
-def test_a_step_similarity_key_in_superscript_is_422(
-    api: Any, fake_worker: Any, sequence: dict[str, Any], problem: Any
+def test_a_step_similarity_key_that_is_no_entry_id_is_422(
+    api: Any, fake_worker: Any, sequence: dict[str, Any], problem: Any, key: str
 ) -> None:
     fake_worker.start(sequence["job_id"])
-    problem(fake_worker.step(sequence["id"], 0, similarity={"²": 0.5}), 422, "similarity")
+    problem(fake_worker.step(sequence["id"], 0, similarity={key: 0.5}), 422, f"similarity.{key}")
+    matrix = api.as_user("GET", f"/api/v1/similarity-matrices/{sequence['similarity_matrix_id']}")
+    assert matrix.json()["values"] == [[], []]
 
 
 # ---- child jobs go only to queues workers consume -------------------------------------------

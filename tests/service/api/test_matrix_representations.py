@@ -6,31 +6,36 @@ from typing import Any
 
 import pytest
 
-MATRICES = "/api/v1/similarity-matrices"
-WORKER_MATRICES = "/api/v1/worker/similarity-matrices"
+API = "/api/v1"
+MATRICES = f"{API}/similarity-matrices"
 
 
 @pytest.fixture
-def matrix(api: Any, fake_worker: Any, kb: int, ip_task: dict[str, Any]) -> dict[str, Any]:
-    """A 2×3 matrix outside any sequence: its id and entry ids."""
+def matrix(api: Any, fake_worker: Any, ip_task: dict[str, Any]) -> dict[str, Any]:
+    """The 2×3 matrix of a running two-step sequence: its id, entry ids and sequence id."""
+    response = api.as_user(
+        "POST", f"{API}/sequences", json={"name": "etags", "tasks": [ip_task["id"]] * 2}
+    )
+    assert response.status_code == 202, response.text
+    sequence = response.json()
+    fake_worker.start(sequence["job_id"])
     entries = []
     for i in range(3):
-        response = fake_worker.entry(kb, ip_task["id"], f"entry-{i}")
+        response = fake_worker.entry(sequence["knowledge_base_id"], ip_task["id"], f"entry-{i}")
         assert response.status_code == 201, response.text
         entries.append(response.json()["id"])
-    created = api.as_worker(
-        "POST", WORKER_MATRICES, json={"name": "etags"}, headers={"Idempotency-Key": "m"}
-    )
-    assert created.status_code == 201, created.text
-    matrix_id = created.json()["id"]
+    scored = {"id": sequence["similarity_matrix_id"], "entries": entries, "sequence": sequence}
     for index in range(2):
-        _put_row(api, matrix_id, index, {e: 0.1 * (index + j) for j, e in enumerate(entries)})
-    return {"id": matrix_id, "entries": entries}
+        _put_row(fake_worker, scored, index, {e: 0.1 * (index + j) for j, e in enumerate(entries)})
+    return scored
 
 
-def _put_row(api: Any, matrix_id: int, index: int, values: dict[int, float]) -> None:
-    body = {"label": f"target {index}", "values": {str(k): v for k, v in values.items()}}
-    response = api.as_worker("PUT", f"{WORKER_MATRICES}/{matrix_id}/rows/{index}", json=body)
+def _put_row(
+    fake_worker: Any, matrix: dict[str, Any], index: int, values: dict[int, float]
+) -> None:
+    """Row ``index``, written as the similarity of step ``index`` of the matrix's sequence."""
+    similarity = {str(k): v for k, v in values.items()}
+    response = fake_worker.step(matrix["sequence"]["id"], index, similarity=similarity)
     assert response.status_code == 200, response.text
 
 
@@ -69,9 +74,11 @@ def test_if_none_match_with_the_etag_is_304(api: Any, matrix: dict[str, Any], fm
 
 
 @pytest.mark.parametrize("fmt", ["json", "csv", "png"])
-def test_a_changed_matrix_has_a_new_etag(api: Any, matrix: dict[str, Any], fmt: str) -> None:
+def test_a_changed_matrix_has_a_new_etag(
+    api: Any, fake_worker: Any, matrix: dict[str, Any], fmt: str
+) -> None:
     before = _get(api, matrix["id"], fmt)
-    _put_row(api, matrix["id"], 1, {matrix["entries"][0]: 0.99})
+    _put_row(fake_worker, matrix, 1, {matrix["entries"][0]: 0.99})
     after = _get(api, matrix["id"], fmt, **{"If-None-Match": before.headers["etag"]})
     assert after.status_code == 200
     assert after.headers["etag"] != before.headers["etag"]

@@ -1,4 +1,4 @@
-"""Similarity matrices: worker-written rows, and JSON / CSV / PNG reads by ``Accept``."""
+"""Similarity matrices: rows written through sequence steps, and JSON / CSV / PNG reads."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from typing import Any
 
 import pytest
 
-MATRICES = "/api/v1/similarity-matrices"
-WORKER_MATRICES = "/api/v1/worker/similarity-matrices"
+API = "/api/v1"
+MATRICES = f"{API}/similarity-matrices"
 
 
 # ---- helpers --------------------------------------------------------------------------------
@@ -24,29 +24,47 @@ def _entries(fake_worker: Any, kb: int, task_id: int, n: int) -> list[int]:
     return ids
 
 
+def _running_sequence(api: Any, fake_worker: Any, task_id: int, steps: int) -> dict[str, Any]:
+    response = api.as_user(
+        "POST", f"{API}/sequences", json={"name": "matrix", "tasks": [task_id] * steps}
+    )
+    assert response.status_code == 202, response.text
+    created: dict[str, Any] = response.json()
+    fake_worker.start(created["job_id"])
+    return created
+
+
 @pytest.fixture
-def entries(fake_worker: Any, kb: int, ip_task: dict[str, Any]) -> list[int]:
-    """Two entries of the knowledge base."""
-    return _entries(fake_worker, kb, ip_task["id"], 2)
-
-
-def _create(api: Any, name: str = "experiment", key: str | None = "matrix-1") -> Any:
-    headers = {"Idempotency-Key": key} if key else {}
-    return api.as_worker("POST", WORKER_MATRICES, json={"name": name}, headers=headers)
+def running(api: Any, fake_worker: Any, ip_task: dict[str, Any]) -> dict[str, Any]:
+    """A running two-step sequence (its matrix has two rows and no cells yet)."""
+    return _running_sequence(api, fake_worker, ip_task["id"], 2)
 
 
 @pytest.fixture
-def matrix_id(api: Any) -> int:
-    """An empty matrix outside any sequence."""
-    response = _create(api)
-    assert response.status_code == 201, response.text
-    mid: int = response.json()["id"]
+def matrix_id(running: dict[str, Any]) -> int:
+    """The running sequence's matrix."""
+    mid: int = running["similarity_matrix_id"]
     return mid
 
 
-def _put(api: Any, matrix_id: int, index: int, values: dict[Any, float], **extra: Any) -> Any:
-    body = {"label": f"target {index}", "values": {str(k): v for k, v in values.items()}, **extra}
-    return api.as_worker("PUT", f"{WORKER_MATRICES}/{matrix_id}/rows/{index}", json=body)
+@pytest.fixture
+def entries(fake_worker: Any, running: dict[str, Any], ip_task: dict[str, Any]) -> list[int]:
+    """Two entries of the running sequence's knowledge base."""
+    return _entries(fake_worker, running["knowledge_base_id"], ip_task["id"], 2)
+
+
+def _put(
+    fake_worker: Any,
+    sequence: dict[str, Any],
+    index: int,
+    values: dict[Any, float],
+    details: dict[str, Any] | None = None,
+) -> Any:
+    """Write row ``index`` the only way there is: as the similarity of step ``index``."""
+    fields: dict[str, Any] = {"similarity": {str(k): v for k, v in values.items()}}
+    if details is not None:
+        fields["similarity_details"] = details
+    return fake_worker.step(sequence["id"], index, **fields)
 
 
 def _get(api: Any, matrix_id: int, **kwargs: Any) -> Any:
@@ -55,49 +73,47 @@ def _get(api: Any, matrix_id: int, **kwargs: Any) -> Any:
     return response
 
 
+def _steps(api: Any, sequence_id: int) -> list[dict[str, Any]]:
+    response = api.as_user("GET", f"{API}/sequences/{sequence_id}")
+    assert response.status_code == 200, response.text
+    steps: list[dict[str, Any]] = response.json()["steps"]
+    return steps
+
+
 @pytest.fixture
-def filled(api: Any, matrix_id: int, entries: list[int], ip_task: dict[str, Any]) -> int:
+def filled(fake_worker: Any, running: dict[str, Any], entries: list[int]) -> int:
     """Row 0 compared with both entries, row 1 with the second only."""
     e1, e2 = entries
-    assert _put(api, matrix_id, 0, {e1: 0.5, e2: 0.25}, task_id=ip_task["id"]).status_code == 200
-    assert _put(api, matrix_id, 1, {e2: 0.75}).status_code == 200
-    return matrix_id
+    assert _put(fake_worker, running, 0, {e1: 0.5, e2: 0.25}).status_code == 200
+    assert _put(fake_worker, running, 1, {e2: 0.75}).status_code == 200
+    mid: int = running["similarity_matrix_id"]
+    return mid
 
 
-# ---- create ---------------------------------------------------------------------------------
+# ---- the routes that wrote matrices directly are gone ----------------------------------------
 
 
-def test_creating_a_matrix_needs_an_idempotency_key(api: Any, problem: Any) -> None:
-    problem(_create(api, key=None), 422, "Idempotency-Key")
-    assert api.as_user("GET", MATRICES).json()["items"] == []
-
-
-def test_a_replayed_create_returns_the_same_matrix(api: Any, problem: Any) -> None:
-    first = _create(api, key="same")
-    assert first.status_code == 201, first.text
-    body = first.json()
-    assert first.headers["location"] == f"{MATRICES}/{body['id']}"
-    assert (body["rows"], body["columns"], body["values"]) == ([], [], [])
-    again = _create(api, key="same")
-    assert again.json()["id"] == body["id"]
-    assert again.headers.get("idempotent-replayed") == "true"
-    problem(_create(api, name="other", key="same"), 422, "Idempotency-Key")
-    assert len(api.as_user("GET", MATRICES).json()["items"]) == 1
-
-
-def test_a_matrix_of_an_unknown_job_is_rejected(api: Any, problem: Any) -> None:
-    response = api.as_worker(
-        "POST",
-        WORKER_MATRICES,
-        json={"name": "m", "job_id": 987654},
-        headers={"Idempotency-Key": "m"},
+def test_matrices_are_written_only_through_sequence_steps(
+    api: Any, matrix_id: int, problem: Any
+) -> None:
+    problem(
+        api.as_worker(
+            "POST", f"{API}/worker/similarity-matrices", json={"name": "m"},
+            headers={"Idempotency-Key": "m"},
+        ),
+        404,
+    )  # fmt: skip
+    body = {"label": "r", "values": {}}
+    problem(
+        api.as_worker("PUT", f"{API}/worker/similarity-matrices/{matrix_id}/rows/0", json=body),
+        404,
     )
-    problem(response, 422, "job_id")
+    paths = api.client.get("/openapi.json").json()["paths"]
+    assert not [path for path in paths if path.startswith(f"{API}/worker/similarity-matrices")]
 
 
 def test_an_unknown_matrix_is_404(api: Any, problem: Any) -> None:
     problem(api.as_user("GET", f"{MATRICES}/987654"), 404)
-    problem(_put(api, 987654, 0, {}), 404)
 
 
 # ---- reads ----------------------------------------------------------------------------------
@@ -111,8 +127,8 @@ def test_json_has_rows_columns_and_values_with_none_where_not_compared(
     body = response.json()
     assert body["id"] == filled
     assert body["rows"] == [
-        {"label": "target 0", "task_id": ip_task["id"]},
-        {"label": "target 1", "task_id": None},
+        {"label": "0: ip-dense", "task_id": ip_task["id"]},
+        {"label": "1: ip-dense", "task_id": ip_task["id"]},
     ]
     assert [c["entry_id"] for c in body["columns"]] == entries
     assert all(c["label"] for c in body["columns"])
@@ -125,9 +141,9 @@ def test_accept_text_csv_gives_a_csv(api: Any, filled: int) -> None:
     columns = _get(api, filled).json()["columns"]
     rows = list(csv.reader(io.StringIO(response.text)))
     assert rows[0] == ["target", *(c["label"] for c in columns)]
-    assert rows[1][0] == "target 0"
+    assert rows[1][0] == "0: ip-dense"
     assert [float(v) for v in rows[1][1:]] == [0.5, 0.25]
-    assert rows[2] == ["target 1", "", "0.75"]
+    assert rows[2] == ["1: ip-dense", "", "0.75"]
     assert len(rows) == 3
 
 
@@ -138,9 +154,10 @@ def test_accept_image_png_gives_a_png(api: Any, filled: int) -> None:
     assert len(response.content) > 1000
 
 
-def test_an_empty_matrix_still_renders(api: Any, matrix_id: int) -> None:
+def test_a_matrix_without_scores_still_renders(api: Any, matrix_id: int) -> None:
     assert _get(api, matrix_id, params={"format": "png"}).content.startswith(b"\x89PNG")
-    assert _get(api, matrix_id, params={"format": "csv"}).text.strip() == "target"
+    csv_lines = _get(api, matrix_id, params={"format": "csv"}).text.splitlines()
+    assert csv_lines == ["target", "0: ip-dense", "1: ip-dense"]
 
 
 def test_format_overrides_accept(api: Any, filled: int) -> None:
@@ -171,40 +188,39 @@ def test_an_unknown_format_is_rejected(api: Any, filled: int, problem: Any) -> N
 # ---- rows -----------------------------------------------------------------------------------
 
 
-def test_reputting_a_row_replaces_its_values(api: Any, filled: int, entries: list[int]) -> None:
+def test_reputting_a_row_replaces_its_values(
+    api: Any, fake_worker: Any, running: dict[str, Any], filled: int, entries: list[int]
+) -> None:
     e1 = entries[0]
-    response = _put(api, filled, 0, {e1: 0.9})
+    response = _put(fake_worker, running, 0, {e1: 0.9})
     assert response.status_code == 200, response.text
-    assert response.json()["values"] == [[0.9, None], [None, 0.75]]
+    assert response.json()["similarity"] == {str(e1): 0.9}
     assert _get(api, filled).json()["values"] == [[0.9, None], [None, 0.75]]
     # a column nobody scores any more disappears
-    _put(api, filled, 1, {e1: 0.1})
+    _put(fake_worker, running, 1, {e1: 0.1})
     body = _get(api, filled).json()
     assert [c["entry_id"] for c in body["columns"]] == [e1]
     assert body["values"] == [[0.9], [0.1]]
 
 
 def test_a_row_naming_a_non_entry_is_rejected(
-    api: Any, filled: int, entries: list[int], problem: Any
-) -> None:
+    api: Any, fake_worker: Any, running: dict[str, Any], filled: int, entries: list[int],
+    problem: Any,
+) -> None:  # fmt: skip
     before = _get(api, filled).json()
     for key in ("987654", "abc", "-1"):
-        response = api.as_worker(
-            "PUT",
-            f"{WORKER_MATRICES}/{filled}/rows/0",
-            json={"label": "target 0", "values": {str(entries[0]): 0.1, key: 0.3}},
-        )
-        problem(response, 422, f"values.{key}")
+        response = _put(fake_worker, running, 0, {entries[0]: 0.1, key: 0.3})
+        problem(response, 422, f"similarity.{key}")
     assert _get(api, filled).json() == before
 
 
 def test_a_row_with_a_non_finite_score_is_rejected(
-    api: Any, filled: int, entries: list[int], problem: Any
+    api: Any, running: dict[str, Any], filled: int, entries: list[int], problem: Any
 ) -> None:
-    raw = f'{{"label": "t", "values": {{"{entries[0]}": NaN}}}}'
+    raw = f'{{"similarity": {{"{entries[0]}": NaN}}}}'
     response = api.as_worker(
-        "PUT",
-        f"{WORKER_MATRICES}/{filled}/rows/0",
+        "PATCH",
+        f"{API}/worker/sequences/{running['id']}/steps/0",
         content=raw,
         headers={"Content-Type": "application/json"},
     )
@@ -212,41 +228,30 @@ def test_a_row_with_a_non_finite_score_is_rejected(
     assert _get(api, filled).json()["values"][0] == [0.5, 0.25]
 
 
-def test_a_row_of_an_unknown_task_is_rejected(
-    api: Any, matrix_id: int, entries: list[int], problem: Any
-) -> None:
-    problem(_put(api, matrix_id, 0, {entries[0]: 0.5}, task_id=987654), 422, "task_id")
-    assert _get(api, matrix_id).json()["rows"] == []
-
-
 def test_a_six_by_six_matrix_assembles_correctly(
-    api: Any, fake_worker: Any, kb: int, ip_task: dict[str, Any], matrix_id: int
+    api: Any, fake_worker: Any, ip_task: dict[str, Any]
 ) -> None:
-    ids = _entries(fake_worker, kb, ip_task["id"], 6)
+    sequence = _running_sequence(api, fake_worker, ip_task["id"], 6)
+    ids = _entries(fake_worker, sequence["knowledge_base_id"], ip_task["id"], 6)
     expected = [[round(0.1 * i + 0.01 * j, 4) for j in range(6)] for i in range(6)]
-    for i in reversed(range(6)):  # the index, not the order of the puts, orders the rows
+    for i in reversed(range(6)):  # the index, not the order of the writes, orders the rows
         row = {ids[j]: expected[i][j] for j in range(6)}
-        assert _put(api, matrix_id, i, row).status_code == 200
+        assert _put(fake_worker, sequence, i, row).status_code == 200
+    matrix_id = sequence["similarity_matrix_id"]
     body = _get(api, matrix_id).json()
-    assert [r["label"] for r in body["rows"]] == [f"target {i}" for i in range(6)]
+    assert [r["label"] for r in body["rows"]] == [f"{i}: ip-dense" for i in range(6)]
     assert [c["entry_id"] for c in body["columns"]] == ids
     assert body["values"] == expected
     lines = list(csv.reader(io.StringIO(_get(api, matrix_id, params={"format": "csv"}).text)))
     assert len(lines) == 7
     assert [[float(v) for v in line[1:]] for line in lines[1:]] == expected
+    steps = _steps(api, sequence["id"])
+    assert [s["similarity"] for s in steps] == [
+        {str(ids[j]): expected[i][j] for j in range(6)} for i in range(6)
+    ]
 
 
 # ---- sequence matrices ----------------------------------------------------------------------
-
-
-def test_rows_of_a_sequence_matrix_cannot_be_put_directly(
-    api: Any, fake_worker: Any, sequence: dict[str, Any], ip_task: dict[str, Any], problem: Any
-) -> None:
-    fake_worker.start(sequence["job_id"])
-    entry = fake_worker.entry(sequence["knowledge_base_id"], ip_task["id"], "e").json()
-    problem(_put(api, sequence["similarity_matrix_id"], 1, {entry["id"]: 0.5}), 409)
-    body = _get(api, sequence["similarity_matrix_id"]).json()
-    assert body["values"] == [[], []]
 
 
 def test_step_similarity_writes_the_sequence_matrix_row(
@@ -270,23 +275,58 @@ def test_step_similarity_writes_the_sequence_matrix_row(
     assert _get(api, sequence["similarity_matrix_id"]).json()["values"] == [[None], [0.5]]
     problem(fake_worker.step(sequence["id"], 0, similarity={"987654": 0.5}), 422)
     assert _get(api, sequence["similarity_matrix_id"]).json()["values"] == [[None], [0.5]]
+    # a PATCH without similarity answers the row as it is
+    status = fake_worker.step(sequence["id"], 1, status="running")
+    assert status.json()["similarity"] == {str(e1): 0.5}
 
     listed = api.as_user("GET", MATRICES, params={"sequence_id": sequence["id"]}).json()
     assert [m["id"] for m in listed["items"]] == [sequence["similarity_matrix_id"]]
 
 
+def _finish(fake_worker: Any, sequence: dict[str, Any]) -> None:
+    """End the sequence's job (entries can be deleted only while no sequence runs)."""
+    assert fake_worker.succeed(sequence["job_id"], {}).status_code == 200
+
+
 def test_a_cached_matrix_follows_deleted_entries(
-    api: Any, matrix_id: int, entries: list[int], kb: int
+    api: Any, fake_worker: Any, running: dict[str, Any], matrix_id: int, entries: list[int]
 ) -> None:
-    assert _put(api, matrix_id, 0, {entries[0]: 0.25, entries[1]: 0.75}).status_code == 200
+    assert _put(fake_worker, running, 0, {entries[0]: 0.25, entries[1]: 0.75}).status_code == 200
+    _finish(fake_worker, running)
     before = _get(api, matrix_id).json()  # now cached in this process
     assert [c["entry_id"] for c in before["columns"]] == entries
-    deleted = api.as_user("DELETE", f"/api/v1/knowledge-bases/{kb}/entries/{entries[0]}")
+    kb = running["knowledge_base_id"]
+    deleted = api.as_user("DELETE", f"{API}/knowledge-bases/{kb}/entries/{entries[0]}")
     assert deleted.status_code == 204
     after = _get(api, matrix_id).json()
     assert [c["entry_id"] for c in after["columns"]] == [entries[1]]
-    assert after["values"] == [[0.75]]
+    assert after["values"] == [[0.75], [None]]
     assert after["updated_at"] > before["updated_at"]
+
+
+def test_after_deleting_an_entry_the_steps_and_the_matrix_agree(
+    api: Any, fake_worker: Any, running: dict[str, Any], matrix_id: int, entries: list[int]
+) -> None:
+    """Issue 14: the step kept its own copy of the scores, which outlived the entry."""
+    e1, e2 = entries
+    details = {str(e1): _details(), str(e2): _details(margin=0.2)}
+    assert _put(fake_worker, running, 0, {e1: 0.25, e2: 0.75}, details).status_code == 200
+    assert _put(fake_worker, running, 1, {e1: 0.5}).status_code == 200
+    _finish(fake_worker, running)
+    kb = running["knowledge_base_id"]
+    assert api.as_user("DELETE", f"{API}/knowledge-bases/{kb}/entries/{e1}").status_code == 204
+
+    steps = _steps(api, running["id"])
+    assert [s["similarity"] for s in steps] == [{str(e2): 0.75}, {}]
+    assert [s["similarity_details"] for s in steps] == [{str(e2): details[str(e2)]}, {}]
+    matrix = _get(api, matrix_id).json()
+    assert [c["entry_id"] for c in matrix["columns"]] == [e2]
+    columns = [str(c["entry_id"]) for c in matrix["columns"]]
+    from_matrix = [
+        {e: v for e, v in zip(columns, row, strict=True) if v is not None}
+        for row in matrix["values"]
+    ]
+    assert from_matrix == [s["similarity"] for s in steps]
 
 
 # ---- details beside the scores ----------------------------------------------------------------
@@ -309,28 +349,32 @@ def _details(collapsed: bool = False, margin: float | None = 0.08) -> dict[str, 
     }
 
 
-def test_details_stand_beside_their_scores(api: Any, matrix_id: int, entries: list[int]) -> None:
+def test_details_stand_beside_their_scores(
+    api: Any, fake_worker: Any, running: dict[str, Any], matrix_id: int, entries: list[int]
+) -> None:
     e1, e2 = entries
     details = {str(e1): _details(), str(e2): _details(collapsed=True, margin=-0.001)}
-    response = _put(api, matrix_id, 0, {e1: 0.83, e2: 0.749}, details=details)
+    response = _put(fake_worker, running, 0, {e1: 0.83, e2: 0.749}, details)
     assert response.status_code == 200, response.text
-    assert _put(api, matrix_id, 1, {e2: 0.5}).status_code == 200  # a row without details
+    assert response.json()["similarity_details"] == details
+    assert _put(fake_worker, running, 1, {e2: 0.5}).status_code == 200  # a row without details
     matrix = _get(api, matrix_id).json()
     assert matrix["details"] == [[details[str(e1)], details[str(e2)]], [None, None]]
     assert len(matrix["warnings"]) == 1
     warning = matrix["warnings"][0]
-    assert warning.startswith(f"target 0 × entry {e2}: the states alignment collapsed")
+    assert warning.startswith(f"0: ip-dense × entry {e2}: the states alignment collapsed")
     assert "-0.001" in warning
-    # Re-putting the row without details clears them (a row is replaced whole).
-    assert _put(api, matrix_id, 0, {e1: 0.83}).status_code == 200
+    # Re-writing the row without details clears them (a row is replaced whole).
+    assert _put(fake_worker, running, 0, {e1: 0.83}).status_code == 200
     again = _get(api, matrix_id).json()
     assert again["details"][0][0] is None and again["warnings"] == []
+    assert _steps(api, running["id"])[0]["similarity_details"] == {}
 
 
 @pytest.mark.parametrize(
     ("details", "where"),
     [
-        ({"999": _details()}, "details.999"),  # no score for that key
+        ({"999": _details()}, "similarity_details.999"),  # no score for that key
         ({"{e1}": {**_details(), "seeds": 0}}, "seeds"),
         ({"{e1}": {**_details(), "margin": "big"}}, "margin"),
         ({"{e1}": {**_details(), "reference_scores": {"oracle": 1.0}}}, "reference_scores"),
@@ -339,9 +383,10 @@ def test_details_stand_beside_their_scores(api: Any, matrix_id: int, entries: li
     ],
 )
 def test_bad_details_are_refused_and_change_nothing(
-    api: Any, matrix_id: int, entries: list[int], problem: Any, details: dict, where: str
-) -> None:
+    api: Any, fake_worker: Any, running: dict[str, Any], matrix_id: int, entries: list[int],
+    problem: Any, details: dict, where: str,
+) -> None:  # fmt: skip
     e1 = entries[0]
     body = {k.replace("{e1}", str(e1)): v for k, v in details.items()}
-    problem(_put(api, matrix_id, 0, {e1: 0.5}, details=body), 422, where)
-    assert _get(api, matrix_id).json()["rows"] == []
+    problem(_put(fake_worker, running, 0, {e1: 0.5}, body), 422, where)
+    assert _get(api, matrix_id).json()["values"] == [[], []]

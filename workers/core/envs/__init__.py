@@ -7,8 +7,10 @@ from workers.core.envs.factory import (
     TaskSpecError,
     describe_env,
     describe_space,
+    is_discrete_task,
     make_env,
     probe_task,
+    task_family,
 )
 from workers.core.envs.spec import REWARD_VARIANTS, RewardVariant, TaskSpec
 from workers.core.envs.state import capture_env_state, restore_env_state
@@ -25,7 +27,9 @@ __all__ = [
     "capture_env_state",
     "describe_env",
     "describe_space",
+    "is_discrete_task",
     "make_env",
     "probe_task",
     "restore_env_state",
+    "task_family",
 ]

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 from workers.core.envs.discretize import discretize_env
-from workers.core.envs.rewards import wrap_reward
+from workers.core.envs.rewards import env_family, wrap_reward
 from workers.core.envs.spec import TaskSpec
 
 
@@ -159,5 +159,29 @@ def probe_task(spec: TaskSpec) -> EnvInfo:
     env = make_env(spec)
     try:
         return describe_env(env)
+    finally:
+        env.close()
+
+
+def is_discrete_task(spec: TaskSpec) -> bool:
+    """Whether a task's (possibly discretised) spaces are both discrete: Chapter 4's kind."""
+    env = make_env(spec)
+    try:
+        return isinstance(env.observation_space, gym.spaces.Discrete) and isinstance(
+            env.action_space, gym.spaces.Discrete
+        )
+    finally:
+        env.close()
+
+
+def task_family(spec: TaskSpec) -> str:
+    """The class name of the task's innermost env (:func:`~workers.core.envs.rewards.env_family`).
+
+    Built once and closed, for what must be known before the task's trainer is built (its
+    budget: phases differ for HalfCheetah and the pendulums).
+    """
+    env = make_env(spec)
+    try:
+        return env_family(env)
     finally:
         env.close()

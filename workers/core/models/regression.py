@@ -78,12 +78,17 @@ class Regressors:
     def __init__(
         self, in_dim: int, outputs: Mapping[str, int], config: ModelConfig, seed: int = 0
     ) -> None:
-        self.in_dim, self.outputs, self.config = in_dim, dict(outputs), config
+        self.in_dim, self.outputs, self._config = in_dim, dict(outputs), config
         hidden = list(config.hidden_sizes)
         self.nets = FlatMLPSet(
             {name: [in_dim, *hidden, out] for name, out in self.outputs.items()},
             torch_generator(seed, Stream.NETWORK_INIT),
         )
+
+    @property
+    def config(self) -> ModelConfig:
+        """The settings the networks were built with (read-only)."""
+        return self._config
 
     def predict(self, name: str, inputs: NDArray[np.floating] | Tensor) -> NDArray[np.float32]:
         """Network ``name`` on ``inputs`` (``(n, in_dim)``), as numpy."""

@@ -81,7 +81,7 @@ class SpaceAlignment:
     """Encoders ``f: X → Z``, ``g: Y → Z`` and decoders ``f⁻¹``, ``g⁻¹`` (normalised data)."""
 
     def __init__(self, x_dim: int, y_dim: int, config: ReBAConfig, seed: int = 0) -> None:
-        self.x_dim, self.y_dim, self.config = x_dim, y_dim, config
+        self.x_dim, self.y_dim, self._config = x_dim, y_dim, config
         self.latent = config.latent_for(x_dim, y_dim)
         hidden = list(config.hidden_sizes)
         self.nets = FlatMLPSet(
@@ -94,6 +94,11 @@ class SpaceAlignment:
             torch_generator(seed, Stream.NETWORK_INIT),
             config.init,
         )
+
+    @property
+    def config(self) -> ReBAConfig:
+        """The settings the networks were built with (read-only)."""
+        return self._config
 
     def encode(self, name: str, points: Tensor) -> Tensor:
         """Encoder ``name`` (``"f"`` or ``"g"``) on ``points``: the codes the losses see."""

@@ -2,6 +2,7 @@
 
 from workers.core.sac.agent import SACAgent, UpdateStats, polyak_update, soft_bellman_target
 from workers.core.sac.config import SACConfig
+from workers.core.sac.curve import LearningCurve
 from workers.core.sac.events import (
     BehaviourPolicy,
     Callback,
@@ -11,7 +12,7 @@ from workers.core.sac.events import (
     TrainingEvent,
 )
 from workers.core.sac.policy import GaussianPolicy, PolicyConfig
-from workers.core.sac.trainer import LearningCurve, SACTrainer, SegmentResult, UnsupportedTaskError
+from workers.core.sac.trainer import SACTrainer, SegmentResult, UnsupportedTaskError
 
 __all__ = [
     "BehaviourPolicy",

@@ -95,7 +95,7 @@ class SACAgent:
     """
 
     def __init__(self, obs_dim: int, act_dim: int, seeds: Sequence[int], config: SACConfig) -> None:
-        self.obs_dim, self.act_dim, self.config = obs_dim, act_dim, config
+        self.obs_dim, self.act_dim, self._config = obs_dim, act_dim, config
         self.n_seeds = len(seeds)
         hidden = list(config.hidden_sizes)
         actor_members: list[MLPParams] = []
@@ -120,6 +120,11 @@ class SACAgent:
         self.critic_optimizer = FusedAdam(self.critic, config.critic_lr)
         self.alpha_optimizer = FusedAdam([self.log_alpha], config.alpha_lr)
         self._actor_numpy = numpy_views(self.actor)
+
+    @property
+    def config(self) -> SACConfig:
+        """The hyperparameters the networks and optimisers were built with (read-only)."""
+        return self._config
 
     # ----------------------------------------------------------------------------- policy
     def _policy_head(self, obs: Tensor) -> tuple[Tensor, Tensor]:

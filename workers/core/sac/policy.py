@@ -36,7 +36,7 @@ class GaussianPolicy(nn.Module):
 
     def __init__(self, config: PolicyConfig) -> None:
         super().__init__()
-        self.config = config
+        self._config = config
         sizes = [config.obs_dim, *config.hidden_sizes, 2 * config.act_dim]
         layers: list[nn.Module] = []
         for i, (fan_in, fan_out) in enumerate(itertools.pairwise(sizes)):
@@ -46,6 +46,11 @@ class GaussianPolicy(nn.Module):
         self.net = nn.Sequential(*layers)
         self.register_buffer("action_low", torch.tensor(config.action_low, dtype=torch.float32))
         self.register_buffer("action_high", torch.tensor(config.action_high, dtype=torch.float32))
+
+    @property
+    def config(self) -> PolicyConfig:
+        """Sizes and bounds the network was built with (read-only)."""
+        return self._config
 
     def forward(self, obs: Tensor) -> Tensor:
         """Deterministic action ``low + (tanh(μ) + 1)/2 · (high - low)`` for ``obs (..., d)``."""

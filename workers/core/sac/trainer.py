@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +28,9 @@ from workers.core.envs import TaskSpec, describe_env, make_env
 from workers.core.envs.factory import EnvInfo
 from workers.core.sac.agent import SACAgent
 from workers.core.sac.buffer import BatchedReplayBuffer
+from workers.core.sac.checkpoint import read_checkpoint, write_checkpoint
 from workers.core.sac.config import SACConfig
+from workers.core.sac.curve import LearningCurve
 from workers.core.sac.events import (
     BehaviourPolicy,
     Callback,
@@ -48,20 +50,6 @@ most ``POLL_SECONDS`` apart in between: :mod:`workers.core.stopping`)."""
 
 class UnsupportedTaskError(ValueError):
     """The task's spaces are not the flat continuous boxes SAC needs."""
-
-
-@dataclass
-class LearningCurve:
-    """Evaluation returns by env step: ``returns[k]`` is ``(S, eval_episodes)`` at ``steps[k]``."""
-
-    steps: list[int] = field(default_factory=list)
-    returns: list[NDArray[np.float64]] = field(default_factory=list)
-
-    def mean_returns(self) -> NDArray[np.float64]:
-        """Mean over evaluation episodes, ``(n_points, S)``."""
-        if not self.returns:
-            return np.zeros((0, 0))
-        return np.stack([r.mean(axis=1) for r in self.returns])
 
 
 @dataclass(frozen=True)
@@ -122,7 +110,7 @@ class SACTrainer:
         seeds: One independent run per seed; seed ``k`` seeds its env (first reset) and
             action space (warm-up samples), and through :mod:`workers.core.seeding` its
             networks, update noise, action noise and evaluation resets.
-        config: Hyperparameters (Table A.3 by default).
+        config: Hyperparameters (Table A.3 by default), fixed for the trainer's life.
     """
 
     def __init__(
@@ -133,7 +121,7 @@ class SACTrainer:
         if len(set(seeds)) != len(seeds):
             raise ValueError(f"seeds must be distinct, got {list(seeds)}")
         self.task, self.seeds = task, [int(s) for s in seeds]
-        self.config = config or SACConfig()
+        cfg = config or SACConfig()
         self.envs = [make_env(task, seed) for seed in self.seeds]
         self.env_info = describe_env(self.envs[0])
         _check_continuous(self.env_info, task.env_id)
@@ -143,7 +131,6 @@ class SACTrainer:
         assert isinstance(space, gym.spaces.Box)
         self.scaler = ActionScaler(space.low, space.high)
 
-        cfg = self.config
         n = len(self.seeds)
         self.agent = SACAgent(self.obs_dim, self.act_dim, self.seeds, cfg)
         self.buffer = BatchedReplayBuffer(n, cfg.buffer_size, self.obs_dim, self.act_dim)
@@ -163,6 +150,14 @@ class SACTrainer:
         self.episodes: list[list[tuple[int, float, int]]] = [[] for _ in self.seeds]
         """Per seed: (env step at the end, return, length) of every training episode."""
         self._eval_envs: list[list[gym.Env[Any, Any]]] | None = None
+
+    @property
+    def config(self) -> SACConfig:
+        """The hyperparameters, fixed at construction: the agent's own, so the two never differ.
+
+        For other settings build a new trainer (``SACTrainer(task, seeds, replace(config, ...))``).
+        """
+        return self.agent.config
 
     @property
     def n_seeds(self) -> int:
@@ -427,13 +422,12 @@ class SACTrainer:
     # ------------------------------------------------------------------------- checkpoints
     def save_checkpoint(self, directory: str | Path) -> Path:
         """Save everything a resumed run needs; see :mod:`workers.core.sac.checkpoint`."""
-        from workers.core.sac.checkpoint import save_checkpoint
-
-        return save_checkpoint(self, Path(directory))
+        return write_checkpoint(self, Path(directory))
 
     @classmethod
     def load_checkpoint(cls, directory: str | Path) -> SACTrainer:
         """Rebuild a trainer from :meth:`save_checkpoint`'s folder, ready to continue."""
-        from workers.core.sac.checkpoint import load_checkpoint
-
-        return load_checkpoint(Path(directory))
+        checkpoint = read_checkpoint(Path(directory))
+        trainer = cls(checkpoint.task, checkpoint.seeds, checkpoint.config)
+        checkpoint.restore(trainer)
+        return trainer

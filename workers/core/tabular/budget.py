@@ -65,7 +65,7 @@ _PROFILES: dict[str, dict[str, Any]] = {
 }  # fmt: skip
 
 
-def tabular_budget(budget: str | dict[str, Any]) -> TabularBudget:
+def tabular_budget_for(budget: str | dict[str, Any]) -> TabularBudget:
     """A profile by name, or ``{"profile": name, "discrete": {<field>: value}, ...}``.
 
     The continuous budgets' fields (``total_steps``...) are ignored, so one sequence budget

@@ -108,82 +108,81 @@ def tabular_model(env: gym.Env[Any, Any]) -> TabularModel | None:
         env.action_space, gym.spaces.Discrete
     ):
         return None
-    inner: Any = env.unwrapped  # the family's own attributes
-    family_name = type(inner).__name__
-    limit = env.spec.max_episode_steps if env.spec is not None else None
-    grid = tabular_grid(env)
-    empty_f, empty_i = np.zeros(1), np.zeros(1, np.int64)
-    table: tuple[np.ndarray, ...] = (
-        np.zeros((1, 1, 1), np.int64), np.ones((1, 1, 1)), np.zeros((1, 1, 1)),
-        np.zeros((1, 1, 1), np.bool_),
-    )  # fmt: skip
-    isd = np.ones(1)
-    levels = empty_f
     if _wrappers(env) - PLAIN_WRAPPERS:
         return None  # a wrapper the kernels do not model (e.g. a reward variant)
-    if grid is None:
-        if not (hasattr(inner, "P") and hasattr(inner, "initial_state_distrib")):
-            return None
-        if getattr(inner, "fickle_passenger", False):
-            return None  # Taxi's fickle passenger changes the destination outside ``P``
-        family, params = kernels.TABLE, empty_f
-        table = _transition_table(inner)
-        isd = np.cumsum(np.asarray(inner.initial_state_distrib, dtype=np.float64))
-        isd[-1] = 1.0
-        pairs, rest = np.zeros((0, 2), np.int64), empty_i
-        bins, low, high = empty_i, empty_f, empty_f
-    else:
-        if family_name == "MountainCarEnv":
-            family = kernels.MOUNTAIN_CAR
-            params = np.array(
-                [inner.force, inner.gravity, inner.max_speed, inner.min_position,
-                 inner.max_position, inner.goal_position, inner.goal_velocity], dtype=np.float64,
-            )  # fmt: skip
-        elif family_name == "PendulumEnv":
-            family = kernels.PENDULUM
-            params = np.array(
-                [inner.g, inner.m, inner.l, inner.dt, inner.max_speed, inner.max_torque],
-                dtype=np.float64,
-            )
-            action_wrapper = _find(env, DiscretizeAction)
-            if action_wrapper is None:
-                return None
-            levels = action_wrapper.levels[:, 0].astype(np.float64)
-        elif (
-            family_name == "AcrobotEnv"
-            and inner.book_or_nips == "book"
-            and inner.torque_noise_max == 0
-        ):
-            family = kernels.ACROBOT
-            params = np.array([inner.dt], dtype=np.float64)
-            levels = np.asarray(inner.AVAIL_TORQUE, dtype=np.float64)
-        else:
-            return None
-        paired = {i for pair in grid.angle_pairs for i in pair}
-        dim = int(np.prod(env.unwrapped.observation_space.shape or (1,)))
-        pairs = np.array(grid.angle_pairs, dtype=np.int64).reshape(-1, 2)
-        rest = np.array([i for i in range(dim) if i not in paired], dtype=np.int64)
-        bins = np.array(grid.bins, dtype=np.int64)
-        low, high = np.array(grid.low), np.array(grid.high)
-    nxt, cumulative, rewards, terminals = table
+    grid = tabular_grid(env)
+    fields = _table_fields(env) if grid is None else _physics_fields(env, grid)
+    if fields is None:
+        return None
+    limit = env.spec.max_episode_steps if env.spec is not None else None
     return TabularModel(
-        family=family,
         n_states=int(env.observation_space.n),
         n_actions=int(env.action_space.n),
         max_steps=episode_cap(limit),
-        params=params,
-        levels=levels,
-        nxt=nxt,
-        cumulative=cumulative,
-        rewards=rewards,
-        terminals=terminals,
-        isd_cumulative=isd,
-        pairs=pairs,
-        rest=rest,
-        bins=bins,
-        low=low,
-        high=high,
+        **fields,
     )
+
+
+_NO_ARRAY_F, _NO_ARRAY_I = np.zeros(1), np.zeros(1, np.int64)
+
+
+def _table_fields(env: gym.Env[Any, Any]) -> dict[str, Any] | None:
+    """A toy-text env's transition table (``P``) and initial-state distribution."""
+    inner: Any = env.unwrapped
+    if not (hasattr(inner, "P") and hasattr(inner, "initial_state_distrib")):
+        return None
+    if getattr(inner, "fickle_passenger", False):
+        return None  # Taxi's fickle passenger changes the destination outside ``P``
+    nxt, cumulative, rewards, terminals = _transition_table(inner)
+    isd = np.cumsum(np.asarray(inner.initial_state_distrib, dtype=np.float64))
+    isd[-1] = 1.0
+    return {
+        "family": kernels.TABLE, "params": _NO_ARRAY_F, "levels": _NO_ARRAY_F, "nxt": nxt,
+        "cumulative": cumulative, "rewards": rewards, "terminals": terminals,
+        "isd_cumulative": isd, "pairs": np.zeros((0, 2), np.int64), "rest": _NO_ARRAY_I,
+        "bins": _NO_ARRAY_I, "low": _NO_ARRAY_F, "high": _NO_ARRAY_F,
+    }  # fmt: skip
+
+
+def _physics_fields(env: gym.Env[Any, Any], grid: Any) -> dict[str, Any] | None:
+    """A classic-control env's dynamics parameters and its discretisation grid."""
+    dynamics = _physics(env)
+    if dynamics is None:
+        return None
+    family, params, levels = dynamics
+    paired = {i for pair in grid.angle_pairs for i in pair}
+    dim = int(np.prod(env.unwrapped.observation_space.shape or (1,)))
+    return {
+        "family": family, "params": params, "levels": levels,
+        "nxt": np.zeros((1, 1, 1), np.int64), "cumulative": np.ones((1, 1, 1)),
+        "rewards": np.zeros((1, 1, 1)), "terminals": np.zeros((1, 1, 1), np.bool_),
+        "isd_cumulative": np.ones(1),
+        "pairs": np.array(grid.angle_pairs, dtype=np.int64).reshape(-1, 2),
+        "rest": np.array([i for i in range(dim) if i not in paired], dtype=np.int64),
+        "bins": np.array(grid.bins, dtype=np.int64),
+        "low": np.array(grid.low), "high": np.array(grid.high),
+    }  # fmt: skip
+
+
+def _physics(env: gym.Env[Any, Any]) -> tuple[int, np.ndarray, np.ndarray] | None:
+    """``(kernel family, parameters, action levels)`` of a supported classic-control env."""
+    inner: Any = env.unwrapped  # the family's own attributes
+    name = type(inner).__name__
+    if name == "MountainCarEnv":
+        params = [inner.force, inner.gravity, inner.max_speed, inner.min_position,
+                  inner.max_position, inner.goal_position, inner.goal_velocity]  # fmt: skip
+        return kernels.MOUNTAIN_CAR, np.array(params, dtype=np.float64), _NO_ARRAY_F
+    if name == "PendulumEnv":
+        action_wrapper = _find(env, DiscretizeAction)
+        if action_wrapper is None:
+            return None
+        params = [inner.g, inner.m, inner.l, inner.dt, inner.max_speed, inner.max_torque]
+        levels = action_wrapper.levels[:, 0].astype(np.float64)
+        return kernels.PENDULUM, np.array(params, dtype=np.float64), levels
+    if name == "AcrobotEnv" and inner.book_or_nips == "book" and inner.torque_noise_max == 0:
+        levels = np.asarray(inner.AVAIL_TORQUE, dtype=np.float64)
+        return kernels.ACROBOT, np.array([inner.dt], dtype=np.float64), levels
+    return None
 
 
 def _wrappers(env: gym.Env[Any, Any]) -> set[str]:

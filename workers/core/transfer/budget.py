@@ -27,6 +27,7 @@ from typing import Any
 
 from workers.core.models.regression import ModelConfig
 from workers.core.reba.config import VARIANTS, ReBAConfig
+from workers.core.sac.config import SACConfig
 
 PENDULUMS = frozenset({"InvertedPendulumEnv", "InvertedDoublePendulumEnv"})
 PROFILES = ("smoke", "cpu", "paper")
@@ -93,6 +94,12 @@ class TransferBudget:
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    def sac_config(self, base: SACConfig | None = None) -> SACConfig:
+        """``base`` (Table A.3 by default) with this budget's evaluation cadence."""
+        return dataclasses.replace(
+            base or SACConfig(), eval_every=self.eval_every, eval_episodes=self.eval_episodes
+        )
 
     def reba_config(self, base: ReBAConfig | None = None) -> ReBAConfig:
         """``base`` (this budget's ``reba_variant`` by default) with its training length."""

@@ -8,14 +8,34 @@ collapsed. This is what the service stores per cell and shows with every score.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any
+from collections import Counter
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, TypeVar
 
 import numpy as np
 
 from workers.core.transfer.pairwise import PairResult
 
 DIAGNOSTIC_FIELDS = ("reconstruction_ratio", "mapped_spread", "code_cosine")
+
+Result = TypeVar("Result")
+
+
+def mean_over_seeds(
+    rows: Sequence[Mapping[str, Result]], score_of: Callable[[Result], float]
+) -> dict[str, float]:
+    """Entry id → the mean of ``score_of`` over the seeds' rows that scored it."""
+    scores: dict[str, list[float]] = {}
+    for row in rows:
+        for entry_id, result in row.items():
+            scores.setdefault(entry_id, []).append(score_of(result))
+    return {entry_id: float(np.mean(values)) for entry_id, values in scores.items()}
+
+
+def most_chosen(chosen: Sequence[str | None]) -> str | None:
+    """The source most seeds chose (ties: the one the lowest seed chose); ``None``: none."""
+    found = Counter(c for c in chosen if c is not None).most_common(1)
+    return found[0][0] if found else None
 
 
 def cell_details(pairs: Sequence[PairResult]) -> dict[str, Any]:

@@ -21,12 +21,11 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, Literal, get_args
 
 from workers.core.dataset import Dataset
-from workers.core.envs import TaskSpec
-from workers.core.envs.rewards import env_family
+from workers.core.envs import TaskSpec, task_family
 from workers.core.knowledge.base import KnowledgeEntry
 from workers.core.knowledge.prepared import PreparedData, prepare
 from workers.core.models.regression import ModelConfig, Regressors
@@ -181,99 +180,87 @@ def run_transfer(
     """
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
-    trainer = SACTrainer(task, seeds, sac_config)
     if not isinstance(budget, TransferBudget):
-        budget = budget_for(budget, env_family(trainer.envs[0]))
-    trainer.config = replace(
-        trainer.config, eval_every=budget.eval_every, eval_episodes=budget.eval_episodes
-    )
-    reba = budget.reba_config(reba_config)
-    models = budget.model_config()
-    result = TransferResult(method, budget, trainer)
-    stop = should_stop or (lambda: False)
-
-    def phase(name: str, run: Callable[[], Any]) -> None:
-        start_step, start_updates, started = (
-            trainer.num_steps,
-            trainer.num_updates,
-            time.perf_counter(),
-        )
-        outcome = run()
-        result.stopped = result.stopped or bool(getattr(outcome, "stopped", False))
-        result.phases.append(
-            Phase(
-                name,
-                start_step,
-                trainer.num_steps,
-                trainer.num_updates - start_updates,
-                time.perf_counter() - started,
-            )
-        )
-
-    def report(name: str, done: int, total: int) -> None:
-        if callback is not None:
-            callback(ProgressEvent(name, done, total))
-
-    phase(
-        "sampling",
-        lambda: trainer.train(
-            budget.sampling_steps, callback=callback, should_stop=stop, phase="sampling"
-        ),
-    )
+        budget = budget_for(budget, task_family(task))
+    trainer = SACTrainer(task, seeds, budget.sac_config(sac_config))
+    run = _TransferRun(
+        TransferResult(method, budget, trainer), budget.reba_config(reba_config),
+        budget.model_config(), callback, should_stop or (lambda: False),
+    )  # fmt: skip
+    run.phase("sampling", budget.sampling_steps)
     behaviour = None
-    wants_transfer = method in ("simknot", "simknot-lss") and len(entries) > 0
-    if wants_transfer and not result.stopped:
+    if method in ("simknot", "simknot-lss") and entries and not run.result.stopped:
         try:
-            behaviour = _choose_sources(
-                trainer, entries, method, budget, reba, models, result, report, stop,
-                score_entries or score_locally, guard,
-            )  # fmt: skip
+            behaviour = _choose_sources(run, entries, score_entries or score_locally, guard)
         except StoppedError:  # cancelled while aligning: no transfer, no further phases
-            result.stopped = True
-            result.chosen = [None] * len(trainer.seeds)
-            return result
+            run.result.stopped = True
+            run.result.chosen = [None] * len(seeds)
+            return run.result
     else:
-        result.chosen = [None] * len(trainer.seeds)
-    if not result.stopped:
-        phase(
-            "transfer" if behaviour is not None else "training",
-            lambda: trainer.train(
-                budget.transfer_steps,
-                behaviour=behaviour,
-                callback=callback,
-                should_stop=stop,
-                phase="transfer" if behaviour else "training",
-            ),
-        )
-    does_fbo = method == "sac-fbo" or (method != "sac" and behaviour is not None)
-    if does_fbo and not result.stopped:
-        phase(
-            "fbo",
-            lambda: trainer.optimize_fixed_buffer(
-                budget.fbo_updates, callback=callback, should_stop=stop
-            ),
-        )
-    if not result.stopped:
-        remaining = budget.total_steps - trainer.num_steps
-        phase(
-            "training",
-            lambda: trainer.train(remaining, callback=callback, should_stop=stop, phase="training"),
-        )
-    return result
+        run.result.chosen = [None] * len(seeds)
+    if behaviour is not None:
+        run.phase("transfer", budget.transfer_steps, behaviour)
+    else:
+        run.phase("training", budget.transfer_steps)
+    if method == "sac-fbo" or (method != "sac" and behaviour is not None):
+        run.fixed_buffer_phase(budget.fbo_updates)
+    run.phase("training", budget.total_steps - trainer.num_steps)
+    return run.result
+
+
+@dataclass
+class _TransferRun:
+    """One run's result so far, and how its phases are trained, timed and recorded."""
+
+    result: TransferResult
+    reba: ReBAConfig
+    models: ModelConfig
+    callback: Callback | None
+    stop: StopCheck
+
+    @property
+    def trainer(self) -> SACTrainer:
+        return self.result.trainer
+
+    @property
+    def budget(self) -> TransferBudget:
+        return self.result.budget
+
+    def phase(self, name: str, steps: int, behaviour: PerSeedBehaviour | None = None) -> None:
+        """``steps`` env steps of SAC (acting through ``behaviour`` if given), recorded."""
+        if not self.result.stopped:
+            self._timed(name, lambda: self.trainer.train(
+                steps, behaviour=behaviour, callback=self.callback, should_stop=self.stop,
+                phase=name,
+            ))  # fmt: skip
+
+    def fixed_buffer_phase(self, updates: int) -> None:
+        """FBO: ``updates`` SAC updates on the replay buffer as it is, recorded."""
+        if not self.result.stopped:
+            self._timed("fbo", lambda: self.trainer.optimize_fixed_buffer(
+                updates, callback=self.callback, should_stop=self.stop
+            ))  # fmt: skip
+
+    def report(self, name: str, done: int, total: int) -> None:
+        """Progress of a phase that is not training (aligning, similarity, guard)."""
+        if self.callback is not None:
+            self.callback(ProgressEvent(name, done, total))
+
+    def _timed(self, name: str, work: Callable[[], Any]) -> None:
+        trainer = self.trainer
+        start_step, start_updates, started = (
+            trainer.num_steps, trainer.num_updates, time.perf_counter()
+        )  # fmt: skip
+        outcome = work()
+        self.result.stopped = self.result.stopped or bool(getattr(outcome, "stopped", False))
+        self.result.phases.append(Phase(
+            name, start_step, trainer.num_steps, trainer.num_updates - start_updates,
+            time.perf_counter() - started,
+        ))  # fmt: skip
 
 
 def _choose_sources(
-    trainer: SACTrainer,
-    entries: Sequence[KnowledgeEntry],
-    method: str,
-    budget: TransferBudget,
-    reba: ReBAConfig,
-    models: ModelConfig,
-    result: TransferResult,
-    report: Report,
-    stop: StopCheck,
-    scorer: EntryScorer,
-    guard: bool,
+    run: _TransferRun, entries: Sequence[KnowledgeEntry], scorer: EntryScorer, guard: bool
 ) -> PerSeedBehaviour | None:
     """Align and score each seed's data against every entry, and act through the choices.
 
@@ -283,45 +270,49 @@ def _choose_sources(
     Raises:
         StoppedError: ``stop`` said so (indexing, fitting, aligning or scoring).
     """
-    datasets = [trainer.dataset(i).head(budget.sampling_steps) for i in range(len(trainer.seeds))]
-    targets = [prepare(d, reba.k, should_stop=stop) for d in datasets]
-    target_models = [
-        train_target_models(t, models, seed, stop)
-        for t, seed in zip(targets, trainer.seeds, strict=True)
-    ]
-    seeds = list(trainer.seeds)
-    request = ScoringRequest(entries, datasets, targets, target_models, seeds, reba, budget)
-    rows = scorer(request, report, stop)
-    if stop():  # a scorer may end early on a stop and hand back what it had
+    request = _scoring_request(run, entries)
+    rows = scorer(request, run.report, run.stop)
+    if run.stop():  # a scorer may end early on a stop and hand back what it had
         raise StoppedError("stopped while scoring the entries")
+    result, n_seeds = run.result, len(request.seeds)
     if guard:
-        report("guard", 0, len(trainer.seeds))
+        run.report("guard", 0, n_seeds)
         nulls = [
-            null_score(d, t, m, reba, models, budget.similarity_actions, seed, stop)
-            for d, t, m, seed in zip(datasets, targets, target_models, trainer.seeds, strict=True)
-        ]
+            null_score(d, t, m, run.reba, run.models, run.budget.similarity_actions, seed, run.stop)
+            for d, t, m, seed in zip(
+                request.datasets, request.targets, request.target_models, request.seeds,
+                strict=True,
+            )
+        ]  # fmt: skip
         result.guard = decide(rows, nulls)
-    source_bounds = {entry.id: entry.prepared().bounds for entry in entries}
-    report("similarity", len(trainer.seeds), len(trainer.seeds))
-    policies = []
+    run.report("similarity", n_seeds, n_seeds)
     by_id = {entry.id: entry for entry in entries}
-    for row, target in zip(rows, targets, strict=True):
+    policies = []
+    for row, target in zip(rows, request.targets, strict=True):
         result.similarity.append(row)
         if result.guard is not None and result.guard.fired:
             continue  # learn from scratch: no source is better than none
-        chosen = choose_entry({k: r.similarity.score for k, r in row.items()}, method)
+        chosen = choose_entry({k: r.similarity.score for k, r in row.items()}, result.method)
         result.chosen.append(chosen)
-        pair = row[chosen].alignment
-        policies.append(
-            TransferredPolicy(
-                by_id[chosen].policy(),
-                pair.states,
-                pair.actions,
-                source_bounds[chosen],
-                target.bounds,
-            )
-        )
+        pair, source = row[chosen].alignment, by_id[chosen]
+        policies.append(TransferredPolicy(
+            source.policy(), pair.states, pair.actions, source.prepared().bounds, target.bounds
+        ))  # fmt: skip
     if policies:
         return PerSeedBehaviour(policies)
-    result.chosen = [None] * len(trainer.seeds)
+    result.chosen = [None] * n_seeds
     return None
+
+
+def _scoring_request(run: _TransferRun, entries: Sequence[KnowledgeEntry]) -> ScoringRequest:
+    """Each seed's ``I_preTL`` data, prepared, with its target models (``R̂_Y``)."""
+    trainer, budget = run.trainer, run.budget
+    datasets = [trainer.dataset(i).head(budget.sampling_steps) for i in range(len(trainer.seeds))]
+    targets = [prepare(d, run.reba.k, should_stop=run.stop) for d in datasets]
+    target_models = [
+        train_target_models(t, run.models, seed, run.stop)
+        for t, seed in zip(targets, trainer.seeds, strict=True)
+    ]
+    return ScoringRequest(
+        entries, datasets, targets, target_models, list(trainer.seeds), run.reba, budget
+    )

@@ -1,13 +1,7 @@
 import pytest
-import torch
 
 from workers.core.envs import TaskSpec
 from workers.core.sac import SACConfig
-
-
-@pytest.fixture(autouse=True)
-def one_thread() -> None:
-    torch.set_num_threads(1)
 
 
 @pytest.fixture

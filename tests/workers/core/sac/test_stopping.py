@@ -84,12 +84,20 @@ def test_training_stops_inside_its_first_evaluation_and_records_nothing(
     assert endless.curve.steps == []
 
 
+@pytest.fixture
+def endless_unevaluated() -> Iterator[SACTrainer]:
+    """``endless`` that never evaluates and learns after 10 steps."""
+    config = SACConfig(eval_every=0, learning_starts=10, rng_pool_updates=32)
+    sac = SACTrainer(ENDLESS, [0], config)
+    yield sac
+    sac.close()
+
+
 def test_fixed_buffer_optimisation_stops_on_the_timer(
-    endless: SACTrainer, monkeypatch: pytest.MonkeyPatch
+    endless_unevaluated: SACTrainer, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    endless.config = SACConfig(eval_every=0, learning_starts=10, rng_pool_updates=32)
-    endless.train(20)
+    endless_unevaluated.train(20)
     monkeypatch.setattr(stopping, "POLL_SECONDS", 0.0)  # ask after every update
     should_stop, calls = yes_on_call(5)
-    result = endless.optimize_fixed_buffer(200, should_stop=should_stop)
+    result = endless_unevaluated.optimize_fixed_buffer(200, should_stop=should_stop)
     assert result.stopped and result.updates == 5 and calls[0] == 5

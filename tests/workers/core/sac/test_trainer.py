@@ -214,3 +214,15 @@ def test_time_limit_is_recorded_as_truncated_not_terminated(small_config: SACCon
     batch = trainer.buffer.sample(torch.tensor([[19, 20]]))
     assert batch.terminated.tolist() == [[0.0, 0.0]]  # a truncated step still bootstraps
     assert [length for _, _, length in trainer.episodes[0]] == [20, 20, 20]
+
+
+def test_the_config_is_fixed_at_construction_and_shared_with_the_agent(
+    pendulum: TaskSpec, small_config: SACConfig
+) -> None:
+    trainer = SACTrainer(pendulum, [0], small_config)
+    assert trainer.config is trainer.agent.config is small_config
+    with pytest.raises(AttributeError):
+        trainer.config = SACConfig()  # type: ignore[misc]
+    with pytest.raises(AttributeError):
+        trainer.agent.config = SACConfig()  # type: ignore[misc]
+    trainer.close()

@@ -4,7 +4,7 @@ from typing import Any
 
 import pytest
 
-from workers.core.tabular.budget import PROFILES, TabularBudget, tabular_budget
+from workers.core.tabular.budget import PROFILES, TabularBudget, tabular_budget_for
 from workers.core.tabular.qlearning import QLearningConfig
 
 
@@ -19,7 +19,7 @@ from workers.core.tabular.qlearning import QLearningConfig
 def test_profiles(
     profile: str, episodes: int, sampling: int, eval_every: int, eval_episodes: int
 ) -> None:
-    for budget in (tabular_budget(profile), tabular_budget({"profile": profile})):
+    for budget in (tabular_budget_for(profile), tabular_budget_for({"profile": profile})):
         assert budget == TabularBudget(profile, episodes, sampling, eval_every, eval_episodes)
         assert budget.gamma == 0.99
         assert budget.to_dict() == {
@@ -34,40 +34,40 @@ def test_profiles(
 
 
 def test_the_default_profile_is_cpu() -> None:
-    assert tabular_budget({}) == tabular_budget("cpu")
+    assert tabular_budget_for({}) == tabular_budget_for("cpu")
 
 
 def test_q_learning_settings_follow_the_budget_with_the_seeds_schedules() -> None:
-    config = tabular_budget({"profile": "smoke", "discrete": {"gamma": 0.9}}).q_learning()
+    config = tabular_budget_for({"profile": "smoke", "discrete": {"gamma": 0.9}}).q_learning()
     assert config == QLearningConfig(episodes=400, eval_every=50, eval_episodes=5, gamma=0.9)
     assert config.learning_rate == (0.95, 0.01) and config.transfer_epsilon == (0.25, 0.01)
 
 
 def test_overriding_episodes_scales_sampling_to_ten_percent() -> None:
-    budget = tabular_budget({"profile": "cpu", "discrete": {"episodes": 5000}})
+    budget = tabular_budget_for({"profile": "cpu", "discrete": {"episodes": 5000}})
     assert (budget.episodes, budget.sampling_episodes) == (5000, 500)
     assert (budget.eval_every, budget.eval_episodes) == (100, 10)
-    assert tabular_budget({"discrete": {"episodes": 5}}).sampling_episodes == 0
+    assert tabular_budget_for({"discrete": {"episodes": 5}}).sampling_episodes == 0
 
 
 def test_an_explicit_sampling_override_is_kept() -> None:
-    budget = tabular_budget(
+    budget = tabular_budget_for(
         {"profile": "paper", "discrete": {"episodes": 5000, "sampling_episodes": 1234}}
     )
     assert (budget.episodes, budget.sampling_episodes) == (5000, 1234)
-    alone = tabular_budget({"profile": "cpu", "discrete": {"sampling_episodes": 0}})
+    alone = tabular_budget_for({"profile": "cpu", "discrete": {"sampling_episodes": 0}})
     assert (alone.episodes, alone.sampling_episodes) == (30_000, 0)
 
 
 def test_other_overrides_and_an_integer_gamma() -> None:
-    budget = tabular_budget(
+    budget = tabular_budget_for(
         {"profile": "smoke", "discrete": {"eval_every": 20, "eval_episodes": 3, "gamma": 1}}
     )
     assert (budget.eval_every, budget.eval_episodes, budget.gamma) == (20, 3, 1)
 
 
 def test_continuous_only_fields_are_ignored() -> None:
-    budget = tabular_budget(
+    budget = tabular_budget_for(
         {
             "profile": "smoke",
             "total_steps": 30_000,
@@ -102,4 +102,4 @@ def test_continuous_only_fields_are_ignored() -> None:
 )
 def test_bad_budgets_are_value_errors(budget: str | dict[str, Any], message: str) -> None:
     with pytest.raises(ValueError, match=message):
-        tabular_budget(budget)
+        tabular_budget_for(budget)

@@ -9,11 +9,6 @@ from workers.core.models import ModelConfig
 from workers.core.sac import SACConfig, SACTrainer
 
 
-@pytest.fixture(autouse=True)
-def one_thread() -> None:
-    torch.set_num_threads(1)
-
-
 def build_kb(directory: Path, tasks: list[TaskSpec], steps: int = 500) -> KnowledgeBase:
     kb = KnowledgeBase(directory)
     for i, task in enumerate(tasks):

@@ -75,6 +75,19 @@ def test_an_empty_knowledge_base_learns_from_scratch() -> None:
     assert "fbo" not in [p.name for p in result.phases]
 
 
+def test_the_target_sac_is_built_with_the_budgets_evaluation_cadence() -> None:
+    from workers.core.sac import SACConfig
+
+    base = SACConfig(batch_size=64)
+    result = run_transfer(
+        TARGET, [], "sac", "smoke", [0], sac_config=base, should_stop=lambda: True
+    )
+    config = result.trainer.config
+    assert config is result.trainer.agent.config
+    assert (config.eval_every, config.eval_episodes) == (250, 2)  # the smoke budget's
+    assert config.batch_size == 64
+
+
 def test_choose_entry_and_unknown_method() -> None:
     assert choose_entry({"a": 0.2, "b": 0.9}, "simknot") == "b"
     assert choose_entry({"a": 0.2, "b": 0.9}, "simknot-lss") == "a"

@@ -7,7 +7,7 @@ import pytest
 
 from workers.core.envs import TaskSpec
 from workers.core.similarity.values import ValueSimilarity
-from workers.core.tabular import transfer as transfer_module
+from workers.core.tabular import value_transfer as transfer_module
 from workers.core.tabular.budget import TabularBudget
 from workers.core.tabular.qlearning import (
     CurvePoint,
@@ -18,7 +18,7 @@ from workers.core.tabular.qlearning import (
     linear_schedule,
     make_learner,
 )
-from workers.core.tabular.transfer import ValueSource, choose_source, run_value_transfer
+from workers.core.tabular.value_transfer import ValueSource, choose_source, run_value_transfer
 from workers.core.transfer.qvalues import transfer_q_values
 
 LAKE = TaskSpec("FrozenLake-v1", {"is_slippery": False})

@@ -7,20 +7,27 @@ from pathlib import Path
 import pytest
 import torch
 
-from workers.core.envs import TaskSpec
+from workers.core.envs import TaskSpec, is_discrete_task
 from workers.core.knowledge import KnowledgeBase
-from workers.core.lifelong import LifelongTask, is_discrete, run_lifelong, sequence_summary
+from workers.core.lifelong import (
+    LifelongSettings,
+    LifelongTask,
+    run_lifelong_in_folder,
+    sequence_summary,
+    step_summary,
+)
 
 LAKE = TaskSpec("FrozenLake-v1", {"is_slippery": False})
 CAR = TaskSpec("MountainCar-v0", discretize="seed")
 PENDULUM = TaskSpec("InvertedPendulum-v5", reward="dense")
-SEEDS = [0, 1]
+SEEDS = (0, 1)
+SMOKE = LifelongSettings(budget={"profile": "smoke"}, seeds=SEEDS)
 
 
 def test_is_discrete_follows_the_spaces() -> None:
-    assert is_discrete(LAKE) and is_discrete(CAR)
-    assert not is_discrete(TaskSpec("MountainCar-v0"))  # Box observations
-    assert not is_discrete(PENDULUM)
+    assert is_discrete_task(LAKE) and is_discrete_task(CAR)
+    assert not is_discrete_task(TaskSpec("MountainCar-v0"))  # Box observations
+    assert not is_discrete_task(PENDULUM)
 
 
 def _finite_or_none(value: object) -> bool:
@@ -37,9 +44,7 @@ def test_a_discrete_sequence_grows_the_knowledge_base(tmp_path: Path) -> None:
         LifelongTask("lake-again", LAKE),
     ]
     seen: list[int] = []
-    results = run_lifelong(
-        tasks, kb, "simknot", {"profile": "smoke"}, SEEDS, on_step=lambda r: seen.append(r.position)
-    )
+    results = run_lifelong_in_folder(tasks, kb, SMOKE, on_step=lambda r: seen.append(r.position))
     assert seen == [0, 1, 2] and [r.position for r in results] == [0, 1, 2]
     entries = kb.entries()
     assert [e.kind for e in entries] == ["discrete"] * 3
@@ -75,7 +80,7 @@ def test_a_discrete_sequence_grows_the_knowledge_base(tmp_path: Path) -> None:
         records = result.forgetting
         assert [r.entry_id for r in records] == [e.id for e in entries[: result.position + 1]]
         assert all(math.isfinite(r.current_return) for r in records)
-        json.dumps(result.summary())  # plain JSON
+        json.dumps(step_summary(result))  # plain JSON
     # MountainCar pays -1 per step for at most 200 steps
     assert -200 <= results[1].forgetting[1].current_return < 0
     summary = sequence_summary(results)
@@ -93,7 +98,7 @@ def test_continuous_and_discrete_steps_only_see_entries_of_their_own_kind(
         LifelongTask("ip-dense", PENDULUM),
         LifelongTask("lake-again", LAKE),
     ]
-    lake, pendulum, again = run_lifelong(tasks, kb, "simknot", {"profile": "smoke"}, SEEDS)
+    lake, pendulum, again = run_lifelong_in_folder(tasks, kb, SMOKE)
     entries = kb.entries()
     assert [e.kind for e in entries] == ["discrete", "continuous", "discrete"]
     assert (lake.kind, pendulum.kind, again.kind) == ("discrete", "continuous", "discrete")

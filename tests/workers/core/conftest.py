@@ -1,3 +1,5 @@
+"""Fixtures of every test of the algorithm core (``tests/workers/core/**``)."""
+
 import pytest
 import torch
 

@@ -1,0 +1,51 @@
+"""What stands beside a similarity score: references, margin, spread and diagnostics."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field
+
+from contract.common import FiniteFloat, Input
+
+ReferenceName = Literal["collapse", "uniform", "identity"]
+Seeds = Annotated[int, Field(ge=1, le=1000, strict=True)]
+
+
+class SpaceDiagnostics(Input):
+    """How much one space's alignment keeps, on the target's points (mean over seeds).
+
+    ``reconstruction_ratio``: MSE of g⁻¹(g(y)) over the target's variance (1: nothing kept);
+    ``mapped_spread``: spread of f⁻¹(g(y)) over the target's own (0: one point);
+    ``code_cosine``: mean cosine between target codes (1: all parallel); ``collapsed``: any
+    seed crossed the workers' thresholds (``docs/simknot-core.md``).
+    """
+
+    reconstruction_ratio: FiniteFloat
+    mapped_spread: FiniteFloat
+    code_cosine: FiniteFloat
+    collapsed: bool
+
+
+class AlignmentDiagnostics(Input):
+    """Both spaces' diagnostics."""
+
+    states: SpaceDiagnostics
+    actions: SpaceDiagnostics
+
+
+class CellDetails(Input):
+    """What stands beside one score: its references, margin, spread and diagnostics.
+
+    ``reference_scores`` are Eq. 5.12 with the same models and hand-made maps (``collapse``:
+    every target point to the source's mean; ``uniform``: random points off the data;
+    ``identity``: where the spaces match). ``margin`` is the score minus ``collapse``: a score
+    with no margin says nothing about the alignment.
+    """
+
+    seeds: Seeds
+    score_std: FiniteFloat
+    reference_scores: dict[ReferenceName, FiniteFloat]
+    margin: FiniteFloat | None
+    diagnostics: AlignmentDiagnostics | None
+    collapsed: bool

@@ -1,0 +1,66 @@
+"""The ``sequence`` job in this process against a real service: the HTTP ports end to end.
+
+No Celery: the test claims the jobs itself with ``run_job``, as a worker would, so the ports
+(entries fetched and consolidated over HTTP, step PATCHes, curves, figures, fanned-out
+alignments run inline) are exercised without spawning processes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import httpx
+import torch
+
+from tests.workers.live_service import LiveService
+from workers.celery_app import handlers
+from workers.jobs.runner import run_job
+from workers.settings import WorkerSettings
+
+IP = {"name": "ip-dense", "env_id": "InvertedPendulum-v5", "reward": "dense"}
+
+
+def _as_user(service: LiveService) -> httpx.Client:
+    headers = {"Authorization": f"Bearer {service.user_token}"}
+    return httpx.Client(base_url=f"{service.url}/api/v1", headers=headers, timeout=30)
+
+
+def _run_queued(user: httpx.Client, settings: WorkerSettings, kind: str) -> list[str]:
+    """Claim and run every queued job of ``kind``, as a worker would; their outcomes."""
+    jobs = user.get("/jobs", params={"kind": kind, "status": "queued"}).json()["items"]
+    return [run_job(job["id"], handlers()[kind], settings) for job in jobs]
+
+
+def test_a_sequence_job_runs_its_steps_over_http(service: LiveService, tmp_path: Path) -> None:
+    torch.set_num_threads(1)
+    settings = WorkerSettings(
+        data_dir=tmp_path / "worker", api_url=service.url, worker_token=service.worker_token,
+        fan_out_grace_seconds=0.0,  # nobody else takes the alignments: run them at once
+    )  # fmt: skip
+    with _as_user(service) as user:
+        body = {"name": "two", "tasks": [IP, {**IP, "name": "ip-again"}], "budget": "smoke"}
+        created = user.post("/sequences", json=body)
+        assert created.status_code == 202, created.text
+        assert _run_queued(user, settings, "probe") == ["succeeded", "succeeded"]
+        assert _run_queued(user, settings, "sequence") == ["succeeded"]
+        sequence: dict[str, Any] = user.get(f"/sequences/{created.json()['id']}").json()
+        entries = user.get(f"/knowledge-bases/{sequence['knowledge_base_id']}/entries").json()
+        aligns = user.get("/jobs", params={"kind": "align"}).json()["items"]
+        artifacts = user.get("/artifacts", params={"job_id": sequence["job_id"]}).json()["items"]
+    first, second = sequence["steps"]
+    assert sequence["status"] == "succeeded"
+    assert [s["status"] for s in sequence["steps"]] == ["succeeded", "succeeded"]
+    assert [e["id"] for e in entries["items"]] == [first["entry_id"], second["entry_id"]]
+    assert first["similarity"] == {} and first["source_entry_id"] is None
+    assert set(second["similarity"]) == {str(first["entry_id"])}
+    assert second["source_entry_id"] == first["entry_id"]
+    assert "collapse" in second["similarity_details"][str(first["entry_id"])]["reference_scores"]
+    assert [a["status"] for a in aligns] == ["succeeded"]  # step 1's one entry, fanned out
+    metrics = second["metrics"]
+    assert metrics["transfer_run_ids"] and metrics["baseline_run_ids"]
+    assert [f["entry_id"] for f in metrics["forgetting"]] == [first["entry_id"], second["entry_id"]]
+    lineage = entries["items"][1]["metadata"]
+    assert lineage["transferred_from"] == first["entry_id"] and lineage["name"] == "ip-again"
+    figures = sorted(a["metadata"]["figure"] for a in artifacts if a["kind"] == "figure")
+    assert figures == ["curves-0", "curves-1", "ratios", "ratios", "similarity", "similarity"]

@@ -1,0 +1,45 @@
+"""Chapter 6's lifelong loop: a sequence of tasks over a growing knowledge base.
+
+``run_lifelong_in_folder`` runs one offline; ``run_lifelong`` runs one over any ports (the
+``sequence`` job passes the service's). See ``step`` for what a step does and ``ports`` for
+what it needs from outside.
+"""
+
+from workers.core.lifelong.folder import run_lifelong_in_folder
+from workers.core.lifelong.ports import (
+    Consolidator,
+    EntrySource,
+    ForgettingChange,
+    Knowledge,
+    LifelongSettings,
+    LifelongTask,
+    Recorder,
+    StepKind,
+    StepPorts,
+    StepResult,
+    StepSink,
+    TrainingRun,
+)
+from workers.core.lifelong.step import lifelong_step, run_lifelong, scratch_metrics
+from workers.core.lifelong.summary import sequence_summary, step_summary
+
+__all__ = [
+    "Consolidator",
+    "EntrySource",
+    "ForgettingChange",
+    "Knowledge",
+    "LifelongSettings",
+    "LifelongTask",
+    "Recorder",
+    "StepKind",
+    "StepPorts",
+    "StepResult",
+    "StepSink",
+    "TrainingRun",
+    "lifelong_step",
+    "run_lifelong",
+    "run_lifelong_in_folder",
+    "scratch_metrics",
+    "sequence_summary",
+    "step_summary",
+]

@@ -1,0 +1,135 @@
+"""The offline ports: a knowledge-base folder, and callbacks for progress (``simknot lifelong``).
+
+Entries are named by the folder's own entry ids. Curves stay in the returned step results; a
+caller that wants to watch passes ``on_event`` (every training event, with the run it belongs
+to) and ``on_step`` (each finished step).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from workers.core.knowledge import KnowledgeBase, KnowledgeEntry
+from workers.core.lifelong.ports import (
+    Knowledge,
+    LifelongSettings,
+    LifelongTask,
+    StepKind,
+    StepPorts,
+    StepResult,
+    TrainingRun,
+)
+from workers.core.lifelong.step import run_lifelong
+from workers.core.sac.events import TrainingEvent
+from workers.core.tabular.qlearning import CurvePoint
+from workers.core.transfer import TransferBudget
+from workers.core.transfer.simknot import EntryScorer
+
+EventHandler = Callable[[TrainingRun, Any], None]
+"""``(run, event)``: a SAC ``TrainingEvent``, a Q-learning ``CurvePoint`` or a phase name."""
+
+
+@dataclass(frozen=True)
+class FolderEntries:
+    """Entries from a knowledge-base folder, scored here; new entries stored into it."""
+
+    knowledge_base: KnowledgeBase
+
+    def entries(self, kind: StepKind | None = None) -> Mapping[str, KnowledgeEntry]:
+        """The folder's entries by their own ids."""
+        return {entry.id: entry for entry in self.knowledge_base.entries(kind)}
+
+    def scorer(self, run: TrainingRun, budget: TransferBudget) -> EntryScorer | None:
+        """Offline, every pair is aligned here."""
+        return None
+
+    def store(self, knowledge: Knowledge, should_stop: Callable[[], bool] | None) -> str:
+        """``KnowledgeBase.add`` (or ``add_q_table``): the new entry's id."""
+        base = self.knowledge_base
+        if knowledge.kind == "discrete":
+            assert knowledge.q_table is not None
+            entry = base.add_q_table(
+                knowledge.q_table, knowledge.task.spec, knowledge.env_info,
+                knowledge.final_return, knowledge.env_steps, seed=knowledge.seed,
+                extra=knowledge.metadata,
+            )  # fmt: skip
+        else:
+            assert knowledge.dataset is not None and knowledge.policy is not None
+            entry = base.add(
+                knowledge.dataset, knowledge.policy, knowledge.task.spec, knowledge.env_info,
+                knowledge.final_return, knowledge.model_config, seed=knowledge.seed,
+                extra=knowledge.metadata, should_stop=should_stop,
+            )  # fmt: skip
+        return entry.id
+
+
+@dataclass(frozen=True)
+class CallbackRecorder:
+    """Hands every event of one training to ``on_event``."""
+
+    run: TrainingRun
+    on_event: EventHandler | None
+
+    def __call__(self, event: TrainingEvent) -> None:
+        """A SAC training event."""
+        if self.on_event is not None:
+            self.on_event(self.run, event)
+
+    def on_eval(self, point: CurvePoint) -> None:
+        """A Q-learning evaluation."""
+        if self.on_event is not None:
+            self.on_event(self.run, point)
+
+    def on_phase(self, phase: str) -> None:
+        """A discrete transfer's phase."""
+        if self.on_event is not None:
+            self.on_event(self.run, phase)
+
+    def close(self) -> None:
+        """Nothing is buffered."""
+
+
+@dataclass(frozen=True)
+class CallbackSink:
+    """Results stay with the caller; ``on_step`` sees each finished step."""
+
+    on_event: EventHandler | None = None
+    on_step: Callable[[StepResult], None] | None = None
+
+    def recorder(self, run: TrainingRun) -> CallbackRecorder:
+        """Events of ``run`` go to ``on_event``."""
+        return CallbackRecorder(run, self.on_event)
+
+    def done_before(self, position: int) -> bool:
+        """An offline run always starts at its first step."""
+        return False
+
+    def started(self, position: int, task: LifelongTask) -> None:
+        """Nothing to announce."""
+
+    def entering(self, position: int, phase: str) -> None:
+        """Nothing to announce."""
+
+    def measured(self, result: StepResult) -> None:
+        """Nothing to record before consolidation."""
+
+    def finished(self, result: StepResult) -> None:
+        """``on_step(result)``."""
+        if self.on_step is not None:
+            self.on_step(result)
+
+
+def run_lifelong_in_folder(
+    tasks: Sequence[LifelongTask],
+    knowledge_base: KnowledgeBase,
+    settings: LifelongSettings,
+    on_event: EventHandler | None = None,
+    on_step: Callable[[StepResult], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+) -> list[StepResult]:
+    """:func:`run_lifelong` over a knowledge-base folder (it may start filled: Table 6.1)."""
+    entries = FolderEntries(knowledge_base)
+    ports = StepPorts(entries, entries, CallbackSink(on_event, on_step), should_stop)
+    return run_lifelong(tasks, settings, ports)

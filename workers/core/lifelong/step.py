@@ -1,0 +1,338 @@
+"""One step of Chapter 6's lifelong loop, and the loop: the same code offline and in a job.
+
+A step, for one task against the knowledge base as it is now (the first task of an empty one
+learns from scratch):
+
+1. learn it: SimKnoT or a baseline method (continuous tasks, Chapters 5-6), or Chapter 4's
+   value-based similarity and Q transfer (discrete tasks, against the discrete entries only);
+2. learn it again from scratch on the same seeds, when Eq. 6.1 is asked for, and measure the
+   SPEC §2 metrics against that baseline;
+3. consolidate seed 0's policy and data (or Q table) as a new entry;
+4. re-evaluate every entry's policy on its own task (forgetting, SPEC §1).
+
+Selection uses data only: task names never reach it. What differs between ``simknot
+lifelong`` and the ``sequence`` job is behind the ports of ``workers.core.lifelong.ports``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from workers.core.envs import describe_env, is_discrete_task, make_env
+from workers.core.envs.factory import task_family
+from workers.core.knowledge import KnowledgeEntry
+from workers.core.knowledge.forgetting import check_forgetting
+from workers.core.lifelong.ports import (
+    ForgettingChange,
+    Knowledge,
+    LifelongSettings,
+    LifelongTask,
+    Recorder,
+    StepKind,
+    StepPorts,
+    StepResult,
+    TrainingRun,
+    public_ids,
+)
+from workers.core.metrics import compare_to_scratch, dominance_periods, total_reward
+from workers.core.stopping import StoppedError
+from workers.core.tabular.budget import tabular_budget_for
+from workers.core.tabular.qlearning import curve_of, learn_from_scratch
+from workers.core.tabular.value_transfer import ValueSource, run_value_transfer
+from workers.core.transfer import budget_for, run_transfer
+from workers.core.transfer.cells import mean_over_seeds, most_chosen, row_details
+
+
+@dataclass
+class Learned:
+    """A step learned and measured, its knowledge not yet stored (``close`` frees it)."""
+
+    result: StepResult
+    knowledge: Knowledge
+    close: Callable[[], None]
+
+
+def run_lifelong(
+    tasks: Sequence[LifelongTask], settings: LifelongSettings, ports: StepPorts
+) -> list[StepResult]:
+    """Learn ``tasks`` in order, each step consolidated before the next one starts.
+
+    A stopped step (``ports.should_stop``) is neither consolidated nor returned; the steps
+    before it are. Steps the sink says are done (a redelivered job) are skipped.
+    """
+    results: list[StepResult] = []
+    for position, task in enumerate(tasks):
+        if _stopped(ports):
+            break
+        if ports.sink.done_before(position):
+            continue
+        ports.sink.started(position, task)
+        try:
+            result = lifelong_step(position, task, settings, ports)
+        except StoppedError:
+            break
+        results.append(result)
+        ports.sink.finished(result)
+    return results
+
+
+def lifelong_step(
+    position: int, task: LifelongTask, settings: LifelongSettings, ports: StepPorts
+) -> StepResult:
+    """One step (see the module docstring); raises ``StoppedError`` if it was stopped."""
+    kind: StepKind = "discrete" if is_discrete_task(task.spec) else "continuous"
+    entries = ports.entries.entries(kind)
+    learn = learn_discrete if kind == "discrete" else learn_continuous
+    learned = learn(position, task, entries, settings, ports)
+    try:
+        ports.sink.measured(learned.result)
+        ports.sink.entering(position, "consolidating")
+        entry_id = ports.consolidator.store(learned.knowledge, ports.should_stop)
+    finally:
+        learned.close()
+    ports.sink.entering(position, "evaluating")
+    everything = ports.entries.entries()
+    records = check_forgetting(
+        list(everything.values()), learned.result.eval_episodes, settings.seeds[0],
+        ports.should_stop,
+    )  # fmt: skip
+    to_public = public_ids(everything)
+    forgetting = [
+        ForgettingChange(to_public[r.entry_id], r.stored_return, r.current_return, r.change)
+        for r in records
+    ]
+    return replace(learned.result, entry_id=entry_id, forgetting=forgetting)
+
+
+def learn_continuous(
+    position: int,
+    task: LifelongTask,
+    entries: Mapping[str, KnowledgeEntry],
+    settings: LifelongSettings,
+    ports: StepPorts,
+) -> Learned:
+    """``settings.method`` against the continuous entries, and its SAC baseline."""
+    budget = budget_for(settings.budget, task_family(task.spec))
+    transfer_run = TrainingRun(
+        position, "transfer", settings.method, budget.total_steps, budget.to_dict(), task,
+        _transfer_share(settings, "continuous"),
+    )  # fmt: skip
+    with _recording(ports, transfer_run) as recorder:
+        transfer = run_transfer(
+            task.spec, list(entries.values()), settings.method, budget, settings.seeds,
+            callback=recorder, should_stop=ports.should_stop,
+            score_entries=ports.entries.scorer(transfer_run, budget) if entries else None,
+            guard=settings.guard,
+        )  # fmt: skip
+    trainer = transfer.trainer
+    try:
+        if transfer.stopped:
+            raise StoppedError(f"step {position} was stopped")
+        steps, curves = list(trainer.curve.steps), trainer.curve.mean_returns().T
+        scratch_curves = None
+        if settings.runs_baseline("continuous"):
+            scratch_run = replace(
+                transfer_run, role="baseline", method="sac", span=(transfer_run.span[1], 1.0)
+            )
+            scratch_curves = _sac_baseline(task, budget, settings, ports, scratch_run)
+        to_public = public_ids(entries)
+        similarity = mean_over_seeds(transfer.similarity, lambda pair: pair.similarity.score)
+        chosen = _public(most_chosen(transfer.chosen), to_public)
+        details = row_details(transfer.similarity, to_public)
+        metrics: dict[str, Any] = {
+            "total_reward": _area(steps, curves),
+            "transferred": transfer.transferred,
+            "guard": None if transfer.guard is None else vars(transfer.guard),
+        }
+        if scratch_curves is not None:
+            metrics.update(scratch_metrics(steps, curves, steps, scratch_curves, task.threshold))
+        result = StepResult(
+            position, task, "continuous", {str(to_public[k]): v for k, v in similarity.items()},
+            details, chosen, steps, curves, None if scratch_curves is None else steps,
+            scratch_curves, [vars(p) for p in transfer.phases], metrics, budget.eval_episodes,
+        )  # fmt: skip
+        knowledge = Knowledge(
+            "continuous", position, task, describe_env(trainer.envs[0]),
+            float(curves[0, -1]) if curves.size else None, settings.seeds[0],
+            _lineage(task, chosen, details), dataset=trainer.dataset(0),
+            policy=trainer.policy(0), model_config=budget.model_config(),
+        )  # fmt: skip
+    except BaseException:
+        trainer.close()
+        raise
+    return Learned(result, knowledge, trainer.close)
+
+
+def _sac_baseline(
+    task: LifelongTask,
+    budget: Any,
+    settings: LifelongSettings,
+    ports: StepPorts,
+    run: TrainingRun,
+) -> np.ndarray:
+    """SAC from scratch on the same seeds: the mean evaluation return per seed."""
+    with _recording(ports, run) as recorder:
+        scratch = run_transfer(
+            task.spec, [], "sac", budget, settings.seeds, callback=recorder,
+            should_stop=ports.should_stop,
+        )  # fmt: skip
+    try:
+        if scratch.stopped:
+            raise StoppedError(f"the baseline of step {run.position} was stopped")
+        curves: np.ndarray = scratch.trainer.curve.mean_returns().T
+        return curves
+    finally:
+        scratch.trainer.close()
+
+
+def learn_discrete(
+    position: int,
+    task: LifelongTask,
+    entries: Mapping[str, KnowledgeEntry],
+    settings: LifelongSettings,
+    ports: StepPorts,
+) -> Learned:
+    """Chapter 4's transfer against the discrete entries, and its Q-learning baseline."""
+    budget = tabular_budget_for(settings.budget)
+    score = settings.discrete_similarity
+    sources = [ValueSource(entry.id, entry.q_table()) for entry in entries.values()]
+    transfer_run = TrainingRun(
+        position, "transfer", f"value-{score}", budget.episodes, budget.to_dict(), task,
+        _transfer_share(settings, "discrete"),
+    )  # fmt: skip
+    with _recording(ports, transfer_run) as recorder:
+        transfer = run_value_transfer(
+            task.spec, sources, budget, settings.seeds, score, on_eval=recorder.on_eval,
+            on_phase=recorder.on_phase, should_stop=ports.should_stop,
+        )  # fmt: skip
+    learner = transfer.learner
+    try:
+        if not transfer.completed:
+            raise StoppedError(f"step {position} was stopped")
+        episodes, curves = curve_of(learner)
+        steps = episodes.tolist()
+        to_public = public_ids(entries)
+        state = mean_over_seeds(transfer.similarity, lambda s: s.state_score)
+        action = mean_over_seeds(transfer.similarity, lambda s: s.action_score)
+        chosen_scores = state if score == "state" else action
+        metrics: dict[str, Any] = {
+            "total_reward": _area(steps, curves),
+            "transferred": transfer.transferred,
+            "guard": None,  # the guard is a continuous-task option
+            "similarity_score": score,
+            "value_similarity": {
+                to_public[k]: {"state": state[k], "action": action[k]} for k in state
+            },
+        }
+        scratch_steps, scratch_curves = None, None
+        if settings.runs_baseline("discrete"):
+            baseline = replace(
+                transfer_run, role="baseline", method="q-learning", span=(transfer_run.span[1], 1.0)
+            )
+            scratch_steps, scratch_curves = _q_learning_baseline(
+                task, budget, settings, ports, baseline
+            )
+            metrics.update(
+                scratch_metrics(steps, curves, scratch_steps, scratch_curves, task.threshold)
+            )
+        chosen = _public(most_chosen(transfer.chosen), to_public)
+        result = StepResult(
+            position, task, "discrete", {to_public[k]: v for k, v in chosen_scores.items()}, {},
+            chosen, steps, curves, scratch_steps, scratch_curves,
+            [vars(p) for p in transfer.phases], metrics, budget.eval_episodes,
+        )  # fmt: skip
+        knowledge = Knowledge(
+            "discrete", position, task, _env_info(task), float(curves[0, -1]), settings.seeds[0],
+            _lineage(task, chosen, {}), q_table=learner.q[0], env_steps=int(learner.env_steps[0]),
+        )  # fmt: skip
+    except BaseException:
+        learner.close()
+        raise
+    return Learned(result, knowledge, learner.close)
+
+
+def _q_learning_baseline(
+    task: LifelongTask, budget: Any, settings: LifelongSettings, ports: StepPorts, run: TrainingRun
+) -> tuple[list[int], np.ndarray]:
+    """Q-learning from zero tables on the same seeds: ``(episodes, curves)``."""
+    with _recording(ports, run) as recorder:
+        recorder.on_phase("baseline")
+        scratch = learn_from_scratch(
+            task.spec, settings.seeds, budget.q_learning(), recorder.on_eval, ports.should_stop
+        )
+    if not scratch.completed:
+        raise StoppedError(f"the baseline of step {run.position} was stopped")
+    return scratch.episodes.tolist(), scratch.curve
+
+
+def scratch_metrics(
+    steps: list[int],
+    curves: np.ndarray,
+    scratch_steps: list[int],
+    scratch_curves: np.ndarray,
+    threshold: float | None,
+) -> dict[str, Any]:
+    """SPEC §2's metrics against the scratch baseline, and Table 5.1's periods (2+ seeds)."""
+    report = compare_to_scratch(
+        steps, curves.mean(axis=0), scratch_steps, scratch_curves.mean(axis=0), threshold
+    )
+    metrics: dict[str, Any] = report.to_dict()
+    if curves.shape[0] >= 2 and steps == scratch_steps:
+        periods = dominance_periods(steps, {"transfer": curves, "scratch": scratch_curves})
+        metrics["significant_periods"] = [vars(p) for p in periods]
+    return metrics
+
+
+def _area(steps: list[int], curves: np.ndarray) -> float:
+    """Area under the mean (over seeds) learning curve."""
+    return total_reward(steps, curves.mean(axis=0).tolist()) if steps else 0.0
+
+
+def _public(local_id: str | None, to_public: Mapping[str, str]) -> str | None:
+    return None if local_id is None else to_public[local_id]
+
+
+def _lineage(
+    task: LifelongTask, chosen: str | None, details: Mapping[str, dict[str, Any]]
+) -> dict[str, Any]:
+    """What an entry records about the step that stored it."""
+    return {
+        "name": task.name,
+        "transferred_from": chosen,
+        "alignment": None if chosen is None else details.get(chosen),
+    }
+
+
+def _env_info(task: LifelongTask) -> Any:
+    env = make_env(task.spec)
+    try:
+        return describe_env(env)
+    finally:
+        env.close()
+
+
+@contextlib.contextmanager
+def _recording(ports: StepPorts, run: TrainingRun) -> Iterator[Recorder]:
+    """The sink's recorder for ``run``, closed (its buffer sent) however the training ends."""
+    recorder = ports.sink.recorder(run)
+    try:
+        yield recorder
+    finally:
+        recorder.close()
+
+
+TRANSFER_SHARE: dict[StepKind, float] = {"continuous": 0.6, "discrete": 0.5}
+"""The share of a step's progress its transfer run covers when a baseline follows."""
+
+
+def _transfer_share(settings: LifelongSettings, kind: StepKind) -> tuple[float, float]:
+    return (0.0, TRANSFER_SHARE[kind] if settings.runs_baseline(kind) else 1.0)
+
+
+def _stopped(ports: StepPorts) -> bool:
+    return ports.should_stop is not None and ports.should_stop()
