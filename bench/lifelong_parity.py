@@ -30,7 +30,7 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from examples.demo import free_port, wait_ready  # noqa: E402
+from examples.demo import free_port, stop, wait_ready  # noqa: E402
 
 SIMKNOT = [sys.executable, "-m", "workers.cli.main"]
 COMPARED_METRICS = (
@@ -139,11 +139,7 @@ def over_http(sequence: Path, seeds: str, work: Path) -> list[dict[str, Any]]:
             numbers.append(step_numbers(row, where, finals))
         return numbers
     finally:
-        server.terminate()
-        try:
-            server.wait(timeout=90)
-        except subprocess.TimeoutExpired:
-            server.kill()
+        stop(server)
         log.close()
 
 

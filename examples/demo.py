@@ -46,6 +46,15 @@ def wait_ready(url: str, server: subprocess.Popen[bytes], seconds: float = 120) 
     raise SystemExit(f"simknot serve was not ready after {seconds:.0f} s")
 
 
+def stop(server: subprocess.Popen[bytes], seconds: float = 90) -> None:
+    """SIGTERM ``simknot serve`` (it stops its worker too); SIGKILL after ``seconds``."""
+    server.terminate()
+    try:
+        server.wait(timeout=seconds)
+    except subprocess.TimeoutExpired:
+        server.kill()
+
+
 def main() -> int:
     """Run the demo; 0 if the sequence succeeded."""
     data_dir = Path(tempfile.mkdtemp(prefix="simknot-demo-"))
@@ -103,11 +112,7 @@ def main() -> int:
         )
         return 0 if summary["status"] == "succeeded" else 1
     finally:
-        server.terminate()
-        try:
-            server.wait(timeout=90)
-        except subprocess.TimeoutExpired:
-            server.kill()
+        stop(server)
         log.close()
         shutil.rmtree(data_dir, ignore_errors=True)
 

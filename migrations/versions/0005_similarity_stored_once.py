@@ -12,7 +12,7 @@ around the copy and checks them after).
 
 Revision ID: 0005
 Revises: 0004
-Create Date: 2026-12-22 09:00:00.000000
+Create Date: 2026-12-16 13:00:00.000000
 """
 
 from __future__ import annotations

@@ -12,7 +12,6 @@ from typing import Any
 from contract.specs import TransferSpec
 from workers.core.envs import is_discrete_task
 from workers.core.metrics import total_reward
-from workers.core.tabular.budget import tabular_budget_for
 from workers.core.transfer import TransferResult
 from workers.core.transfer import run_transfer as run_core_transfer
 from workers.core.transfer.cells import mean_over_seeds, most_chosen, row_details
@@ -90,10 +89,7 @@ def _discrete_transfer(run: JobRun, spec: TransferSpec) -> dict[str, Any]:
     """Chapter 4's transfer against the discrete entries."""
     if spec.knowledge_base_id is None:
         raise ValueError("a discrete transfer needs a knowledge base")
-    value = value_transfer(
-        run, spec.task, spec.knowledge_base_id, tabular_budget_for(spec.budget), spec.seeds,
-        spec.discrete_similarity, "transfer", (0.0, 1.0),
-    )  # fmt: skip
+    value = value_transfer(run, spec, spec.knowledge_base_id)
     try:
         steps, runs = value.curves()
         return {

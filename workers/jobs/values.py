@@ -10,11 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from contract.specs import TaskRecord
-from workers.core.tabular.budget import TabularBudget
+from contract.specs import TransferSpec
+from workers.core.tabular.budget import tabular_budget_for
 from workers.core.tabular.qlearning import curve_of
 from workers.core.tabular.value_transfer import (
-    Score,
     ValueSource,
     ValueTransferResult,
     run_value_transfer,
@@ -44,24 +43,16 @@ class ValueStep:
         return episodes.tolist(), returns
 
 
-def value_transfer(
-    run: JobRun,
-    task: TaskRecord,
-    knowledge_base_id: int,
-    budget: TabularBudget,
-    seeds: list[int],
-    score: Score,
-    name: str,
-    progress_span: tuple[float, float],
-) -> ValueStep:
+def value_transfer(run: JobRun, spec: TransferSpec, knowledge_base_id: int) -> ValueStep:
     """Chapter 4's transfer against the knowledge base's discrete entries as they are now."""
     entries = local_entries(run, knowledge_base_id, kind="discrete")
     to_service = service_ids(entries)
     sources = [ValueSource(entry.id, entry.q_table()) for entry in entries.values()]
+    budget, score, task = tabular_budget_for(spec.budget), spec.discrete_similarity, spec.task
     config = {"method": f"value-{score}", "budget": budget.to_dict(), "task": task.model_dump()}
-    with CurveRecorder(run, name, seeds, budget.episodes, config, progress_span) as recorder:
+    with CurveRecorder(run, "transfer", spec.seeds, budget.episodes, config) as recorder:
         result = run_value_transfer(
-            task_spec(task), sources, budget, seeds, score, on_eval=recorder.on_eval,
+            task_spec(task), sources, budget, spec.seeds, score, on_eval=recorder.on_eval,
             on_phase=recorder.on_phase, should_stop=run.should_stop,
         )  # fmt: skip
     run.check()

@@ -11,10 +11,12 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+import pytest
 import torch
 
 from tests.workers.live_service import LiveService
 from workers.celery_app import handlers
+from workers.client import ServiceClient
 from workers.jobs.runner import run_job
 from workers.settings import WorkerSettings
 
@@ -32,8 +34,18 @@ def _run_queued(user: httpx.Client, settings: WorkerSettings, kind: str) -> list
     return [run_job(job["id"], handlers()[kind], settings) for job in jobs]
 
 
-def test_a_sequence_job_runs_its_steps_over_http(service: LiveService, tmp_path: Path) -> None:
+def test_a_sequence_job_runs_its_steps_over_http(
+    service: LiveService, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     torch.set_num_threads(1)
+    listings: list[int] = []
+    list_entries = ServiceClient.entries
+
+    def counted(client: ServiceClient, knowledge_base_id: int) -> list[dict[str, Any]]:
+        listings.append(knowledge_base_id)
+        return list_entries(client, knowledge_base_id)
+
+    monkeypatch.setattr(ServiceClient, "entries", counted)
     settings = WorkerSettings(
         data_dir=tmp_path / "worker", api_url=service.url, worker_token=service.worker_token,
         fan_out_grace_seconds=0.0,  # nobody else takes the alignments: run them at once
@@ -57,6 +69,7 @@ def test_a_sequence_job_runs_its_steps_over_http(service: LiveService, tmp_path:
     assert second["source_entry_id"] == first["entry_id"]
     assert "collapse" in second["similarity_details"][str(first["entry_id"])]["reference_scores"]
     assert [a["status"] for a in aligns] == ["succeeded"]  # step 1's one entry, fanned out
+    assert len(listings) == 2 + 1  # once per step, and once by the align job
     metrics = second["metrics"]
     assert metrics["transfer_run_ids"] and metrics["baseline_run_ids"]
     assert [f["entry_id"] for f in metrics["forgetting"]] == [first["entry_id"], second["entry_id"]]
@@ -64,3 +77,28 @@ def test_a_sequence_job_runs_its_steps_over_http(service: LiveService, tmp_path:
     assert lineage["transferred_from"] == first["entry_id"] and lineage["name"] == "ip-again"
     figures = sorted(a["metadata"]["figure"] for a in artifacts if a["kind"] == "figure")
     assert figures == ["curves-0", "curves-1", "ratios", "ratios", "similarity", "similarity"]
+
+
+def test_a_discrete_train_then_transfer_job_over_http(service: LiveService, tmp_path: Path) -> None:
+    settings = WorkerSettings(
+        data_dir=tmp_path / "worker", api_url=service.url, worker_token=service.worker_token
+    )
+    lake = {"name": "lake", "env_id": "FrozenLake-v1", "env_kwargs": {"is_slippery": False}}
+    with _as_user(service) as user:
+        task = user.post("/tasks", json=lake).json()
+        kb = user.post("/knowledge-bases", json={"name": "lakes"}).json()
+        assert _run_queued(user, settings, "probe") == ["succeeded"]
+        trained = {"kind": "train", "task_id": task["id"], "knowledge_base_id": kb["id"],
+                   "budget": "smoke", "seeds": [0]}  # fmt: skip
+        assert user.post("/jobs", json=trained).status_code == 202
+        assert _run_queued(user, settings, "train") == ["succeeded"]
+        transfer = {"kind": "transfer", "task_id": task["id"], "knowledge_base_id": kb["id"],
+                    "budget": "smoke", "seeds": [0, 1]}  # fmt: skip
+        job = user.post("/jobs", json=transfer).json()
+        assert _run_queued(user, settings, "transfer") == ["succeeded"]
+        result = user.get(f"/jobs/{job['id']}").json()["result"]
+        entries = user.get(f"/knowledge-bases/{kb['id']}/entries").json()["items"]
+    assert [e["kind"] for e in entries] == ["discrete"]
+    entry_id = entries[0]["id"]
+    assert set(result["similarity"]) == set(result["value_similarity"]) == {str(entry_id)}
+    assert result["chosen_entry_id"] == entry_id and len(result["run_ids"]) == 2
