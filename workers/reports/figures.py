@@ -57,9 +57,13 @@ def learning_curves(
         mean, std = runs.mean(axis=0), runs.std(axis=0)
         (line,) = axes.plot(steps, mean, label=name)
         axes.fill_between(steps, mean - std, mean + std, color=line.get_color(), alpha=0.2)
-    for name, step in phases:
+    span = (max(steps) - min(steps)) if len(steps) > 1 else 1
+    for step, label, height in phase_labels(phases, span):
         axes.axvline(step, color="grey", linestyle=":", linewidth=1)
-        axes.text(step, axes.get_ylim()[1], f" {name}", rotation=90, va="top", fontsize=7)
+        axes.text(
+            step, height, f" {label}", rotation=90, va="top", fontsize=7,
+            transform=axes.get_xaxis_transform(),
+        )  # fmt: skip
     axes.set_xlabel(x_label)
     axes.set_ylabel("evaluation return")
     axes.set_title(title)
@@ -67,6 +71,31 @@ def learning_curves(
     figure.tight_layout()
     figure.savefig(path)
     return path
+
+
+def phase_labels(
+    phases: Sequence[tuple[str, int]], span: float, min_gap: float = 0.04
+) -> list[tuple[int, str, float]]:
+    """``(step, label, height)`` per phase line, so that no two labels overlap.
+
+    Phases that start at the same step share one line and one label (FBO takes no env steps,
+    so ``fbo`` and the ``training`` after it start together: ``fbo → training``). A label
+    closer than ``min_gap`` of the x span to the one before it hangs lower (heights in axes
+    fractions, from the top).
+    """
+    merged: list[tuple[int, list[str]]] = []
+    for name, step in phases:
+        if merged and merged[-1][0] == step:
+            merged[-1][1].append(name)
+        else:
+            merged.append((step, [name]))
+    placed: list[tuple[int, str, float]] = []
+    for step, names in merged:
+        height = 0.98
+        if placed and step - placed[-1][0] < min_gap * span:
+            height = 0.6 if placed[-1][2] > 0.6 else 0.98
+        placed.append((step, " → ".join(names), height))
+    return placed
 
 
 def ratio_bars(labels: Sequence[str], ratios: Sequence[float | None], path: Path) -> Path:

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.image import imread
 
-from workers.reports.figures import learning_curves, ratio_bars, similarity_heatmap
+from workers.reports.figures import learning_curves, phase_labels, ratio_bars, similarity_heatmap
 
 
 def _pixels(path: Path) -> np.ndarray:
@@ -45,3 +45,15 @@ def test_curves_take_one_seed_or_many_and_phase_lines(tmp_path: Path) -> None:
 def test_ratio_bars_mark_undefined_ratios(tmp_path: Path) -> None:
     path = ratio_bars(["0: a", "1: b", "2: c"], [0.2, None, -0.4], tmp_path / "ratios.png")
     assert _pixels(path)[..., :3].std() > 0.05
+
+
+def test_phase_labels_never_overlap() -> None:
+    phases = [("sampling", 0), ("transfer", 2000), ("fbo", 4000), ("training", 4000),
+              ("baseline", 4100)]  # fmt: skip
+    labels = phase_labels(phases, span=20_000)
+    assert [(step, label) for step, label, _ in labels] == [
+        (0, "sampling"), (2000, "transfer"), (4000, "fbo → training"), (4100, "baseline")
+    ]  # fmt: skip
+    heights = {label: height for _, label, height in labels}
+    assert heights["fbo → training"] != heights["baseline"]  # 100 steps apart: staggered
+    assert heights["sampling"] == heights["transfer"]  # far apart: both at the top
