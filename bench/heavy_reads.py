@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from bench import api
 from bench.api import (
     REDIS_BROKER_URL,
     RawClient,
@@ -62,13 +63,8 @@ BATCH = 100_000
 
 
 @dataclass
-class Server:
-    """A running server: its port, tokens and process."""
-
-    port: int
-    user_token: str
-    worker_token: str
-    process: subprocess.Popen[bytes]
+class Server(api.Server):
+    """``bench.api``'s running server, with keep-alive clients and its memory use."""
 
     def client(self, worker: bool = False) -> RawClient:
         """A keep-alive client with the user (or worker) token."""

@@ -11,11 +11,11 @@ from __future__ import annotations
 from typing import Any
 
 from contract.specs import SequenceSpec
-from workers.core.lifelong import LifelongSettings, LifelongTask, StepPorts, run_lifelong
+from workers.core.lifelong import LifelongSettings, StepPorts, run_lifelong
 from workers.core.metrics import sequence_score
 from workers.jobs.runner import JobRun
 from workers.jobs.service_ports import ServiceEntries, ServiceSink
-from workers.jobs.specs import task_spec
+from workers.jobs.specs import lifelong_task
 
 
 def settings_of(spec: SequenceSpec) -> LifelongSettings:
@@ -37,7 +37,7 @@ def sequence_job(run: JobRun) -> dict[str, Any]:
     entries = ServiceEntries(run, spec.knowledge_base_id, prefix, spec.tasks)
     sink = ServiceSink(run, spec, entries, run.client.sequence(spec.sequence_id)["steps"])
     results = run_lifelong(
-        [LifelongTask(t.name or t.env_id, task_spec(t), t.threshold) for t in spec.tasks],
+        [lifelong_task(t) for t in spec.tasks],
         settings_of(spec),
         StepPorts(entries, entries, sink, run.should_stop),
     )

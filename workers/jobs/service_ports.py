@@ -21,7 +21,7 @@ from workers.jobs.entries import consolidate, load_entry
 from workers.jobs.fanout import FannedOutScoring
 from workers.jobs.recording import CurveRecorder
 from workers.jobs.runner import JobRun
-from workers.reports.figures import learning_curves, ratio_bars, similarity_heatmap
+from workers.reports.figures import ratio_bars, similarity_heatmap, step_learning_curves
 
 
 class ServiceEntries:
@@ -162,7 +162,8 @@ class ServiceSink:
         self.entry_ids[result.position] = int(result.entry_id)
         metrics = self._metrics(result)
         metrics["forgetting"] = [
-            {**asdict(change), "entry_id": int(change.entry_id)} for change in result.forgetting
+            {**asdict(r), "entry_id": int(r.entry_id), "change": r.change}
+            for r in result.forgetting
         ]
         self.run.check()
         self.steps[result.position] = {
@@ -200,17 +201,10 @@ class ServiceSink:
         """
         position = result.position
         work = self.run.scratch(f"figures-{position}")
-        discrete = result.kind == "discrete"
-        curves: dict[str, Any] = {"value transfer" if discrete else self.spec.method: result.curves}
-        if result.scratch_curves is not None:
-            curves["scratch (Q-learning)" if discrete else "scratch (sac)"] = result.scratch_curves
-        start = "start_episode" if discrete else "start_step"
-        phases = [(p["name"], p[start]) for p in result.phases]
-        x_label = "training episodes" if discrete else "environment steps"
         curves_png = work / f"curves-{position}.png"
         paths = {
-            f"curves-{position}": learning_curves(
-                result.steps, curves, curves_png, self._label(position), phases, x_label
+            f"curves-{position}": step_learning_curves(
+                result, self.spec.method, curves_png, self._label(position)
             )
         }
         done = [s for s in self.steps if s["position"] <= position and s["status"] == "succeeded"]

@@ -9,17 +9,16 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from contract.specs import TaskRecord, TrainSpec
-from workers.core.envs import describe_env, is_discrete_task, make_env
-from workers.core.envs.factory import EnvInfo
-from workers.core.lifelong import Knowledge, LifelongTask
+from contract.specs import TrainSpec
+from workers.core.envs import describe_env, is_discrete_task, probe_task
+from workers.core.lifelong import Knowledge
 from workers.core.sac import SACTrainer
 from workers.core.tabular.budget import tabular_budget_for
 from workers.core.tabular.qlearning import curve_of, linear_schedule, make_learner
 from workers.jobs.entries import consolidate, find_entry
 from workers.jobs.recording import CurveRecorder
 from workers.jobs.runner import JobRun
-from workers.jobs.specs import budget_for_task, task_spec
+from workers.jobs.specs import budget_for_task, lifelong_task, task_spec
 
 
 def train_job(run: JobRun) -> dict[str, Any]:
@@ -50,7 +49,7 @@ def train_job(run: JobRun) -> dict[str, Any]:
         }
         if spec.knowledge_base_id is not None:
             knowledge = Knowledge(
-                "continuous", 0, _task(spec.task), describe_env(trainer.envs[0]),
+                "continuous", 0, lifelong_task(spec.task), describe_env(trainer.envs[0]),
                 result["final_mean_returns"][0] if result["final_mean_returns"] else None,
                 trainer.seeds[0], {}, dataset=trainer.dataset(0), policy=trainer.policy(0),
                 model_config=budget.model_config(),
@@ -89,7 +88,7 @@ def _train_discrete(run: JobRun, spec: TrainSpec, key: str) -> dict[str, Any]:
         }
         if spec.knowledge_base_id is not None:
             knowledge = Knowledge(
-                "discrete", 0, _task(spec.task), _env_info(spec.task),
+                "discrete", 0, lifelong_task(spec.task), probe_task(task_spec(spec.task)),
                 float(curves[0, -1]), learner.seeds[0], {}, q_table=learner.q[0],
                 env_steps=int(learner.env_steps[0]),
             )  # fmt: skip
@@ -98,15 +97,3 @@ def _train_discrete(run: JobRun, spec: TrainSpec, key: str) -> dict[str, Any]:
         return result
     finally:
         learner.close()
-
-
-def _task(task: TaskRecord) -> LifelongTask:
-    return LifelongTask(task.name or task.env_id, task_spec(task))
-
-
-def _env_info(task: TaskRecord) -> EnvInfo:
-    env = make_env(task_spec(task))
-    try:
-        return describe_env(env)
-    finally:
-        env.close()

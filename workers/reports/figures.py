@@ -13,6 +13,8 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
+from workers.core.lifelong import StepResult
+
 
 def similarity_heatmap(
     rows: Sequence[str],
@@ -71,6 +73,19 @@ def learning_curves(
     figure.tight_layout()
     figure.savefig(path)
     return path
+
+
+def step_learning_curves(result: StepResult, method: str, path: Path, title: str) -> Path:
+    """One sequence step's curves: its transfer run beside its scratch baseline, and phases."""
+    discrete = result.kind == "discrete"
+    curves = {"value transfer" if discrete else method: result.curves}
+    if result.scratch_curves is not None:
+        curves["scratch (Q-learning)" if discrete else "scratch (sac)"] = result.scratch_curves
+    start = "start_episode" if discrete else "start_step"
+    return learning_curves(
+        result.steps, curves, path, title, [(p["name"], p[start]) for p in result.phases],
+        "training episodes" if discrete else "environment steps",
+    )  # fmt: skip
 
 
 def phase_labels(

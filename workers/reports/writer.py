@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from workers.core.lifelong import StepResult, sequence_summary
-from workers.reports.figures import learning_curves, ratio_bars, similarity_heatmap
+from workers.reports.figures import ratio_bars, similarity_heatmap, step_learning_curves
 
 
 def _fmt(value: Any, digits: int = 3) -> str:
@@ -39,19 +39,8 @@ def write_report(
         f"{header.get('name', 'sequence')}: similarity",
     )
     for r in results:
-        discrete = r.kind == "discrete"
-        curves = {"value transfer" if discrete else method: r.curves}
-        if r.scratch_curves is not None:
-            curves["scratch (Q-learning)" if discrete else "scratch (sac)"] = r.scratch_curves
-        start = "start_episode" if discrete else "start_step"
-        learning_curves(
-            r.steps,
-            curves,
-            figures / f"curves-{r.position}.png",
-            f"{r.position}: {r.task.name}",
-            [(p["name"], p[start]) for p in r.phases],
-            "training episodes" if discrete else "environment steps",
-        )
+        path = figures / f"curves-{r.position}.png"
+        step_learning_curves(r, method, path, f"{r.position}: {r.task.name}")
     ratio_bars(
         [f"{r.position}: {r.task.name}" for r in results],
         [r.metrics.get("total_reward_ratio") for r in results],

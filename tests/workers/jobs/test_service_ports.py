@@ -10,7 +10,8 @@ import numpy as np
 from contract.specs import SequenceSpec
 from contract.worker import StepUpdate
 from workers.core.envs import TaskSpec
-from workers.core.lifelong import ForgettingChange, LifelongTask, StepResult
+from workers.core.knowledge.forgetting import ForgettingRecord
+from workers.core.lifelong import LifelongTask, StepResult
 from workers.jobs.runner import JobRun
 from workers.jobs.service_ports import ServiceEntries, ServiceSink
 from workers.settings import WorkerSettings
@@ -57,7 +58,7 @@ def _result(position: int) -> StepResult:
     return StepResult(
         position, task, "continuous", {"5": 0.8}, details, "5", [0, 100, 200], curves,
         [0, 100, 200], curves - 0.5, phases, metrics, 2, entry_id="9",
-        forgetting=[ForgettingChange("5", 1.0, 0.5, -0.5), ForgettingChange("9", 3.0, 3.0, 0.0)],
+        forgetting=[ForgettingRecord("5", 1.0, 0.5), ForgettingRecord("9", 3.0, 3.0)],
     )  # fmt: skip
 
 

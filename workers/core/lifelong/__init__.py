@@ -9,7 +9,6 @@ from workers.core.lifelong.folder import run_lifelong_in_folder
 from workers.core.lifelong.ports import (
     Consolidator,
     EntrySource,
-    ForgettingChange,
     Knowledge,
     LifelongSettings,
     LifelongTask,
@@ -26,7 +25,6 @@ from workers.core.lifelong.summary import sequence_summary, step_summary
 __all__ = [
     "Consolidator",
     "EntrySource",
-    "ForgettingChange",
     "Knowledge",
     "LifelongSettings",
     "LifelongTask",

@@ -23,6 +23,7 @@ import numpy as np
 from workers.core.dataset import Dataset
 from workers.core.envs import EnvInfo, TaskSpec
 from workers.core.knowledge import KnowledgeEntry
+from workers.core.knowledge.forgetting import ForgettingRecord
 from workers.core.models import ModelConfig
 from workers.core.sac import GaussianPolicy
 from workers.core.sac.events import TrainingEvent
@@ -110,16 +111,6 @@ class Knowledge:
 
 
 @dataclass(frozen=True)
-class ForgettingChange:
-    """One entry's policy evaluated again after a step (SPEC §1), by public id."""
-
-    entry_id: str
-    stored_return: float | None
-    current_return: float
-    change: float | None
-
-
-@dataclass(frozen=True)
 class StepResult:
     """What one step of a sequence produced (``entry_id`` and ``forgetting``: once stored)."""
 
@@ -144,7 +135,8 @@ class StepResult:
     and Table 5.1's periods (discrete: ``value_similarity``, ``similarity_score``)."""
     eval_episodes: int
     entry_id: str | None = None
-    forgetting: list[ForgettingChange] = field(default_factory=list)
+    forgetting: list[ForgettingRecord] = field(default_factory=list)
+    """Every entry's policy evaluated again after the step, by public id."""
 
 
 class Recorder(Protocol):

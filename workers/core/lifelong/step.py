@@ -23,12 +23,11 @@ from typing import Any
 
 import numpy as np
 
-from workers.core.envs import describe_env, is_discrete_task, make_env
+from workers.core.envs import describe_env, is_discrete_task, probe_task
 from workers.core.envs.factory import task_family
 from workers.core.knowledge import KnowledgeEntry
 from workers.core.knowledge.forgetting import check_forgetting
 from workers.core.lifelong.ports import (
-    ForgettingChange,
     Knowledge,
     LifelongSettings,
     LifelongTask,
@@ -102,10 +101,7 @@ def lifelong_step(
         ports.should_stop,
     )  # fmt: skip
     to_public = public_ids(everything)
-    forgetting = [
-        ForgettingChange(to_public[r.entry_id], r.stored_return, r.current_return, r.change)
-        for r in records
-    ]
+    forgetting = [replace(r, entry_id=to_public[r.entry_id]) for r in records]
     return replace(learned.result, entry_id=entry_id, forgetting=forgetting)
 
 
@@ -247,8 +243,9 @@ def learn_discrete(
             [vars(p) for p in transfer.phases], metrics, budget.eval_episodes,
         )  # fmt: skip
         knowledge = Knowledge(
-            "discrete", position, task, _env_info(task), float(curves[0, -1]), settings.seeds[0],
-            _lineage(task, chosen, {}), q_table=learner.q[0], env_steps=int(learner.env_steps[0]),
+            "discrete", position, task, probe_task(task.spec), float(curves[0, -1]),
+            settings.seeds[0], _lineage(task, chosen, {}), q_table=learner.q[0],
+            env_steps=int(learner.env_steps[0]),
         )  # fmt: skip
     except BaseException:
         learner.close()
@@ -306,14 +303,6 @@ def _lineage(
         "transferred_from": chosen,
         "alignment": None if chosen is None else details.get(chosen),
     }
-
-
-def _env_info(task: LifelongTask) -> Any:
-    env = make_env(task.spec)
-    try:
-        return describe_env(env)
-    finally:
-        env.close()
 
 
 @contextlib.contextmanager

@@ -29,7 +29,7 @@ def step_summary(result: StepResult) -> dict[str, Any]:
             "steps": result.scratch_steps,
             "mean_returns_per_seed": result.scratch_curves.tolist(),
         },
-        "forgetting": [asdict(change) for change in result.forgetting],
+        "forgetting": [{**asdict(r), "change": r.change} for r in result.forgetting],
     }
 
 
