@@ -9,11 +9,14 @@ their own (``recording.CurveRecorder``), and upload the step's figures.
 
 from __future__ import annotations
 
+import logging
+from collections.abc import Iterable
 from dataclasses import asdict, replace
 from typing import Any
 
 from contract.specs import SequenceSpec, TaskRecord
 from contract.worker import StepUpdate
+from workers.client import ServiceError
 from workers.core.knowledge import KnowledgeEntry
 from workers.core.lifelong import Knowledge, LifelongTask, StepKind, StepResult, TrainingRun
 from workers.core.transfer import TransferBudget
@@ -22,6 +25,33 @@ from workers.jobs.fanout import FannedOutScoring
 from workers.jobs.recording import CurveRecorder
 from workers.jobs.runner import JobRun
 from workers.reports.figures import ratio_bars, similarity_heatmap, step_learning_curves
+from workers.reports.labels import entry_labels
+
+log = logging.getLogger(__name__)
+
+
+class TaskNames:
+    """Tasks' names by id: the job's own tasks, else asked of the service once per task.
+
+    An entry names its task in ``metadata.name`` when a sequence step stored it; one that a
+    ``train`` job stored names none, and its task is looked up here (``GET /tasks/{id}``,
+    once per task for the whole job).
+    """
+
+    def __init__(self, run: JobRun, known: Iterable[TaskRecord] = ()) -> None:
+        self.run = run
+        self._names: dict[int, str | None] = {t.id: t.name or t.env_id for t in known}
+
+    def __call__(self, task_id: int) -> str | None:
+        """The task's name (``None`` if the service cannot say)."""
+        if task_id not in self._names:
+            try:
+                task = self.run.client.request("GET", f"/tasks/{task_id}")
+                self._names[task_id] = task.get("name") or task.get("env_id")
+            except ServiceError as exc:
+                log.warning("task %s: no name for its entries' labels: %s", task_id, exc)
+                self._names[task_id] = None
+        return self._names[task_id]
 
 
 class ServiceEntries:
@@ -38,6 +68,7 @@ class ServiceEntries:
         self.knowledge_base_id = knowledge_base_id
         self.key_prefix = key_prefix
         self.tasks = tasks
+        self.task_names = TaskNames(run, tasks)
         self._records: list[dict[str, Any]] | None = None
 
     def refresh(self) -> None:
@@ -49,6 +80,14 @@ class ServiceEntries:
         if self._records is None:
             self._records = self.run.client.entries(self.knowledge_base_id)
         return self._records
+
+    def labels(self) -> dict[int, str]:
+        """Every entry's label (its task's name, `` #id`` where names repeat), by service id.
+
+        From this step's entry list (no request of its own, but for a task named nowhere
+        else: ``TaskNames``).
+        """
+        return entry_labels(self.records(), self.task_names)
 
     def key(self, position: int) -> str:
         """The idempotency key of the entry step ``position`` stores."""
@@ -194,6 +233,17 @@ class ServiceSink:
         task = self.tasks[position]
         return f"{position}: {task.name or task.env_id}"
 
+    def _entry_names(self, done: list[dict[str, Any]], columns: list[int]) -> dict[int, str]:
+        """The similarity heatmap's column labels, by entry id.
+
+        An entry a step of this sequence stored has the step's label (``2: hopper``); any
+        other (the knowledge base held it before this sequence) its task's name.
+        """
+        names = {s["entry_id"]: self._label(s["position"]) for s in done if s["entry_id"]}
+        if any(c not in names for c in columns):
+            names = {**self.entries.labels(), **names}
+        return {c: names.get(c, f"entry {c}") for c in columns}
+
     def _publish_figures(self, result: StepResult) -> None:
         """The step's curves, and the sequence's heatmap and Eq. 6.1 bars so far.
 
@@ -208,11 +258,11 @@ class ServiceSink:
             )
         }
         done = [s for s in self.steps if s["position"] <= position and s["status"] == "succeeded"]
-        names = {s["entry_id"]: self._label(s["position"]) for s in done if s["entry_id"]}
         columns = sorted({int(k) for s in done for k in (s.get("similarity") or {})})
+        names = self._entry_names(done, columns)
         paths["similarity"] = similarity_heatmap(
             [self._label(s["position"]) for s in done],
-            [names.get(c, f"entry {c}") for c in columns],
+            [names[c] for c in columns],
             [[(s.get("similarity") or {}).get(str(c)) for c in columns] for s in done],
             work / "similarity.png",
             f"sequence {self.sequence_id}: similarity",

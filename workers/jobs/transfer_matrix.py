@@ -5,7 +5,9 @@ forced as the source) and one plain-SAC child, all keyed so that a redelivered p
 the same children (those that finished are not run again). N workers then take the children
 about N× faster; while it waits, the parent runs any child nobody has taken after the
 fan-out grace, so a single worker finishes the matrix alone. The result is the matrix of
-``workers.core.transfer.matrix`` (with service ids), and its figure is uploaded.
+``workers.core.transfer.matrix`` (with service ids), and its figure is uploaded. Sources are
+labelled by their tasks' names (``ip-dense``; ``ip-dense #3`` and ``ip-dense #5`` where two
+entries share one), and ``entry_ids`` maps each label to its entry.
 """
 
 from __future__ import annotations
@@ -21,7 +23,9 @@ from workers.core.transfer.matrix import (
 )
 from workers.jobs.fanout import finished_children
 from workers.jobs.runner import JobRun
+from workers.jobs.service_ports import TaskNames
 from workers.jobs.transfer import transfer_job
+from workers.reports.labels import entry_labels
 from workers.reports.transfer_matrix import transfer_matrix_figure
 
 
@@ -61,13 +65,26 @@ def _wait(run: JobRun, children: dict[int, tuple[int, str]]) -> dict[int, dict[s
     return results
 
 
+def source_labels(
+    run: JobRun, spec: TransferMatrixSpec, entries: list[dict[str, Any]]
+) -> dict[str, str]:
+    """Each source's label by entry id as text: its task's name, `` #id`` where names repeat.
+
+    The matrix's ``cells``, ``chosen`` and ``best`` are keyed by these labels, and its
+    ``entry_ids`` maps them back to the entries. No source is labelled ``scratch``: that key
+    is the plain-SAC run's.
+    """
+    labels = entry_labels(entries, TaskNames(run, spec.targets), reserved=[SCRATCH])
+    return {str(entry_id): label for entry_id, label in labels.items()}
+
+
 def transfer_matrix_job(run: JobRun) -> dict[str, Any]:
     """The realised-transfer matrix of the job's targets against its knowledge base."""
     spec = run.spec_as(TransferMatrixSpec)
     entries = [e for e in run.client.entries(spec.knowledge_base_id) if e["kind"] == "continuous"]
     if not entries:
         raise ValueError(f"knowledge base {spec.knowledge_base_id} has no continuous entries")
-    names = {str(e["id"]): f"entry {e['id']}" for e in entries}
+    names = source_labels(run, spec, entries)
     run.report(phase="matrix", progress=0.0)
     children = _children(run, spec, [e["id"] for e in entries])
     results = _wait(run, children)

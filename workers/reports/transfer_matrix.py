@@ -3,6 +3,8 @@
 Left: Eq. 5.12 similarity per (target, source); right: the Eq. 6.1 each forced source
 realised against scratch. Each target's chosen source (highest similarity) is boxed on both
 sides, its best (highest realised) starred, and its ρ and regret are in the row labels.
+Sources are the matrix's source labels (a transfer-matrix job's: the entries' task names,
+``workers.reports.labels``), targets the targets' names.
 """
 
 from __future__ import annotations
@@ -11,8 +13,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
+
+from workers.reports.labels import shorten
+from workers.reports.layout import annotate_cells, category_ticks, fit_x_ticks, save
 
 
 def _grid(matrix: dict[str, Any], key: str, sources: list[str]) -> np.ndarray:
@@ -34,49 +40,58 @@ def _fmt(value: float | None, spec: str = "+.2f") -> str:
     return "n/a" if value is None else format(value, spec)
 
 
-def transfer_matrix_figure(matrix: dict[str, Any], path: Path, title: str) -> Path:
-    """Similarity and realised transfer side by side."""
-    sources = matrix_sources(matrix)
-    rows = matrix["rows"]
+def _panel(
+    figure: Figure, axes: Axes, matrix: dict[str, Any], key: str, name: str, cmap: str
+) -> None:
+    """One side: ``key`` per (target, source), chosen sources boxed, best ones starred."""
+    sources, rows = matrix_sources(matrix), matrix["rows"]
+    grid = _grid(matrix, key, sources)
+    if grid.size and np.isfinite(grid).any():
+        bound = np.nanmax(np.abs(grid)) if key == "realised" else None
+        image = axes.imshow(
+            np.ma.masked_invalid(grid), cmap=cmap, aspect="auto",
+            vmin=-bound if bound else None, vmax=bound,
+        )  # fmt: skip
+        figure.colorbar(image, ax=axes, label=name, location="bottom", shrink=0.6)
+        cells = [
+            (i, j, f"{grid[i, j]:.2f}" + ("*" if rows[i]["best"] == sources[j] else ""))
+            for i, j in zip(*np.nonzero(np.isfinite(grid)), strict=True)
+        ]
+        annotate_cells(axes, image, cells, fontsize=8)
+    for i, row in enumerate(rows):
+        if row["chosen"] in sources:
+            j = sources.index(row["chosen"])
+            axes.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, edgecolor="black", lw=2))
+    axes.set_xlabel("source (forced)")
+    axes.set_title(name)
+
+
+def draw_transfer_matrix(matrix: dict[str, Any], title: str) -> Figure:
+    """Similarity and realised transfer side by side, sources and targets by name."""
+    sources, rows = matrix_sources(matrix), matrix["rows"]
     labels = [
-        f"{r['target']}  (ρ {_fmt(r['spearman'])}, regret {_fmt(r['regret'], '.2f')})" for r in rows
+        f"{shorten(r['target'])}  (ρ {_fmt(r['spearman'])}, regret {_fmt(r['regret'], '.2f')})"
+        for r in rows
     ]
     width = 2.5 + 0.9 * max(len(sources), 1)
-    figure = Figure(figsize=(2 * width + 3.0, 3.6 + 0.5 * max(len(rows), 1)), layout="constrained")
+    figure = Figure(figsize=(2 * width + 4.0, 3.6 + 0.5 * max(len(rows), 1)), layout="constrained")
     panels = figure.subplots(1, 2)
-    for axes, key, name, cmap in (
-        (panels[0], "similarity", "similarity (Eq. 5.12)", "viridis"),
-        (panels[1], "realised", "realised transfer (Eq. 6.1)", "RdYlGn"),
-    ):
-        grid = _grid(matrix, key, sources)
-        if grid.size and np.isfinite(grid).any():
-            bound = np.nanmax(np.abs(grid)) if key == "realised" else None
-            image = axes.imshow(
-                np.ma.masked_invalid(grid), cmap=cmap, aspect="auto",
-                vmin=-bound if bound else None, vmax=bound,
-            )  # fmt: skip
-            figure.colorbar(image, ax=axes, label=name, location="bottom", shrink=0.6)
-            for i, j in zip(*np.nonzero(np.isfinite(grid)), strict=True):
-                star = "*" if rows[i]["best"] == sources[j] else ""
-                axes.text(j, i, f"{grid[i, j]:.2f}{star}", ha="center", va="center", fontsize=8)
-        for i, row in enumerate(rows):
-            if row["chosen"] in sources:
-                j = sources.index(row["chosen"])
-                axes.add_patch(
-                    Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, edgecolor="black", lw=2)
-                )
-        axes.set_xticks(range(len(sources)), sources, rotation=30, ha="right")
-        axes.set_yticks(
-            range(len(rows)), labels if axes is panels[0] else [r["target"] for r in rows]
-        )
-        axes.set_xlabel("source (forced)")
-        axes.set_title(name)
+    _panel(figure, panels[0], matrix, "similarity", "similarity (Eq. 5.12)", "viridis")
+    _panel(figure, panels[1], matrix, "realised", "realised transfer (Eq. 6.1)", "RdYlGn")
+    category_ticks(panels[0], x=sources)
+    panels[0].set_yticks(range(len(rows)), labels)  # the target shortened, ρ and regret whole
+    category_ticks(panels[1], x=sources, y=[r["target"] for r in rows])
     figure.suptitle(
         f"{title}: mean ρ {_fmt(matrix['mean_spearman'])}, "
         f"mean regret {_fmt(matrix['mean_regret'], '.2f')}  (box: chosen, *: best)"
     )
-    figure.savefig(path)
-    return path
+    fit_x_ticks(figure, panels)
+    return figure
+
+
+def transfer_matrix_figure(matrix: dict[str, Any], path: Path, title: str) -> Path:
+    """``draw_transfer_matrix`` saved to ``path``."""
+    return save(draw_transfer_matrix(matrix, title), path)
 
 
 def transfer_matrix_markdown(matrix: dict[str, Any]) -> str:

@@ -2,18 +2,22 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 
 from contract.specs import SequenceSpec
 from contract.worker import StepUpdate
 from workers.core.envs import TaskSpec
 from workers.core.knowledge.forgetting import ForgettingRecord
 from workers.core.lifelong import LifelongTask, StepResult
+from workers.jobs import service_ports
 from workers.jobs.runner import JobRun
 from workers.jobs.service_ports import ServiceEntries, ServiceSink
+from workers.reports.figures import similarity_heatmap
 from workers.settings import WorkerSettings
 
 TASK = {"id": 7, "name": "ip", "env_id": "InvertedPendulum-v5", "reward": "dense"}
@@ -38,9 +42,32 @@ class RecordingClient:
         return []
 
 
-def _sink(tmp_path: Path) -> tuple[ServiceSink, RecordingClient]:
+class ReusedKnowledgeBase(RecordingClient):
+    """A knowledge base an earlier sequence filled: entry 5 (its step named ``hopper``) and
+    entry 6 (a ``train`` job's, of task 8); the entry list and the tasks asked are counted."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.listed = 0
+        self.tasks_asked: list[str] = []
+
+    def entries(self, knowledge_base_id: int) -> list[dict[str, Any]]:
+        self.listed += 1
+        return [
+            {"id": 5, "task_id": 4, "kind": "continuous", "metadata": {"name": "hopper"}},
+            {"id": 6, "task_id": 8, "kind": "continuous", "metadata": {"seed": 0}},
+        ]
+
+    def request(self, method: str, path: str, **kwargs: Any) -> dict[str, Any]:
+        self.tasks_asked.append(path)
+        return {"id": 8, "name": "Walker2d-v5", "env_id": "Walker2d-v5"}
+
+
+def _sink(
+    tmp_path: Path, client: RecordingClient | None = None
+) -> tuple[ServiceSink, RecordingClient]:
     spec = SequenceSpec(sequence_id=3, knowledge_base_id=1, tasks=[TASK, TASK], seeds=[0, 1])
-    client = RecordingClient()
+    client = client or RecordingClient()
     job = {"id": 11, "kind": "sequence", "spec": spec.model_dump(mode="json")}
     run = JobRun(job, 1, client, WorkerSettings(data_dir=tmp_path), "w")  # type: ignore[arg-type]
     steps = [{"position": p, "status": "queued", "entry_id": None} for p in (0, 1)]
@@ -89,3 +116,25 @@ def test_a_step_that_succeeded_before_is_skipped_without_a_patch(tmp_path: Path)
     sink.steps[0] = {"position": 0, "status": "succeeded", "entry_id": 4}
     assert sink.done_before(0) and sink.entry_ids == {0: 4}
     assert client.patches == []
+
+
+def test_entries_from_before_the_sequence_are_labelled_by_task_name(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    drawn: dict[str, Any] = {}
+
+    def heatmap(rows: list[str], columns: list[str], *args: Any) -> Path:
+        drawn.update(rows=rows, columns=columns)
+        return similarity_heatmap(rows, columns, *args)
+
+    monkeypatch.setattr(service_ports, "similarity_heatmap", heatmap)
+    client = ReusedKnowledgeBase()
+    sink, _ = _sink(tmp_path, client)
+    result = dataclasses.replace(_result(0), similarity={"5": 0.8, "6": 0.4})
+    assert not sink.done_before(0)
+    sink.started(0, result.task)
+    sink.measured(result)
+    sink.finished(result)
+    assert drawn == {"rows": ["0: ip"], "columns": ["hopper", "Walker2d-v5"]}
+    assert client.listed == 1  # the step's one entry list: no request of the figures' own
+    assert client.tasks_asked == ["/tasks/8"]  # the train job's entry names no task

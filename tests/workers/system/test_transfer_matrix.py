@@ -84,7 +84,11 @@ def test_a_matrix_survives_a_killed_worker(system: System) -> None:
         matrix = job["result"]
         (row,) = matrix["rows"]
         assert row["target"] == "ip-dense"
-        assert set(row["cells"]) == {f"entry {e}" for e in matrix["entry_ids"].values()}
+        assert set(matrix["entry_ids"]) == {"ip-dense", "idp"}  # the entries' task names
+        assert sorted(matrix["entry_ids"].values()) == sorted(
+            e["id"] for e in client.get(f"/knowledge-bases/{kb_id}/entries").json()["items"]
+        )
+        assert set(row["cells"]) == set(matrix["entry_ids"])
         for cell in row["cells"].values():
             assert 0.0 < cell["similarity"] <= 1.0 and len(cell["realised_per_seed"]) == 2
             assert all(g is None or math.isfinite(g) for g in cell["realised_per_seed"])
