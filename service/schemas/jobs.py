@@ -13,7 +13,14 @@ from service.schemas.sequences import Method
 
 
 class JobOut(Output):
-    """A job's durable state. ``progress`` is in [0, 1]; ``phase`` names what it is doing."""
+    """A job's durable state. ``progress`` is in [0, 1]; ``phase`` names what it is doing.
+
+    ``heartbeat_age_seconds`` and ``stale`` are computed by the service when it answers (so a
+    client's clock does not matter): the seconds since the running job's last heartbeat (or
+    its start, before the first one), and whether that exceeds ``HEARTBEAT_TIMEOUT_SECONDS``,
+    i.e. the reaper will take the job from its silent worker. Both are ``None``/``false``
+    unless the job is ``running``.
+    """
 
     id: int
     kind: str
@@ -35,6 +42,27 @@ class JobOut(Output):
     started_at: datetime | None
     heartbeat_at: datetime | None
     finished_at: datetime | None
+    heartbeat_age_seconds: float | None = None
+    stale: bool = False
+
+
+class JobEventOut(Output):
+    """One transition in a job's history, oldest first.
+
+    ``event`` is one of ``queued`` (detail: ``kind``, ``queue``, ``parent_id``),
+    ``dispatched`` (``resend`` when the reaper sent it again), ``started`` (``worker``,
+    ``attempt``), ``phase`` (``phase``, ``progress``; only when a heartbeat changes the phase),
+    ``cancel_requested`` (``status``: the one it had), ``cancelled`` (``from_status``,
+    ``with_job``: the job whose cancel took it), ``succeeded`` (``worker``), ``failed``
+    (``error``, truncated, ``phase``, ``worker``; from the reaper ``reason`` and ``attempt``
+    instead of ``phase``) and ``requeued`` (``reason``, ``attempt``, ``worker``).
+    """
+
+    id: int
+    job_id: int
+    at: datetime
+    event: str
+    detail: dict[str, Any]
 
 
 class ProbeJob(Input):

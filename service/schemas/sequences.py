@@ -57,6 +57,8 @@ class StepOut(Output):
 
     position: int
     task_id: int
+    task_name: str
+    """The task's name (as registered), so a reader needs no request per task."""
     status: str
     phase: str | None
     job_id: int | None
@@ -94,7 +96,11 @@ class SequenceOut(Output):
 
 
 class SequenceSummary(Output):
-    """A sequence in a list (no steps)."""
+    """A sequence in a list: no steps, but what a dashboard row shows of them.
+
+    The step fields are computed for a whole page at once (a fixed number of grouped
+    queries, however many sequences the page holds).
+    """
 
     id: int
     name: str
@@ -103,3 +109,17 @@ class SequenceSummary(Output):
     status: str
     created_at: datetime
     finished_at: datetime | None
+    n_tasks: int
+    """How many steps (tasks) the sequence has."""
+    task_names: list[str]
+    """The steps' task names, in step order."""
+    steps_done: int
+    """How many steps succeeded."""
+    progress: float = Field(ge=0.0, le=1.0)
+    """1.0 once the sequence succeeded; else the sequence job's progress where it reported
+    one (above 0), else ``steps_done / n_tasks``."""
+    total_reward_ratio_sum: float | None
+    """The sum of the steps' Eq. 6.1 ratios that are known (``null`` when none is, or when
+    the sum is beyond a float)."""
+    current_step: int | None
+    """The position of the running step (the first, should there be several), else ``null``."""

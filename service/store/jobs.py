@@ -4,6 +4,9 @@
 heartbeats keep it; the reaper takes a job whose heartbeats stopped and re-queues it (up to
 ``max_attempts`` deliveries) or fails it. Cancel marks the job and its descendants ``cancelled``
 at once; a running worker learns it from its next heartbeat (and from a best-effort revoke).
+
+Every transition also writes one ``job_events`` row in the same transaction (``record_event``):
+the job's history, read by ``GET /jobs/{id}/events``.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ from datetime import datetime, timedelta
 from functools import cache
 from typing import Any
 
-from sqlalchemy import BindParameter, Executable, bindparam, func, select, update
+from sqlalchemy import BindParameter, Executable, bindparam, func, insert, select, update
 from sqlalchemy.orm import Session
 
 from contract.common import Page
@@ -28,12 +31,27 @@ from contract.worker import (
     JobSucceed,
 )
 from service.db.base import Base, utcnow
-from service.db.models import Job, KnowledgeBase, KnowledgeBaseEntry, SequenceStep, Task
+from service.db.models import (
+    Job,
+    JobEvent,
+    KnowledgeBase,
+    KnowledgeBaseEntry,
+    SequenceStep,
+    Task,
+)
 from service.db.models import Sequence as SequenceRow
 from service.errors import Conflict, InvalidInput, NotFound
 from service.jobs.kinds import QUEUES, TERMINAL_STATUSES
-from service.schemas.jobs import AlignJob, JobOut, TransferJob, TransferMatrixJob, UserJob
+from service.schemas.jobs import (
+    AlignJob,
+    JobEventOut,
+    JobOut,
+    TransferJob,
+    TransferMatrixJob,
+    UserJob,
+)
 from service.schemas.worker import JobStarted
+from service.settings import Settings
 from service.store.context import StoreContext
 from service.store.idempotency import IdempotencyKey, find_replay, remember, request_hash
 from service.store.pagination import paginate
@@ -43,6 +61,38 @@ log = logging.getLogger(__name__)
 
 KNOWN_QUEUES = frozenset(QUEUES.values())
 """The queues ``simknot worker --queues`` can consume; a job sent elsewhere would wait forever."""
+
+EVENT_ERROR_CHARS = 1000
+"""How much of an error message a ``failed`` event keeps (the job's ``error`` keeps it all)."""
+
+
+def record_event(
+    session: Session, job_id: int, event: str, at: datetime | None = None, **detail: Any
+) -> None:
+    """Add one event to a job's history, in the caller's transaction (one INSERT at flush)."""
+    session.add(JobEvent(job_id=job_id, event=event, at=at or utcnow(), detail=detail))
+
+
+def _clip(error: str) -> str:
+    if len(error) <= EVENT_ERROR_CHARS:
+        return error
+    return error[: EVENT_ERROR_CHARS - 1] + "…"
+
+
+def job_out(job: Any, timeout: float, now: datetime | None = None) -> JobOut:
+    """A job (ORM object or row) as the API shows it, with its heartbeat age and stale flag.
+
+    Both are computed here, on the service's clock: a ``running`` job's age counts from its
+    last heartbeat (or its start, before the first), and it is ``stale`` once that age exceeds
+    ``timeout`` (the reaper's test); other jobs have no age and are never stale.
+    """
+    out = JobOut.model_validate(job)
+    last = out.heartbeat_at or out.started_at
+    if out.status == "running" and last is not None:
+        age = max(0.0, ((now or utcnow()) - last).total_seconds())
+        out.heartbeat_age_seconds = round(age, 3)
+        out.stale = age > timeout
+    return out
 
 
 def new_job(
@@ -55,7 +105,7 @@ def new_job(
     parent_id: int | None = None,
     queue: str | None = None,
 ) -> Job:
-    """Insert a queued job (sent to the broker once the transaction commits)."""
+    """Insert a queued job (sent to the broker once the transaction commits) and its event."""
     job = Job(
         kind=kind,
         status="queued",
@@ -70,22 +120,41 @@ def new_job(
     )
     session.add(job)
     session.flush()
+    record_event(
+        session,
+        job.id,
+        "queued",
+        at=job.created_at,
+        kind=kind,
+        queue=job.queue,
+        parent_id=parent_id,
+    )
     return job
 
 
 def dispatch_new_jobs(ctx: StoreContext, jobs: Iterable[Job], resend: bool = False) -> None:
     """Send committed jobs to the broker and record when it took them.
 
-    ``resend``: the reaper's pass, which also moves the time of jobs sent before.
+    Each job the broker took that is still queued gets a ``dispatched`` event (one INSERT for
+    all of them). ``resend``: the reaper's pass, which also moves the time of jobs sent before
+    (their events say ``resend``).
     """
     sent = [job.id for job in jobs if ctx.dispatcher.send(job.id, job.kind, job.queue)]
     if not sent:
         return
+    now = utcnow()
     statement = update(Job).where(Job.id.in_(sent), Job.status == "queued")
     if not resend:
         statement = statement.where(Job.dispatched_at.is_(None))
+    detail: dict[str, Any] = {"resend": True} if resend else {}
     with ctx.writing() as session:
-        session.execute(statement.values(dispatched_at=utcnow()))
+        taken = session.scalars(statement.values(dispatched_at=now).returning(Job.id)).all()
+        if taken:
+            events = [
+                {"job_id": job_id, "at": now, "event": "dispatched", "detail": detail}
+                for job_id in sorted(taken)
+            ]
+            session.execute(insert(JobEvent), events)
 
 
 def _descendants(session: Session, job_ids: Sequence[int]) -> list[Job]:
@@ -125,11 +194,18 @@ def finish_sequence(
 
 
 def cancel_jobs(session: Session, root: Job, now: datetime) -> list[int]:
-    """Cancel an active job and its active descendants; the ids to revoke."""
+    """Cancel an active job and its active descendants; the ids to revoke.
+
+    Events: ``cancel_requested`` on ``root`` (if it is still active), then ``cancelled`` on
+    each job this moves to ``cancelled``, saying the status it left and whose cancel took it.
+    """
     cancelled = []
+    if root.status not in TERMINAL_STATUSES:
+        record_event(session, root.id, "cancel_requested", at=now, status=root.status)
     for job in [root, *_descendants(session, [root.id])]:
         if job.status in TERMINAL_STATUSES:
             continue
+        record_event(session, job.id, "cancelled", at=now, from_status=job.status, with_job=root.id)
         job.status = "cancelled"
         job.cancel_requested = True
         job.finished_at = now
@@ -148,6 +224,51 @@ def _job_by_id() -> Executable:
 def _heartbeat_is_fresh(job: Job, now: datetime, timeout: float) -> bool:
     last = job.heartbeat_at or job.started_at
     return last is not None and now - last < timedelta(seconds=timeout)
+
+
+def _take_silent_job(session: Session, job: Job, now: datetime, settings: Settings) -> bool:
+    """The reaper's verdict on a running job whose heartbeats stopped; ``True``: re-queued.
+
+    It goes back to ``queued`` (a ``requeued`` event) while it has had fewer than
+    ``max_attempts`` deliveries, and is ``failed`` (a ``failed`` event) otherwise; both events
+    give the reason and the delivery number.
+    """
+    silent = int((now - (job.heartbeat_at or job.started_at or now)).total_seconds())
+    reason = f"no heartbeat for {silent} s"
+    if job.attempts >= settings.max_attempts:
+        job.status = "failed"
+        job.error = (
+            f"worker lost: {job.worker} sent {reason} "
+            f"(delivery {job.attempts} of {settings.max_attempts})"
+        )
+        job.finished_at = now
+        record_event(
+            session,
+            job.id,
+            "failed",
+            at=now,
+            error=_clip(job.error),
+            reason=reason,
+            attempt=job.attempts,
+            worker=job.worker,
+        )
+        if job.kind == "sequence" and job.sequence_id is not None:
+            finish_sequence(session, job.sequence_id, "failed", job.error, now)
+        return False
+    log.warning("re-queueing job %s: %s", job.id, reason)
+    record_event(
+        session,
+        job.id,
+        "requeued",
+        at=now,
+        reason=reason,
+        attempt=job.attempts,
+        worker=job.worker,
+    )
+    job.status = "queued"
+    job.worker = None
+    job.dispatched_at = None
+    return True
 
 
 def _usable_task(session: Session, task_id: int, field: str) -> Task:
@@ -174,7 +295,7 @@ class JobStore:
             row = connection.execute(_job_by_id(), {"job_id": job_id}).first()
             if row is None:
                 raise NotFound("job", job_id)
-            return JobOut.model_validate(row)
+            return self._out(row)
 
     def page(
         self,
@@ -185,8 +306,9 @@ class JobStore:
         parent_id: int | None = None,
         status: str | None = None,
         kind: str | None = None,
+        worker: str | None = None,
     ) -> Page[JobOut]:
-        """Jobs in creation order, optionally filtered."""
+        """Jobs in creation order, optionally filtered (``worker``: the exact name)."""
         statement = select(Job)
         if sequence_id is not None:
             statement = statement.where(Job.sequence_id == sequence_id)
@@ -196,9 +318,23 @@ class JobStore:
             statement = statement.where(Job.status == status)
         if kind is not None:
             statement = statement.where(Job.kind == kind)
+        if worker is not None:
+            statement = statement.where(Job.worker == worker)
+        now = utcnow()
         with self.ctx.reading() as session:
             rows, next_cursor = paginate(session, statement, Job.id, limit, cursor)
-            return Page(items=[JobOut.model_validate(j) for j in rows], next_cursor=next_cursor)
+            return Page(items=[self._out(j, now) for j in rows], next_cursor=next_cursor)
+
+    def events(self, job_id: int, limit: int, cursor: str | None) -> Page[JobEventOut]:
+        """A job's history, oldest first (a 404 for an unknown job)."""
+        statement = select(JobEvent).where(JobEvent.job_id == job_id)
+        with self.ctx.reading() as session:
+            if session.scalar(select(Job.id).where(Job.id == job_id)) is None:
+                raise NotFound("job", job_id)
+            rows, next_cursor = paginate(session, statement, JobEvent.id, limit, cursor)
+            return Page(
+                items=[JobEventOut.model_validate(e) for e in rows], next_cursor=next_cursor
+            )
 
     def submit(self, body: UserJob, key: IdempotencyKey | None) -> tuple[JobOut, bool]:
         """Queue a job a user asked for, after checking what it refers to."""
@@ -207,7 +343,7 @@ class JobStore:
         with self.ctx.writing() as session:
             replayed = find_replay(session, key, "job", fingerprint)
             if replayed is not None:
-                return JobOut.model_validate(self._get(session, replayed)), True
+                return self._out(self._get(session, replayed)), True
             kb_id = getattr(body, "knowledge_base_id", None)
             if kb_id is not None and session.get(KnowledgeBase, kb_id) is None:
                 raise InvalidInput("knowledge_base_id", f"knowledge base {kb_id} does not exist")
@@ -238,7 +374,7 @@ class JobStore:
                     raise InvalidInput("source_entry_id", "only method simknot takes a source")
             job = new_job(session, body.kind, spec_for(body.kind, spec), task_id=task_id)
             remember(session, key, "job", fingerprint, job.id)
-            out = JobOut.model_validate(job)
+            out = self._out(job)
         dispatch_new_jobs(self.ctx, [job])
         return out, False
 
@@ -249,7 +385,7 @@ class JobStore:
             if job.status in ("succeeded", "failed"):
                 raise Conflict(f"job {job_id} already {job.status}; there is nothing to cancel")
             revoke = cancel_jobs(session, job, utcnow())
-            out = JobOut.model_validate(job)
+            out = self._out(job)
         for cancelled_id in revoke:
             self.ctx.dispatcher.revoke(cancelled_id)
         return out
@@ -286,10 +422,16 @@ class JobStore:
                 if sequence is not None and sequence.status == "queued":
                     sequence.status = "running"
                     sequence.started_at = now
-            return JobStarted(job=JobOut.model_validate(job), attempt=job.attempts)
+            record_event(
+                session, job.id, "started", at=now, worker=body.worker, attempt=job.attempts
+            )
+            return JobStarted(job=self._out(job, now), attempt=job.attempts)
 
     def heartbeat(self, job_id: int, body: Heartbeat) -> HeartbeatAck:
-        """Record liveness and progress; tells a worker whose job was cancelled to stop."""
+        """Record liveness and progress; tells a worker whose job was cancelled to stop.
+
+        A ``phase`` event is recorded only when the heartbeat changes the job's phase.
+        """
         with self.ctx.writing() as session:
             job = self._get(session, job_id, for_update=True)
             if job.status == "cancelled":
@@ -299,11 +441,15 @@ class JobStore:
                     f"job {job_id} is not running on {body.worker} (status {job.status}, "
                     f"worker {job.worker}); stop working on it"
                 )
-            job.heartbeat_at = utcnow()
+            now = utcnow()
+            job.heartbeat_at = now
             if body.progress is not None:
                 job.progress = body.progress
-            if body.phase is not None:
+            if body.phase is not None and body.phase != job.phase:
                 job.phase = body.phase
+                record_event(
+                    session, job.id, "phase", at=now, phase=body.phase, progress=job.progress
+                )
             return HeartbeatAck(status=job.status, cancel_requested=job.cancel_requested)
 
     def succeed(self, job_id: int, body: JobSucceed) -> JobOut:
@@ -312,7 +458,7 @@ class JobStore:
         with self.ctx.writing() as session:
             job = self._get(session, job_id, for_update=True)
             if job.status == "succeeded" and job.result == body.result:
-                return JobOut.model_validate(job)
+                return self._out(job)
             if job.status != "running":
                 raise Conflict(f"job {job_id} is {job.status}; it cannot succeed now")
             self._check_holder(job, body.worker)
@@ -322,9 +468,10 @@ class JobStore:
             job.result = body.result
             job.progress = 1.0
             job.finished_at = now
+            record_event(session, job.id, "succeeded", at=now, worker=job.worker)
             if job.kind == "sequence" and job.sequence_id is not None and job.parent_id is None:
                 finish_sequence(session, job.sequence_id, "succeeded", None, now)
-            return JobOut.model_validate(job)
+            return self._out(job)
 
     def fail(self, job_id: int, body: JobFail) -> JobOut:
         """Mark a job failed with the exception's message and phase; repeats are no-ops."""
@@ -333,7 +480,7 @@ class JobStore:
         with self.ctx.writing() as session:
             job = self._get(session, job_id, for_update=True)
             if job.status == "failed" and job.error == error:
-                return JobOut.model_validate(job)
+                return self._out(job)
             if job.status != "running":
                 raise Conflict(f"job {job_id} is {job.status}; it cannot fail now")
             self._check_holder(job, body.worker)
@@ -341,13 +488,22 @@ class JobStore:
             job.error = error
             job.phase = body.phase or job.phase
             job.finished_at = now
+            record_event(
+                session,
+                job.id,
+                "failed",
+                at=now,
+                error=_clip(error),
+                phase=body.phase,
+                worker=job.worker,
+            )
             if job.kind == "probe" and job.task_id is not None:
                 task = session.get(Task, job.task_id)
                 if task is not None and task.status == "probing":
                     task.status, task.error = "invalid", body.error
             if job.kind == "sequence" and job.sequence_id is not None and job.parent_id is None:
                 finish_sequence(session, job.sequence_id, "failed", error, now)
-            return JobOut.model_validate(job)
+            return self._out(job)
 
     def create_child(self, body: ChildJobCreate, key: IdempotencyKey) -> tuple[JobOut, bool]:
         """Fan out a job under a running parent (same sequence); keyed, so replays dedupe.
@@ -362,7 +518,7 @@ class JobStore:
         with self.ctx.writing() as session:
             replayed = find_replay(session, key, "job", fingerprint)
             if replayed is not None:
-                return JobOut.model_validate(self._get(session, replayed)), True
+                return self._out(self._get(session, replayed)), True
             parent = session.get(Job, body.parent_id)
             if parent is None:
                 raise InvalidInput("parent_id", f"job {body.parent_id} does not exist")
@@ -378,7 +534,7 @@ class JobStore:
                 queue=body.queue,
             )
             remember(session, key, "job", fingerprint, job.id)
-            out = JobOut.model_validate(job)
+            out = self._out(job)
         dispatch_new_jobs(self.ctx, [job])
         return out, False
 
@@ -406,23 +562,10 @@ class JobStore:
                 .with_for_update(skip_locked=True)
             ).all()
             for job in stale:
-                silent = int((now - (job.heartbeat_at or job.started_at or now)).total_seconds())
-                if job.attempts >= settings.max_attempts:
-                    job.status = "failed"
-                    job.error = (
-                        f"worker lost: {job.worker} sent no heartbeat for {silent} s "
-                        f"(delivery {job.attempts} of {settings.max_attempts})"
-                    )
-                    job.finished_at = now
-                    failed += 1
-                    if job.kind == "sequence" and job.sequence_id is not None:
-                        finish_sequence(session, job.sequence_id, "failed", job.error, now)
-                else:
-                    log.warning("re-queueing job %s: no heartbeat for %s s", job.id, silent)
-                    job.status = "queued"
-                    job.worker = None
-                    job.dispatched_at = None
+                if _take_silent_job(session, job, now, settings):
                     requeued.append(job)
+                else:
+                    failed += 1
         grace = now - timedelta(seconds=5)
         lost = now - timedelta(seconds=settings.redispatch_seconds)
         with self.ctx.reading() as session:
@@ -453,6 +596,10 @@ class JobStore:
             return {queue: count for queue, count in rows}
 
     # ---- helpers -----------------------------------------------------------------------
+
+    def _out(self, job: Any, now: datetime | None = None) -> JobOut:
+        """``job_out`` with this app's heartbeat timeout."""
+        return job_out(job, self.ctx.settings.heartbeat_timeout_seconds, now)
 
     @staticmethod
     def _check_holder(job: Job, worker: str | None) -> None:

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence as Seq
+from typing import Any
+
 from sqlalchemy import exists, func, select
 from sqlalchemy.orm import Session
 
@@ -9,9 +13,27 @@ from contract.common import Page
 from contract.worker import (
     EntryCreate,
 )
-from service.db.models import Artifact, Job, KnowledgeBase, KnowledgeBaseEntry, Sequence, Task
+from service.db.models import (
+    Artifact,
+    Job,
+    KnowledgeBase,
+    KnowledgeBaseEntry,
+    Sequence,
+    SequenceStep,
+    Task,
+)
 from service.errors import Conflict, InvalidInput, NotFound
-from service.schemas.knowledge import EntryOut, KnowledgeBaseCreate, KnowledgeBaseOut
+from service.schemas.knowledge import (
+    EntryForgetting,
+    EntryOut,
+    EntryStep,
+    EntryTransfer,
+    KnowledgeBaseCreate,
+    KnowledgeBaseOut,
+    LineageEdge,
+    LineageNode,
+    LineageOut,
+)
 from service.store.context import StoreContext
 from service.store.idempotency import IdempotencyKey, find_replay, remember, request_hash
 from service.store.pagination import paginate
@@ -53,6 +75,192 @@ def _in_use_by_active_sequence(session: Session, knowledge_base_id: int) -> bool
                 )
             )
         )
+    )
+
+
+_ENTRY_COLUMNS = (
+    "id", "knowledge_base_id", "task_id", "kind", "n_transitions", "final_return",
+    "policy_artifact_id", "dataset_artifact_id", "job_id", "meta", "created_at",
+)  # fmt: skip
+"""The attributes of an entry row that :class:`EntryOut` shows as they are."""
+
+
+def _task_names(session: Session, task_ids: set[int]) -> dict[int, str]:
+    """The names of tasks by id."""
+    rows = session.execute(select(Task.id, Task.name).where(Task.id.in_(task_ids)))
+    return {task_id: name for task_id, name in rows}
+
+
+def _made_by(session: Session, entry_ids: list[int]) -> dict[int, EntryStep]:
+    """The step that consolidated each entry (the first in (sequence, position) order)."""
+    rows = session.execute(
+        select(SequenceStep.entry_id, SequenceStep.sequence_id, SequenceStep.position)
+        .where(SequenceStep.entry_id.in_(entry_ids))
+        .order_by(SequenceStep.sequence_id, SequenceStep.position)
+    )
+    made: dict[int, EntryStep] = {}
+    for entry_id, sequence_id, position in rows:
+        if entry_id is not None:
+            made.setdefault(entry_id, EntryStep(sequence_id=sequence_id, position=position))
+    return made
+
+
+def _transfers(session: Session, entry_ids: list[int]) -> dict[int, list[EntryTransfer]]:
+    """The steps that transferred from each entry, in (sequence, position) order."""
+    rows = session.execute(
+        select(
+            SequenceStep.source_entry_id, SequenceStep.sequence_id, SequenceStep.position,
+            SequenceStep.task_id, Task.name, SequenceStep.entry_id,
+        )
+        .join(Task, Task.id == SequenceStep.task_id)
+        .where(SequenceStep.source_entry_id.in_(entry_ids))
+        .order_by(SequenceStep.sequence_id, SequenceStep.position)
+    )  # fmt: skip
+    into: dict[int, list[EntryTransfer]] = {}
+    for source, sequence_id, position, task_id, task_name, entry_id in rows:
+        if source is None:
+            continue
+        into.setdefault(source, []).append(
+            EntryTransfer(
+                sequence_id=sequence_id,
+                position=position,
+                task_id=task_id,
+                task_name=task_name,
+                entry_id=entry_id,
+            )
+        )
+    return into
+
+
+def _number(value: Any) -> float | None:
+    """A finite JSON number as a float; anything else (``null``, text, ``true``) is ``None``."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    try:
+        number = float(value)
+    except OverflowError:  # an integer beyond any float
+        return None
+    return number if math.isfinite(number) else None
+
+
+def _record_entry_id(record: Any) -> int | None:
+    """The entry a forgetting record is about: an integer, or digits (workers' string ids)."""
+    if not isinstance(record, dict):
+        return None
+    entry_id = record.get("entry_id")
+    if isinstance(entry_id, str) and entry_id.isascii() and entry_id.isdigit():
+        return int(entry_id)
+    if isinstance(entry_id, int) and not isinstance(entry_id, bool):
+        return entry_id
+    return None
+
+
+def _forgetting(
+    session: Session, knowledge_base_id: int, entry_ids: list[int]
+) -> dict[int, list[EntryForgetting]]:
+    """Each entry's forgetting records, from the finished steps of the base's sequences.
+
+    Steps come in the order they finished; a step's records in the order it listed them.
+    ``metrics`` is free-form JSON, so records that are not objects about an entry are skipped.
+    """
+    wanted = set(entry_ids)
+    rows = session.execute(
+        select(SequenceStep.sequence_id, SequenceStep.position, SequenceStep.metrics["forgetting"])
+        .join(Sequence, Sequence.id == SequenceStep.sequence_id)
+        .where(
+            Sequence.knowledge_base_id == knowledge_base_id, SequenceStep.finished_at.is_not(None)
+        )
+        .order_by(SequenceStep.finished_at, SequenceStep.id)
+    )
+    found: dict[int, list[EntryForgetting]] = {}
+    for sequence_id, position, records in rows:
+        for record in records if isinstance(records, list) else []:
+            entry_id = _record_entry_id(record)
+            if entry_id not in wanted:
+                continue
+            found.setdefault(entry_id, []).append(
+                EntryForgetting(
+                    sequence_id=sequence_id,
+                    position=position,
+                    stored_return=_number(record.get("stored_return")),
+                    current_return=_number(record.get("current_return")),
+                    change=_number(record.get("change")),
+                )
+            )
+    return found
+
+
+def entries_out(
+    session: Session, knowledge_base_id: int, entries: Seq[KnowledgeBaseEntry]
+) -> list[EntryOut]:
+    """The bodies of entries of one knowledge base, in a fixed number of queries.
+
+    Their task names, the steps that made them, the steps that transferred from them and
+    their forgetting records are each read for all of ``entries`` at once.
+    """
+    if not entries:
+        return []
+    ids = [entry.id for entry in entries]
+    names = _task_names(session, {entry.task_id for entry in entries})
+    made = _made_by(session, ids)
+    into = _transfers(session, ids)
+    forgetting = _forgetting(session, knowledge_base_id, ids)
+    return [
+        EntryOut.model_validate(
+            {
+                **{column: getattr(entry, column) for column in _ENTRY_COLUMNS},
+                "task_name": names.get(entry.task_id, ""),
+                "made_by": made.get(entry.id),
+                "transferred_into": into.get(entry.id, []),
+                "forgetting": forgetting.get(entry.id, []),
+            }
+        )
+        for entry in entries
+    ]
+
+
+def lineage(session: Session, knowledge_base_id: int) -> LineageOut:
+    """The transfer graph of a knowledge base (two queries after the base's own)."""
+    get_knowledge_base(session, knowledge_base_id)
+    nodes = session.execute(
+        select(
+            KnowledgeBaseEntry.id, Task.name, KnowledgeBaseEntry.final_return,
+            KnowledgeBaseEntry.n_transitions,
+        )
+        .join(Task, Task.id == KnowledgeBaseEntry.task_id)
+        .where(KnowledgeBaseEntry.knowledge_base_id == knowledge_base_id)
+        .order_by(KnowledgeBaseEntry.id)
+    )  # fmt: skip
+    edges = session.execute(
+        select(
+            SequenceStep.source_entry_id, SequenceStep.sequence_id, SequenceStep.position,
+            SequenceStep.entry_id,
+        )
+        .join(KnowledgeBaseEntry, KnowledgeBaseEntry.id == SequenceStep.source_entry_id)
+        .where(KnowledgeBaseEntry.knowledge_base_id == knowledge_base_id)
+        .order_by(SequenceStep.sequence_id, SequenceStep.position)
+    )  # fmt: skip
+    return LineageOut(
+        knowledge_base_id=knowledge_base_id,
+        nodes=[
+            LineageNode(
+                entry_id=entry_id,
+                task_name=name,
+                final_return=final_return,
+                n_transitions=n_transitions,
+            )
+            for entry_id, name, final_return, n_transitions in nodes
+        ],
+        edges=[
+            LineageEdge(
+                source_entry_id=source,
+                sequence_id=sequence_id,
+                position=position,
+                entry_id=entry_id,
+            )
+            for source, sequence_id, position, entry_id in edges
+            if source is not None
+        ],
     )
 
 
@@ -120,12 +328,19 @@ class KnowledgeStore:
                 KnowledgeBaseEntry.knowledge_base_id == knowledge_base_id
             )
             rows, next_cursor = paginate(session, statement, KnowledgeBaseEntry.id, limit, cursor)
-            return Page(items=[EntryOut.model_validate(e) for e in rows], next_cursor=next_cursor)
+            items = entries_out(session, knowledge_base_id, rows)
+            return Page(items=items, next_cursor=next_cursor)
 
     def entry(self, knowledge_base_id: int, entry_id: int) -> EntryOut:
         """One entry."""
         with self.ctx.reading() as session:
-            return EntryOut.model_validate(self._entry(session, knowledge_base_id, entry_id))
+            entry = self._entry(session, knowledge_base_id, entry_id)
+            return entries_out(session, knowledge_base_id, [entry])[0]
+
+    def lineage(self, knowledge_base_id: int) -> LineageOut:
+        """The transfer graph of a knowledge base: its entries and the steps between them."""
+        with self.ctx.reading() as session:
+            return lineage(session, knowledge_base_id)
 
     def delete_entry(self, knowledge_base_id: int, entry_id: int) -> None:
         """Delete an entry while no sequence is learning against its knowledge base."""
@@ -147,7 +362,10 @@ class KnowledgeStore:
         with self.ctx.writing() as session:
             replayed = find_replay(session, key, "entry", fingerprint)
             if replayed is not None:
-                return EntryOut.model_validate(session.get(KnowledgeBaseEntry, replayed)), True
+                first = session.get(KnowledgeBaseEntry, replayed)
+                if first is None:
+                    raise NotFound(f"entry of knowledge base {knowledge_base_id}", replayed)
+                return entries_out(session, first.knowledge_base_id, [first])[0], True
             get_knowledge_base(session, knowledge_base_id)
             if session.get(Task, body.task_id) is None:
                 raise InvalidInput("task_id", f"task {body.task_id} does not exist")
@@ -175,7 +393,7 @@ class KnowledgeStore:
             session.add(entry)
             session.flush()
             remember(session, key, "entry", fingerprint, entry.id)
-            return EntryOut.model_validate(entry), False
+            return entries_out(session, knowledge_base_id, [entry])[0], False
 
     @staticmethod
     def _entry(session: Session, knowledge_base_id: int, entry_id: int) -> KnowledgeBaseEntry:

@@ -2,21 +2,10 @@
 
 from __future__ import annotations
 
-from functools import cache
+from collections.abc import Sequence
 from typing import Any, Final
 
-from sqlalchemy import (
-    BigInteger,
-    BindParameter,
-    Connection,
-    Executable,
-    and_,
-    bindparam,
-    func,
-    literal,
-    select,
-    union,
-)
+from sqlalchemy import func, select
 from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
@@ -29,16 +18,21 @@ from contract.worker import (
 )
 from service.db.base import Base
 from service.db.models import Job, MetricPoint, MetricSeries, Run
-from service.downsample import buckets
 from service.errors import Conflict, InvalidInput, NotFound, PayloadTooLarge
-from service.schemas.runs import CurvePoint, MetricSeriesPage, RunOut
+from service.schemas.curves import CurveGroup
+from service.schemas.runs import MetricSeriesPage, RunOut
 from service.store.context import StoreContext
-from service.store.pagination import decode_cursor, encode_cursor, paginate
+from service.store.curves import CurveCache, read_curve_group
+from service.store.pagination import paginate
+from service.store.points import (
+    decode_step_cursor,
+    downsampled_points,
+    extent_statement,
+    raw_page,
+)
 
 MAX_POINTS: Final = 10_000
 """The most points one metrics read returns: a raw page, or a downsampled series."""
-MAX_STEP: Final = 2**62
-"""Steps are below this (the worker contract); a step cursor beyond it is not ours."""
 
 
 UPSERT_CHUNK = 5000  # rows per statement: 3 parameters each, under PostgreSQL's 65,535
@@ -75,120 +69,13 @@ def _upsert_points(session: Session, rows: list[dict[str, Any]]) -> None:
         connection.execute(statement, rows[start : start + UPSERT_CHUNK])
 
 
-def encode_step_cursor(step: int) -> str:
-    """The cursor that continues a raw page after ``step``."""
-    return encode_cursor(step, "after_step")
-
-
-def decode_step_cursor(cursor: str) -> int:
-    """The step a cursor continues after; a malformed cursor is a 422 on ``cursor``."""
-    return decode_cursor(cursor, "after_step", MAX_STEP - 1)
-
-
-_POINTS = Base.metadata.tables[MetricPoint.__tablename__]
-
-
-def _param(name: str) -> BindParameter[int]:
-    return bindparam(name, type_=BigInteger)
-
-
-@cache
-def _extent_statement() -> Executable:
-    """How many points a series has, and its first and last step."""
-    points = _POINTS.c
-    return select(func.count(), func.min(points.step), func.max(points.step)).where(
-        points.series_id == _param("series_id")
-    )
-
-
-@cache
-def _page_statement() -> Executable:
-    """Up to ``limit`` points after step ``after``, in step order (the primary key's)."""
-    points = _POINTS.c
-    return (
-        select(points.step, points.value)
-        .where(points.series_id == _param("series_id"), points.step > _param("after"))
-        .order_by(points.step)
-        .limit(_param("limit"))
-    )
-
-
-@cache
-def _minmax_statement() -> Executable:
-    """``service.downsample.minmax`` in one statement, the database doing the scan.
-
-    A recursive CTE numbers the buckets; for each, two top-1 range scans of the primary key
-    pick the steps of its lowest and highest value (ties to the earliest step); the union with
-    the first and last steps, joined back to the points, is the downsampled series.
-    """
-    points = _POINTS.c
-    series, first, last, width = (_param(n) for n in ("series_id", "first", "last", "width"))
-    count = _param("buckets")
-    zero = literal(0, BigInteger)
-    numbers = select(zero.label("i")).where(zero < count).cte("buckets", recursive=True)
-    previous = numbers.alias()
-    numbers = numbers.union_all(
-        select((previous.c.i + 1).label("i")).where(previous.c.i + 1 < count)
-    )
-    start = first + 1 + numbers.c.i * width
-
-    def pick(*order: Any) -> Any:
-        inside = and_(
-            points.series_id == series,
-            points.step >= start,
-            points.step < start + width,
-            points.step < last,
-        )
-        return (
-            select(points.step).where(inside).order_by(*order).limit(1).correlate(numbers)
-        ).scalar_subquery()
-
-    picked = union(
-        select(pick(points.value.asc(), points.step.asc()).label("step")).select_from(numbers),
-        select(pick(points.value.desc(), points.step.asc()).label("step")).select_from(numbers),
-        select(first.label("step")),
-        select(last.label("step")),
-    ).subquery("picked")
-    return (
-        select(points.step, points.value)
-        .join(picked, and_(points.series_id == series, points.step == picked.c.step))
-        .order_by(points.step)
-    )
-
-
-def _raw_page(
-    connection: Connection, series_id: int, after: int, limit: int
-) -> tuple[list[CurvePoint], str | None]:
-    """Up to ``limit`` points after step ``after``, and the cursor of the next page."""
-    rows = connection.execute(
-        _page_statement(), {"series_id": series_id, "after": after, "limit": limit + 1}
-    ).all()
-    points = [CurvePoint(step=step, value=value) for step, value in rows[:limit]]
-    more = len(rows) > limit
-    return points, encode_step_cursor(points[-1]["step"]) if more else None
-
-
-def _downsampled(
-    connection: Connection, series_id: int, first: int, last: int, max_points: int
-) -> list[CurvePoint]:
-    """The series' first and last points and each bucket's lowest and highest point."""
-    plan = buckets(first, last, max_points)
-    parameters = {
-        "series_id": series_id,
-        "first": first,
-        "last": last,
-        "width": plan.width,
-        "buckets": plan.count,
-    }
-    rows = connection.execute(_minmax_statement(), parameters).all()
-    return [CurvePoint(step=step, value=value) for step, value in rows]
-
-
 class RunStore:
     """Runs (one seed of one training) and their learning curves."""
 
     def __init__(self, ctx: StoreContext) -> None:
         self.ctx = ctx
+        self.curve_cache = CurveCache()
+        """Curve groups already read (``GET /curves``), valid until their series grow."""
 
     def create(self, body: RunCreate) -> tuple[RunOut, bool]:
         """Get or create the run ``(job_id, name, seed)``; ``True`` if it existed."""
@@ -305,14 +192,14 @@ class RunStore:
             series_id = self._existing_series(session, run_id, key)
             connection = session.connection()
             extent = {"series_id": series_id}
-            total, first, last = connection.execute(_extent_statement(), extent).one()
+            total, first, last = connection.execute(extent_statement(), extent).one()
             downsampled, next_cursor = False, None
             if max_points is not None and total > max_points:
                 downsampled = True
-                points = _downsampled(connection, series_id, first, last, max_points)
+                points = downsampled_points(connection, series_id, first, last, max_points)
             else:  # a raw page (all of a series no longer than max_points)
                 page = max_points or limit or MAX_POINTS
-                points, next_cursor = _raw_page(connection, series_id, after, page)
+                points, next_cursor = raw_page(connection, series_id, after, page)
         return MetricSeriesPage(
             run_id=run_id,
             key=key,
@@ -321,6 +208,17 @@ class RunStore:
             points=points,
             next_cursor=next_cursor,
         )
+
+    def curves(
+        self, run_ids: Sequence[int], key: str, max_points: int, lines: bool = True
+    ) -> CurveGroup:
+        """Several runs' ``key`` curves downsampled, and their band (``service.store.curves``).
+
+        Raises:
+            NotFound: one of ``run_ids`` is not a run.
+        """
+        with self.ctx.reading() as session:
+            return read_curve_group(session, run_ids, key, max_points, lines, self.curve_cache)
 
     def count_points(self, run_id: int) -> int:
         """All points of a run (for tests and benchmarks)."""

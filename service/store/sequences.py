@@ -6,9 +6,12 @@ and sequence job in one transaction.
 
 from __future__ import annotations
 
+import dataclasses
+import math
+from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import select
+from sqlalchemy import ColumnElement, Numeric, case, cast, func, select
 from sqlalchemy.orm import Session
 
 from contract.common import Page
@@ -73,11 +76,12 @@ def _steps(session: Session, sequence_id: int) -> list[SequenceStep]:
     )
 
 
-def step_out(step: SequenceStep, row: RowScores) -> StepOut:
+def step_out(step: SequenceStep, row: RowScores, task_name: str) -> StepOut:
     """A step's body, with ``row`` (its row of the sequence's matrix) as its similarity."""
     return StepOut(
         position=step.position,
         task_id=step.task_id,
+        task_name=task_name,
         status=step.status,
         phase=step.phase,
         job_id=step.job_id,
@@ -97,6 +101,12 @@ def sequence_out(session: Session, sequence: Sequence) -> SequenceOut:
     """The full body of a sequence (its steps' similarity in one query)."""
     job = _sequence_job(session, sequence.id)
     rows = sequence_rows(session, sequence.id)
+    steps = _steps(session, sequence.id)
+    names = dict(
+        session.execute(
+            select(Task.id, Task.name).where(Task.id.in_({s.task_id for s in steps}))
+        ).all()
+    )
     return SequenceOut(
         id=sequence.id,
         name=sequence.name,
@@ -110,13 +120,128 @@ def sequence_out(session: Session, sequence: Sequence) -> SequenceOut:
         job_id=job.id if job else None,
         similarity_matrix_id=_matrix_id(session, sequence.id),
         steps=[
-            step_out(step, rows.get(step.position, RowScores()))
-            for step in _steps(session, sequence.id)
+            step_out(step, rows.get(step.position, RowScores()), names[step.task_id])
+            for step in steps
         ],
         created_at=sequence.created_at,
         started_at=sequence.started_at,
         finished_at=sequence.finished_at,
     )
+
+
+@dataclass
+class _StepTotals:
+    """What a summary shows of one sequence's steps."""
+
+    n_tasks: int = 0
+    steps_done: int = 0
+    total_reward_ratio_sum: float | None = None
+    current_step: int | None = None
+    task_names: list[str] = dataclasses.field(default_factory=list)
+
+
+def _ratio_sum(session: Session) -> ColumnElement[float | None]:
+    """``SUM`` of the steps' Eq. 6.1 ratios that neither database refuses.
+
+    PostgreSQL raises on a ``float8`` sum that overflows (any worker may send ratios near the
+    largest float), so it sums them as ``numeric``; SQLite's float sum just becomes infinite.
+    """
+    ratio = SequenceStep.total_reward_ratio
+    if session.get_bind().dialect.name == "postgresql":
+        return func.sum(cast(ratio, Numeric(asdecimal=False)))
+    return func.sum(ratio)
+
+
+def _finite(value: Any) -> float | None:
+    """``value`` as a finite float; ``None`` for ``None`` or a sum that overflowed."""
+    if value is None:
+        return None
+    number = float(value)
+    return number if math.isfinite(number) else None
+
+
+def _step_totals(session: Session, sequence_ids: list[int]) -> dict[int, _StepTotals]:
+    """The step totals of each sequence (one grouped query, and one for the task names)."""
+    done = func.sum(case((SequenceStep.status == "succeeded", 1), else_=0))
+    running = func.min(case((SequenceStep.status == "running", SequenceStep.position)))
+    grouped = session.execute(
+        select(
+            SequenceStep.sequence_id, func.count(), done, _ratio_sum(session), running,
+        )
+        .where(SequenceStep.sequence_id.in_(sequence_ids))
+        .group_by(SequenceStep.sequence_id)
+    )  # fmt: skip
+    totals = {
+        sequence_id: _StepTotals(
+            n_tasks=int(count),
+            steps_done=int(succeeded or 0),
+            total_reward_ratio_sum=_finite(ratios),
+            current_step=None if position is None else int(position),
+        )
+        for sequence_id, count, succeeded, ratios, position in grouped
+    }
+    names = session.execute(
+        select(SequenceStep.sequence_id, Task.name)
+        .join(Task, Task.id == SequenceStep.task_id)
+        .where(SequenceStep.sequence_id.in_(sequence_ids))
+        .order_by(SequenceStep.sequence_id, SequenceStep.position)
+    )
+    for sequence_id, name in names:
+        totals.setdefault(sequence_id, _StepTotals()).task_names.append(name)
+    return totals
+
+
+def _job_progress(session: Session, sequence_ids: list[int]) -> dict[int, float]:
+    """Each sequence's job's progress (the first ``sequence`` job, as :func:`_sequence_job`)."""
+    rows = session.execute(
+        select(Job.sequence_id, Job.progress)
+        .where(Job.sequence_id.in_(sequence_ids), Job.kind == "sequence", Job.parent_id.is_(None))
+        .order_by(Job.id)
+    )
+    progress: dict[int, float] = {}
+    for sequence_id, value in rows:
+        if sequence_id is not None:
+            progress.setdefault(sequence_id, float(value or 0.0))
+    return progress
+
+
+def _progress(status: str, job_progress: float | None, totals: _StepTotals) -> float:
+    """1.0 once succeeded; else the job's progress if it reported one; else the steps done."""
+    if status == "succeeded":
+        return 1.0
+    if job_progress:
+        return min(max(job_progress, 0.0), 1.0)
+    if totals.n_tasks == 0:
+        return 0.0
+    return min(totals.steps_done / totals.n_tasks, 1.0)
+
+
+def sequence_summaries(session: Session, sequences: list[Sequence]) -> list[SequenceSummary]:
+    """Summaries of a page of sequences, in a fixed number of queries (none per sequence)."""
+    ids = [sequence.id for sequence in sequences]
+    totals = _step_totals(session, ids) if ids else {}
+    progress = _job_progress(session, ids) if ids else {}
+    summaries = []
+    for sequence in sequences:
+        steps = totals.get(sequence.id, _StepTotals())
+        summaries.append(
+            SequenceSummary(
+                id=sequence.id,
+                name=sequence.name,
+                knowledge_base_id=sequence.knowledge_base_id,
+                method=sequence.method,
+                status=sequence.status,
+                created_at=sequence.created_at,
+                finished_at=sequence.finished_at,
+                n_tasks=steps.n_tasks,
+                task_names=steps.task_names,
+                steps_done=steps.steps_done,
+                progress=_progress(sequence.status, progress.get(sequence.id), steps),
+                total_reward_ratio_sum=steps.total_reward_ratio_sum,
+                current_step=steps.current_step,
+            )
+        )
+    return summaries
 
 
 def _knowledge_base_for(session: Session, body: SequenceCreate) -> KnowledgeBase:
@@ -212,16 +337,26 @@ class SequenceStore:
         with self.ctx.reading() as session:
             return sequence_out(session, self._get(session, sequence_id))
 
-    def page(self, limit: int, cursor: str | None, status: str | None) -> Page[SequenceSummary]:
-        """Sequences in creation order."""
+    def page(
+        self, limit: int, cursor: str | None, status: str | None, name: str | None = None
+    ) -> Page[SequenceSummary]:
+        """Sequences in creation order, with their step totals.
+
+        Args:
+            limit: The most sequences on the page.
+            cursor: ``next_cursor`` of the previous page (with the same filters).
+            status: Only sequences of this status.
+            name: Only sequences whose name holds this text, ignoring case (``%`` and ``_``
+                are plain characters here, not wildcards).
+        """
         statement = select(Sequence)
         if status is not None:
             statement = statement.where(Sequence.status == status)
+        if name:
+            statement = statement.where(Sequence.name.icontains(name, autoescape=True))
         with self.ctx.reading() as session:
             rows, next_cursor = paginate(session, statement, Sequence.id, limit, cursor)
-            return Page(
-                items=[SequenceSummary.model_validate(s) for s in rows], next_cursor=next_cursor
-            )
+            return Page(items=sequence_summaries(session, rows), next_cursor=next_cursor)
 
     def cancel(self, sequence_id: int) -> SequenceOut:
         """Stop the running step's jobs.
@@ -275,7 +410,8 @@ class SequenceStore:
             self._write_similarity(session, sequence_id, position, changes)
             self._apply(step, changes, now)
             row = sequence_rows(session, sequence_id, position).get(position, RowScores())
-            return step_out(step, row)
+            task = session.get(Task, step.task_id)
+            return step_out(step, row, task.name if task else "")
 
     def figures(self, sequence_id: int) -> dict[str, ArtifactOut]:
         """The newest figure artifact of each name its jobs uploaded."""

@@ -20,6 +20,7 @@ from service.db.engine import make_engine
 from service.db.migrate import current_revision, downgrade, head_revision, upgrade
 from service.db.models import (
     Job,
+    JobEvent,
     KnowledgeBase,
     KnowledgeBaseEntry,
     Sequence,
@@ -313,4 +314,60 @@ def test_0005_moves_step_similarity_into_the_cells_and_back(empty_database: str)
 
     upgrade(empty_database)
     assert _rows_from_cells(empty_database, sequence_id) == expected
+    assert _differences(empty_database) == []
+
+
+# ---- 0006: job events -------------------------------------------------------------------------
+
+
+def _event_rows(url: str) -> list[tuple[int, int, str, Any]]:
+    engine = make_engine(url)
+    try:
+        with engine.connect() as connection:
+            statement = select(JobEvent.id, JobEvent.job_id, JobEvent.event, JobEvent.detail)
+            return [tuple(row) for row in connection.execute(statement.order_by(JobEvent.id))]
+    finally:
+        engine.dispose()
+
+
+def _add_events(url: str, job_id: int, *events: str) -> None:
+    engine = make_engine(url)
+    try:
+        with Session(engine) as session, session.begin():
+            session.add_all(JobEvent(job_id=job_id, event=event) for event in events)
+    finally:
+        engine.dispose()
+
+
+def test_0006_adds_job_events_that_go_with_their_job(empty_database: str) -> None:
+    """A job from before 0006 keeps its row and has no history; deleting a job deletes its
+    events (``ON DELETE CASCADE``) and their ids are not handed out again; the downgrade drops
+    only the events."""
+    upgrade(empty_database, "0005")
+    task_id = _add_task_with_job(empty_database, "before")
+    upgrade(empty_database)
+    assert _event_rows(empty_database) == []
+
+    _add_events(empty_database, 1, "queued", "started")
+    doomed = _add_task_with_job(empty_database, "doomed")  # job 2
+    _add_events(empty_database, 2, "queued")
+    engine = make_engine(empty_database)
+    try:
+        with Session(engine) as session, session.begin():
+            session.delete(session.get(Job, 2))
+    finally:
+        engine.dispose()
+    _add_events(empty_database, 1, "succeeded")
+    assert _event_rows(empty_database) == [
+        (1, 1, "queued", {}),
+        (2, 1, "started", {}),
+        (4, 1, "succeeded", {}),  # the deleted job's event had id 3
+    ]
+
+    downgrade(empty_database, "0005")
+    assert "job_events" not in _tables(empty_database)
+    _delete_task(empty_database, doomed)
+    assert _task_and_job(empty_database) == ((task_id, "before"), task_id)
+    upgrade(empty_database)
+    assert _event_rows(empty_database) == []
     assert _differences(empty_database) == []

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated
 
-from fastapi import APIRouter, Response, status
+from fastapi import APIRouter, Query, Response, status
 
 from contract.common import Page
 from service.api.constants import API_PREFIX
@@ -20,12 +20,14 @@ from service.api.deps import (
     UserDep,
 )
 from service.api.responses import created, json_body
-from service.jobs.kinds import JobStatus
-from service.schemas.jobs import JobCreate, JobOut
+from service.jobs.kinds import JobKind, JobStatus
+from service.schemas.jobs import JobCreate, JobEventOut, JobOut
 
 router = APIRouter(prefix=f"{API_PREFIX}/jobs", tags=["jobs"])
 
-Kind = Literal["probe", "train", "align", "transfer", "sequence"]
+WorkerFilter = Annotated[
+    str | None, Query(min_length=1, max_length=200, description="Only jobs held by this worker.")
+]
 
 
 @router.post("", status_code=status.HTTP_202_ACCEPTED, response_model=JobOut)
@@ -48,20 +50,46 @@ async def list_jobs(
     sequence_id: IdFilter = None,
     parent_id: IdFilter = None,
     status: JobStatus | None = None,
-    kind: Kind | None = None,
+    kind: JobKind | None = None,
+    worker: WorkerFilter = None,
 ) -> Response:
-    """Jobs in creation order, filtered by sequence, parent, status or kind."""
-    return json_body(
-        stores.jobs.page(
-            limit, cursor, sequence_id=sequence_id, parent_id=parent_id, status=status, kind=kind
-        )
+    """Jobs in creation order, filtered by sequence, parent, status, kind or worker.
+
+    ``worker`` is an exact name (the ``worker`` a job shows: its current or last holder).
+    """
+    page = stores.jobs.page(
+        limit,
+        cursor,
+        sequence_id=sequence_id,
+        parent_id=parent_id,
+        status=status,
+        kind=kind,
+        worker=worker,
     )
+    return json_body(page)
 
 
 @router.get("/{job_id}", response_model=JobOut)
 async def get_job(job_id: IdPath, stores: StoresDep, _: PrincipalDep) -> Response:
     """A job's status, progress, phase, error and timestamps."""
     return json_body(stores.jobs.get(job_id))
+
+
+@router.get("/{job_id}/events", response_model=Page[JobEventOut])
+async def list_job_events(
+    job_id: IdPath,
+    stores: StoresDep,
+    _: PrincipalDep,
+    limit: Limit = DEFAULT_PAGE,
+    cursor: Cursor = None,
+) -> Response:
+    """A job's history, oldest first: one event per transition.
+
+    ``queued``, ``dispatched``, ``started``, ``phase`` (a heartbeat changed the phase),
+    ``cancel_requested``, ``cancelled``, ``succeeded``, ``failed`` and ``requeued``, each with
+    its ``detail``. 404 for an unknown job.
+    """
+    return json_body(stores.jobs.events(job_id, limit, cursor))
 
 
 @router.post("/{job_id}/cancel", status_code=status.HTTP_202_ACCEPTED, response_model=JobOut)

@@ -17,7 +17,7 @@ from service.api.deps import (
     UserDep,
 )
 from service.api.responses import created, json_body
-from service.schemas.knowledge import EntryOut, KnowledgeBaseCreate, KnowledgeBaseOut
+from service.schemas.knowledge import EntryOut, KnowledgeBaseCreate, KnowledgeBaseOut, LineageOut
 
 router = APIRouter(prefix=f"{API_PREFIX}/knowledge-bases", tags=["knowledge bases"])
 
@@ -54,23 +54,36 @@ def delete_knowledge_base(knowledge_base_id: IdPath, stores: StoresDep, _: UserD
     return Response(status_code=status.HTTP_204_NO_CONTENT)
 
 
+@router.get("/{knowledge_base_id}/lineage", response_model=LineageOut)
+def get_lineage(knowledge_base_id: IdPath, stores: StoresDep, _: PrincipalDep) -> Response:
+    """The transfer graph: every entry, and an edge per step that transferred from one.
+
+    A thread runs it: it reads the whole knowledge base.
+    """
+    return json_body(stores.knowledge.lineage(knowledge_base_id))
+
+
 @router.get("/{knowledge_base_id}/entries", response_model=Page[EntryOut])
-async def list_entries(
+def list_entries(
     knowledge_base_id: IdPath,
     stores: StoresDep,
     _: PrincipalDep,
     limit: Limit = DEFAULT_PAGE,
     cursor: Cursor = None,
 ) -> Response:
-    """Entries in the order they were consolidated."""
+    """Entries in the order they were consolidated, with their task, lineage and forgetting.
+
+    A thread runs it: the forgetting records are read from the metrics of every finished step
+    of the knowledge base's sequences.
+    """
     return json_body(stores.knowledge.entries(knowledge_base_id, limit, cursor))
 
 
 @router.get("/{knowledge_base_id}/entries/{entry_id}", response_model=EntryOut)
-async def get_entry(
+def get_entry(
     knowledge_base_id: IdPath, entry_id: IdPath, stores: StoresDep, _: PrincipalDep
 ) -> Response:
-    """One entry."""
+    """One entry, with its task, lineage and forgetting records (as in the list)."""
     return json_body(stores.knowledge.entry(knowledge_base_id, entry_id))
 
 

@@ -106,9 +106,9 @@ async def get_metrics(
 ) -> Response:
     """One metric's points: a raw page, or the whole series downsampled."""
     read = functools.partial(stores.runs.metrics, run_id, key, max_points, limit, cursor)
-    return await anyio.to_thread.run_sync(_json, read, limiter=METRIC_READS)
+    return await anyio.to_thread.run_sync(json_of, read, limiter=METRIC_READS)
 
 
-def _json(read: Callable[[], BaseModel]) -> Response:
+def json_of(read: Callable[[], BaseModel]) -> Response:
     """``read()`` as a JSON response (serialised in the same thread)."""
     return json_body(read())

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import json
+from typing import Annotated
 
-from fastapi import APIRouter, Response, status
+from fastapi import APIRouter, Query, Response, status
 from fastapi.responses import StreamingResponse
 
 from contract.common import Page
@@ -41,16 +42,30 @@ def create_sequence(
     return created(sequence, f"/api/v1/sequences/{sequence.id}", replayed, status.HTTP_202_ACCEPTED)
 
 
+NameFilter = Annotated[
+    str | None,
+    Query(
+        max_length=200,
+        description="Only sequences whose name contains this text, ignoring case "
+        "(`%` and `_` match themselves).",
+    ),
+]
+
+
 @router.get("", response_model=Page[SequenceSummary])
-async def list_sequences(
+def list_sequences(
     stores: StoresDep,
     _: PrincipalDep,
     limit: Limit = DEFAULT_PAGE,
     cursor: Cursor = None,
     status: JobStatus | None = None,
+    name: NameFilter = None,
 ) -> Response:
-    """Sequences in submission order."""
-    return json_body(stores.sequences.page(limit, cursor, status))
+    """Sequences in submission order, each with its steps' totals (tasks, progress, Eq. 6.1).
+
+    A thread runs it: a page's totals take a few grouped queries over all of its steps.
+    """
+    return json_body(stores.sequences.page(limit, cursor, status, name))
 
 
 @router.get("/{sequence_id}", response_model=SequenceOut)

@@ -2,7 +2,7 @@
 
 from service.db.models.artifacts import Artifact
 from service.db.models.auth import ApiToken, IdempotencyRecord
-from service.db.models.jobs import Job
+from service.db.models.jobs import Job, JobEvent
 from service.db.models.knowledge import KnowledgeBase, KnowledgeBaseEntry
 from service.db.models.runs import MetricPoint, MetricSeries, Run
 from service.db.models.sequences import Sequence, SequenceStep
@@ -14,6 +14,7 @@ __all__ = [
     "Artifact",
     "IdempotencyRecord",
     "Job",
+    "JobEvent",
     "KnowledgeBase",
     "KnowledgeBaseEntry",
     "MetricPoint",

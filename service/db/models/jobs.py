@@ -48,3 +48,21 @@ class Job(Base):
     started_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), default=None)
     heartbeat_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), default=None)
     finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), default=None)
+
+
+class JobEvent(Base):
+    """One transition in a job's history (``queued``, ``started``, ``phase``, ``failed``, ...).
+
+    Written in the same transaction as the transition itself, one row each; ``detail`` holds
+    what the transition says (the worker and attempt of a start, the new phase and progress, a
+    truncated error, the reaper's reason). The job's row stays the source of its current state.
+    """
+
+    __tablename__ = "job_events"
+    __table_args__ = NEVER_REUSE_IDS
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    job_id: Mapped[int] = mapped_column(ForeignKey("jobs.id", ondelete="CASCADE"), index=True)
+    at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    event: Mapped[str] = mapped_column(String(30))
+    detail: Mapped[dict[str, Any]] = mapped_column(JSONType, default=dict)

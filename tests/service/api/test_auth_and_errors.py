@@ -211,7 +211,16 @@ def test_both_tokens_can_read(api: Any, world: dict) -> None:
         as_worker = api.as_worker("GET", url)
         assert as_user.status_code == 200, (url, as_user.text)
         assert as_worker.status_code == 200, (url, as_worker.text)
-        assert as_user.json() == as_worker.json(), url
+        assert _at_rest(as_user.json()) == _at_rest(as_worker.json()), url
+
+
+def _at_rest(body: Any) -> Any:
+    """A body without ``heartbeat_age_seconds``, which grows between two reads."""
+    if isinstance(body, dict):
+        return {k: _at_rest(v) for k, v in body.items() if k != "heartbeat_age_seconds"}
+    if isinstance(body, list):
+        return [_at_rest(v) for v in body]
+    return body
 
 
 def test_unknown_ids_are_404(api: Any, world: dict, problem: Any) -> None:
@@ -245,7 +254,8 @@ def test_unknown_ids_are_404(api: Any, world: dict, problem: Any) -> None:
 
 def test_unknown_paths_are_404_problem_json_never_html(api: Any, problem: Any) -> None:
     html = {"Accept": "text/html,application/xhtml+xml"}
-    for url in (f"{API}/nothing-here", f"{API}/tasks/1/nothing", "/api/v2/tasks", "/nope", "/"):
+    # ("/" redirects to the dashboard: tests/service/ui/test_routes.py)
+    for url in (f"{API}/nothing-here", f"{API}/tasks/1/nothing", "/api/v2/tasks", "/nope"):
         for response in (api.as_user("GET", url, headers=html), api.client.get(url)):
             body = problem(response, 404)
             assert "<html" not in response.text.lower()

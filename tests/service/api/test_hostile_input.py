@@ -68,7 +68,12 @@ def test_a_body_32_levels_deep_is_accepted(api: Any, problem: Any, running_job: 
 def test_a_deep_worker_result_is_refused_before_the_job_changes(
     api: Any, fake_worker: Any, problem: Any, running_job: int
 ) -> None:
-    job = api.as_user("GET", f"{API}/jobs/{running_job}").json()
+    def state() -> dict[str, Any]:
+        job: dict[str, Any] = api.as_user("GET", f"{API}/jobs/{running_job}").json()
+        job.pop("heartbeat_age_seconds")  # grows between two reads
+        return job
+
+    job = state()
     response = post_raw(
         api,
         f"/worker/jobs/{running_job}/succeed",
@@ -76,7 +81,7 @@ def test_a_deep_worker_result_is_refused_before_the_job_changes(
         as_worker=True,
     )
     problem(response, 422, None)
-    assert api.as_user("GET", f"{API}/jobs/{running_job}").json() == job
+    assert state() == job
     assert api.as_user("GET", f"{API}/jobs").status_code == 200
     assert fake_worker.succeed(running_job, {"ok": 1}).status_code == 200
 

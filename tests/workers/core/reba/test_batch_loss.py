@@ -147,8 +147,12 @@ def test_geometry_on_but_no_inputs_given_skips_the_term(variant: str) -> None:
 
 def test_decoders_read_only_the_direction_of_unit_codes() -> None:
     alignment = _alignment("informative")
-    codes = torch.rand(6, alignment.latent)
-    assert torch.allclose(alignment.decode("f_inv", codes), alignment.decode("f_inv", 7 * codes))
+    codes = torch.rand(6, alignment.latent, generator=torch.Generator().manual_seed(0))
+    # float32: normalising c and 7c differs in the last bits, which the decoder carries to
+    # outputs near 0 too, so an absolute tolerance (the default rtol alone flaked near 0)
+    assert torch.allclose(
+        alignment.decode("f_inv", codes), alignment.decode("f_inv", 7 * codes), atol=1e-6
+    )
     literal = _alignment("seed-literal")
     assert not torch.allclose(literal.decode("f_inv", codes), literal.decode("f_inv", 7 * codes))
 
