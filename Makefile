@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: install test demo lint typecheck pytest bench clean
+.PHONY: install browser test demo lint typecheck pytest bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -15,8 +15,18 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
+## browser: Debian's Chromium for the dashboard's browser tests (Playwright drives it; its own
+## browser download does not work here). Installed once, as root, when it is missing.
+CHROMIUM ?= /usr/bin/chromium
+browser:
+	@test -x $(CHROMIUM) || { \
+	  echo "installing Debian's chromium for the browser tests"; \
+	  { apt-get install -y -q chromium >/dev/null 2>&1 || \
+	    { apt-get update -q >/dev/null && apt-get install -y -q chromium >/dev/null; }; } ; }
+	@test -x $(CHROMIUM) || { echo "$(CHROMIUM) is missing: apt-get install chromium"; exit 2; }
+
 ## test: ruff, mypy and pytest (the code-quality checks are tests too: tests/test_code_quality.py)
-test: $(STAMP)
+test: $(STAMP) browser
 	$(BIN)/python -m pytest -n 2 --durations=15 $(PYTEST_ARGS)
 
 ## demo: simknot serve on a temporary data dir, submit examples/lifelong-smoke.yaml, show the result

@@ -26,9 +26,11 @@ from service.api.offloop import add_body_schemas
 from service.api.problems import install_problem_handlers
 from service.api.routes import (
     artifacts,
+    curves,
     health,
     jobs,
     knowledge_bases,
+    me,
     runs,
     sequences,
     similarity,
@@ -52,6 +54,7 @@ from service.store.runs import RunStore
 from service.store.sequences import SequenceStore
 from service.store.similarity import SimilarityStore
 from service.store.tasks import TaskStore
+from service.ui import routes as ui
 
 log = logging.getLogger(__name__)
 
@@ -94,8 +97,8 @@ async def _reaper_loop(stores: Stores, interval: float) -> None:
 
 
 RESOURCE_MODULES = (
-    tasks, knowledge_bases, sequences, jobs, runs, similarity, artifacts, worker_jobs,
-    worker_results,
+    tasks, knowledge_bases, sequences, jobs, runs, curves, similarity, artifacts, worker_jobs,
+    worker_results, me,
 )  # fmt: skip
 """One router per resource; each carries its full prefix, so route templates are whole."""
 
@@ -154,9 +157,11 @@ def _add_routes(app: FastAPI) -> None:
     for module in RESOURCE_MODULES:
         app.include_router(module.router)
     app.include_router(health.router)
+    app.mount("/ui/static", ui.static_files(), name="ui-static")
+    app.include_router(ui.router)
     app.state.route_methods = [
         (route.path_regex, route.methods or set())
-        for module in (*RESOURCE_MODULES, health)
+        for module in (*RESOURCE_MODULES, health, ui)
         for route in module.router.routes
         if isinstance(route, APIRoute)
     ]

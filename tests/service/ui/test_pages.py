@@ -1,0 +1,276 @@
+"""The dashboard's pages in Debian's Chromium, over a real ``simknot api`` on SQLite.
+
+The data is written over the worker API the way a worker writes it (``bench.dashboard_data``),
+with no worker running, so each page's content is known exactly. The live flow with a real
+worker is ``tests/workers/system/test_dashboard.py``.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+from playwright.sync_api import Browser, Page, expect
+
+from bench.dashboard_data import Written, write_sequence
+from tests.browser import PageWatch, chromium, sign_in
+from tests.workers.system.processes import System
+
+pytestmark = pytest.mark.slow
+
+
+@dataclass
+class Site:
+    """The running API, its tokens and what was written into it."""
+
+    system: System
+    user: httpx.Client
+    worker: httpx.Client
+    user_token: str
+    worker_token: str
+    written: Written
+    stale_job: int
+    matrix_job: int
+
+
+def _client(system: System, token: str) -> httpx.Client:
+    return httpx.Client(
+        base_url=system.url, headers={"Authorization": f"Bearer {token}"}, timeout=60
+    )
+
+
+def _matrix_result(labels: dict[str, int], targets: list[str]) -> dict[str, Any]:
+    rows = []
+    for t, target in enumerate(targets):
+        cells = {
+            label: {"similarity": 0.7 + 0.05 * ((t + j) % 3), "realised": 0.1 * ((t + 2 * j) % 3)}
+            for j, label in enumerate(labels)
+        }
+        chosen = max(cells, key=lambda c: cells[c]["similarity"])
+        best = max(cells, key=lambda c: cells[c]["realised"])
+        rows.append(
+            {"target": target, "cells": cells, "spearman": 0.5, "chosen": chosen, "best": best,
+             "regret": cells[best]["realised"] - cells[chosen]["realised"]}
+        )  # fmt: skip
+    return {"rows": rows, "mean_spearman": 0.5, "mean_regret": 0.0, "chosen_is_best": 1,
+            "targets": len(rows), "entry_ids": labels}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Site]:
+    data_dir = tmp_path_factory.mktemp("dashboard") / "data"
+    data_dir.mkdir()
+    env = {k: v for k, v in os.environ.items() if not k.startswith("SIMKNOT_")}
+    env |= {"SIMKNOT_DATA_DIR": str(data_dir), "SIMKNOT_RUN_REAPER": "false",
+            "SIMKNOT_HEARTBEAT_TIMEOUT_SECONDS": "2"}  # fmt: skip
+    system = System(data_dir, env)
+    system.start_api()
+    try:
+        user_token = (data_dir / "api-token").read_text().strip()
+        worker_token = (data_dir / "worker-token").read_text().strip()
+        user, worker = _client(system, user_token), _client(system, worker_token)
+        written = write_sequence(user, worker, n_steps=6, seeds=(0, 1), points=2000)
+        task = user.get("/api/v1/tasks", params={"limit": 1}).json()["items"][0]
+        for i in range(27):  # more than a page of the list (25)
+            body = {"name": f"filler-{i:02d}", "tasks": [task["id"]], "seeds": [0]}
+            response = user.post("/api/v1/sequences", json=body)
+            assert response.status_code == 202, response.text
+        stale = user.post("/api/v1/jobs", json={"kind": "train", "task_id": task["id"]}).json()
+        worker.post(f"/api/v1/worker/jobs/{stale['id']}/start", json={"worker": "lost-worker"})
+        entries = user.get(f"/api/v1/knowledge-bases/{written.knowledge_base_id}/entries").json()
+        labels = {f"{e['metadata']['name']} (entry {e['id']})": e["id"] for e in entries["items"]}
+        task_ids = [e["task_id"] for e in entries["items"][:2]]
+        kb = written.knowledge_base_id
+        body = {"kind": "transfer-matrix", "task_ids": task_ids, "knowledge_base_id": kb,
+                "seeds": [0], "budget": "smoke"}  # fmt: skip
+        matrix = user.post("/api/v1/jobs", json=body).json()
+        worker.post(f"/api/v1/worker/jobs/{matrix['id']}/start", json={"worker": "w"})
+        result = _matrix_result(labels, ["ip-dense", "idp"])
+        worker.post(f"/api/v1/worker/jobs/{matrix['id']}/succeed", json={"result": result})
+        yield Site(system, user, worker, user_token, worker_token, written, stale["id"],
+                   matrix["id"])  # fmt: skip
+    finally:
+        system.stop()
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Browser]:
+    with chromium() as running:
+        yield running
+
+
+@pytest.fixture
+def page(browser: Browser, site: Site) -> Iterator[tuple[Page, PageWatch]]:
+    context = browser.new_context(viewport={"width": 1400, "height": 1000})
+    page = context.new_page()
+    watch = PageWatch(site.system.url)
+    watch.attach(page)
+    yield page, watch
+    context.close()
+
+
+def test_sign_in_refuses_unknown_and_worker_tokens_then_returns_to_the_page(
+    page: tuple[Page, PageWatch], site: Site
+) -> None:
+    tab, watch = page
+    watch.expected_errors.append("status of 401")  # the unknown token's answer, by design
+    tab.goto(site.system.url + "/")
+    expect(tab).to_have_url(re.compile(r"/ui/sign-in\?next="))
+    expect(tab.locator("#nav")).to_be_hidden()
+    form = tab.get_by_test_id("sign-in")
+    form.locator("input[name=token]").fill("not-a-token-" + "x" * 20)
+    form.get_by_role("button", name="Sign in").click()
+    expect(form).to_contain_text("Unknown token.")
+    form.locator("input[name=token]").fill(site.worker_token)
+    form.get_by_role("button", name="Sign in").click()
+    expect(form).to_contain_text("worker token")
+    tab.goto(site.system.url + "/ui/jobs")  # still signed out: the form, remembering /ui/jobs
+    expect(tab).to_have_url(re.compile(r"/ui/sign-in\?next=%2Fui%2Fjobs"))
+    sign_in(tab, site.system.url, site.user_token, "/ui/jobs")
+    expect(tab).to_have_url(re.compile(r"/ui/jobs$"))
+    expect(tab.get_by_test_id("job-row").first).to_be_visible()
+    tab.get_by_test_id("sign-out").click()
+    expect(tab.get_by_test_id("sign-in")).to_be_visible()
+    watch.assert_clean()
+
+
+def test_sequences_list_filters_and_pages(page: tuple[Page, PageWatch], site: Site) -> None:
+    tab, watch = page
+    sign_in(tab, site.system.url, site.user_token)
+    rows = tab.get_by_test_id("sequence-row")
+    expect(rows).to_have_count(25)
+    tab.get_by_role("button", name="Older →").click()
+    expect(rows).to_have_count(28 - 25)
+    tab.get_by_role("button", name="← Newer").click()
+    expect(rows).to_have_count(25)
+    tab.get_by_test_id("sequence-filter").fill("dashboard")
+    expect(rows).to_have_count(1)
+    row = rows.first
+    expect(row).to_contain_text("succeeded")
+    expect(row).to_contain_text("ip-dense, idp, halfcheetah, hopper, … (6)")
+    expect(row).to_contain_text("+0.750")  # Eq. 6.1 summed over the 6 steps (0.05 × 15)
+    expect(row).to_contain_text("6/6")
+    tab.get_by_test_id("sequence-filter").fill("")
+    tab.get_by_test_id("sequence-status").select_option("succeeded")
+    expect(rows).to_have_count(1)
+    expect(tab).to_have_url(re.compile(r"status=succeeded"))
+    watch.assert_clean()
+
+
+def test_sequence_page_shows_steps_heatmap_realised_matrix_and_curves(
+    page: tuple[Page, PageWatch], site: Site
+) -> None:
+    tab, watch = page
+    sequence_id = site.written.sequence_id
+    sign_in(tab, site.system.url, site.user_token, f"/ui/sequences/{sequence_id}")
+    steps = tab.get_by_test_id("step-row")
+    expect(steps).to_have_count(6)
+    expect(steps.nth(2)).to_contain_text("halfcheetah")
+    expect(steps.nth(2)).to_contain_text("+0.100")
+    expect(steps.nth(2).get_by_test_id("step-eq61")).to_have_text("+0.100")
+
+    api = site.user.get(f"/api/v1/similarity-matrices/{sequence_id}").json()
+    heatmap = tab.get_by_test_id("similarity-heatmap")
+    expect(heatmap).to_be_visible()
+    for row in api["rows"]:
+        expect(heatmap.locator("tbody th", has_text=row["label"])).to_have_count(1)
+    for column in api["columns"]:
+        expect(heatmap.locator("thead th", has_text=column["label"])).to_have_count(1)
+    value = api["values"][5][0]
+    cells = heatmap.locator("tbody tr").nth(5).locator("td")
+    expect(cells.nth(0)).to_have_text(f"{value:.3f}")
+    expect(heatmap.locator("td.chosen")).to_have_count(5)  # steps 1–5 transferred
+
+    expect(tab.get_by_test_id("transfer-realised")).to_be_visible()
+    expect(tab.get_by_test_id("transfer-similarity").locator("tbody tr")).to_have_count(2)
+
+    chart = tab.get_by_test_id("learning-curve")
+    expect(chart).to_have_attribute("data-ready", "true")
+    expect(tab.get_by_role("heading", name=re.compile("Step 5: swimmer"))).to_be_visible()
+    steps.nth(3).locator("td").first.click()
+    expect(tab.get_by_role("heading", name=re.compile("Step 3: hopper"))).to_be_visible()
+    bands = chart.locator("g.series")
+    expect(bands).to_have_count(2)  # transfer and scratch
+    tab.get_by_test_id("show-seeds").check()
+    expect(bands).to_have_count(2 + 4)  # and each of the 2 seeds of both
+    before = chart.locator("g.series path").last.get_attribute("d")
+    tab.get_by_test_id("smoothing").fill("0.9")
+    expect(chart.locator("g.series path").last).not_to_have_attribute("d", before or "")
+    expect(chart.locator("g.phases text")).to_have_count(3)  # fbo and training share a label
+    expect(chart.locator("g.phases")).to_contain_text("fbo → training")
+    watch.assert_clean()
+
+
+def test_jobs_table_marks_stale_jobs_and_job_page_shows_events_and_runs(
+    page: tuple[Page, PageWatch], site: Site
+) -> None:
+    tab, watch = page
+    time.sleep(2.5)  # past the 2 s heartbeat timeout of this API
+    sign_in(tab, site.system.url, site.user_token, "/ui/jobs?kind=train")
+    row = tab.locator(f"[data-testid=job-row][data-id='{site.stale_job}']")
+    expect(row).to_have_attribute("data-stale", "true")
+    expect(row.get_by_test_id("stale")).to_be_visible()
+    expect(row).to_contain_text("lost-worker")
+    expect(tab.get_by_test_id("job-row")).to_have_count(1)
+
+    tab.goto(f"{site.system.url}/ui/jobs/{site.written.job_id}")
+    expect(tab.get_by_test_id("job-spec")).to_contain_text('"kind": "sequence"')
+    events = tab.get_by_test_id("job-event")
+    expect(events.first).to_be_visible()
+    expect(tab.locator("table", has=events.first)).to_contain_text("started")
+    expect(tab.get_by_role("heading", name="Runs (24)")).to_be_visible()
+    tab.get_by_label(f"pick run {site.written.run_ids[0]}", exact=True).check()
+    tab.get_by_label(f"pick run {site.written.run_ids[2]}", exact=True).check()
+    tab.get_by_test_id("compare-selected").click()
+    expect(tab).to_have_url(re.compile(r"/ui/compare\?runs="))
+    diff = tab.get_by_test_id("config-diff-row")
+    expect(tab.locator("[data-testid=config-diff-row][data-key='config.method']")).to_contain_text(
+        '"sac"'
+    )
+    expect(diff.first).to_be_visible()
+    expect(tab.get_by_test_id("learning-curve")).to_have_attribute("data-ready", "true")
+
+    tab.goto(f"{site.system.url}/ui/jobs/{site.matrix_job}")
+    expect(tab.get_by_test_id("transfer-realised")).to_be_visible()
+    watch.assert_clean()
+
+
+def test_knowledge_base_page_shows_entries_forgetting_and_lineage(
+    page: tuple[Page, PageWatch], site: Site
+) -> None:
+    tab, watch = page
+    kb = site.written.knowledge_base_id
+    sign_in(tab, site.system.url, site.user_token, f"/ui/knowledge-bases/{kb}")
+    rows = tab.get_by_test_id("kb-entry-row")
+    expect(rows).to_have_count(6)
+    first = tab.locator(f"[data-testid=kb-entry-row][data-id='{site.written.entry_ids[0]}']")
+    expect(first).to_contain_text("ip-dense")
+    expect(first).to_contain_text("9,000")  # the stored return
+    expect(first).to_contain_text("19,990")  # the dataset's transitions
+    expect(first.get_by_test_id("forgetting")).to_contain_text("after seq")
+    expect(first.get_by_test_id("forgetting")).to_contain_text("-100.0")
+    expect(tab.get_by_test_id("lineage").locator("li")).to_have_count(5)
+    watch.assert_clean()
+
+
+def test_pages_refuse_other_origins() -> None:
+    """The shell's policy: scripts, styles, images and requests from this origin only."""
+    from service.ui.routes import CONTENT_SECURITY_POLICY
+
+    directives = dict(d.strip().split(" ", 1) for d in CONTENT_SECURITY_POLICY.split(";"))
+    assert directives["default-src"] == "'none'"
+    for name in ("script-src", "style-src", "connect-src"):
+        assert directives[name] == "'self'", name
+    static = Path(__file__).resolve().parents[3] / "service" / "ui" / "static"
+    for path in static.rglob("*"):
+        if path.is_file():
+            text = path.read_text()
+            foreign = re.findall(r"(?:https?:)?//[a-z0-9.-]+\.[a-z]{2,}", text)
+            assert foreign in ([], ["http://www.w3.org"]), (path.name, foreign)
