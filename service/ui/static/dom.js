@@ -88,3 +88,29 @@ export function replace(el, ...children) {
   el.replaceChildren();
   return fill(el, {}, children, false);
 }
+
+/**
+ * Cursor pagination for a list that `load(cursor)` draws and whose next cursor it returns.
+ * `pager.el` holds the buttons; `pager.reset()` goes back to the first page.
+ */
+export function cursorPager(load, [back, forward] = ["← Newer", "Older →"]) {
+  const cursors = [null]; // cursors[i] opens page i
+  let at = 0;
+  const el = h("div", { class: "pager" });
+  const pager = {
+    el,
+    async refresh() {
+      cursors[at + 1] = await load(cursors[at]);
+      replace(el,
+        h("button", { disabled: at === 0, onclick: () => { at -= 1; pager.refresh(); } }, back),
+        h("span", { class: "muted small" }, `page ${at + 1}`),
+        h("button", { disabled: !cursors[at + 1], onclick: () => { at += 1; pager.refresh(); } }, forward));
+    },
+    reset() {
+      cursors.length = 1;
+      at = 0;
+      return pager.refresh();
+    },
+  };
+  return pager;
+}

@@ -161,6 +161,13 @@ def test_sequences_list_filters_and_pages(page: tuple[Page, PageWatch], site: Si
     tab.get_by_test_id("sequence-status").select_option("succeeded")
     expect(rows).to_have_count(1)
     expect(tab).to_have_url(re.compile(r"status=succeeded"))
+
+    queued = site.user.get("/api/v1/sequences", params={"name": "filler-00"}).json()["items"][0]
+    tab.goto(f"{site.system.url}/ui/sequences/{queued['id']}")
+    tab.get_by_test_id("cancel-sequence").click()
+    expect(tab.locator("h1 .status")).to_have_text("cancelled")  # the page follows it live
+    expect(tab.get_by_test_id("cancel-sequence")).to_be_disabled()
+    assert site.user.get(f"/api/v1/sequences/{queued['id']}").json()["status"] == "cancelled"
     watch.assert_clean()
 
 

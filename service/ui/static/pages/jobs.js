@@ -2,7 +2,7 @@
 // filters, cancel.
 import { api, query } from "../api.js";
 import { banner, poll } from "../app.js";
-import { FINISHED, ago, h, link, progressBar, statusBadge, table, when, replace } from "../dom.js";
+import { FINISHED, ago, cursorPager, h, link, progressBar, replace, statusBadge, table, when } from "../dom.js";
 
 const STATUSES = ["", "queued", "running", "succeeded", "failed", "cancelled"];
 const KINDS = ["", "sequence", "train", "align", "transfer", "transfer-matrix", "probe"];
@@ -17,34 +17,24 @@ export async function render(page) {
   const sequence = h("input", { type: "text", size: 8, placeholder: "sequence id", value: params.get("sequence_id") || "",
     "aria-label": "filter by sequence" });
   const body = h("div", {}, h("p", { class: "muted" }, "Loading…"));
-  const pager = h("div", { class: "pager" });
-  const cursors = [null];
-  let at = 0;
   const filters = () => ({ status: status.value, kind: kind.value,
     sequence_id: /^\d+$/.test(sequence.value.trim()) ? sequence.value.trim() : null });
-
-  const load = async () => {
-    const data = await api("/jobs" + query({ ...filters(), limit: PAGE, cursor: cursors[at] }));
-    cursors[at + 1] = data.next_cursor;
+  const pager = cursorPager(async (cursor) => {
+    const data = await api("/jobs" + query({ ...filters(), limit: PAGE, cursor }));
     replace(body, data.items.length ? table(
       ["id ", "kind", "status", "phase", "progress", "worker", "heartbeat ", "sequence ", "created", ""],
-      data.items.map((job) => row(job, load))) : h("p", { class: "muted" }, "No jobs match."));
-    replace(pager, 
-      h("button", { disabled: at === 0, onclick: () => { at -= 1; load(); } }, "← First"),
-      h("span", { class: "muted small" }, `page ${at + 1}`),
-      h("button", { disabled: !data.next_cursor, onclick: () => { at += 1; load(); } }, "Next →"));
-  };
+      data.items.map((job) => row(job, () => pager.refresh()))) : h("p", { class: "muted" }, "No jobs match."));
+    return data.next_cursor;
+  }, ["← Previous", "Next →"]);
   const refilter = () => {
-    cursors.length = 1;
-    at = 0;
     history.replaceState(null, "", `/ui/jobs${query(filters())}`);
-    load();
+    pager.reset();
   };
   for (const el of [status, kind]) el.addEventListener("change", refilter);
   sequence.addEventListener("change", refilter);
   page.root.append(h("h1", {}, "Jobs"), h("div", { class: "filters" }, status, kind, sequence,
-    h("span", { class: "muted small" }, "Stale: running, but no heartbeat for longer than the reaper allows.")), body, pager);
-  poll(load, 2000, page);
+    h("span", { class: "muted small" }, "Stale: running, but no heartbeat for longer than the reaper allows.")), body, pager.el);
+  poll(() => pager.refresh(), 2000, page);
 }
 
 function row(job, reload) {

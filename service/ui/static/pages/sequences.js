@@ -1,7 +1,7 @@
 // The sequences: filter by name and status, page through them; the page refreshes itself.
 import { api, query } from "../api.js";
 import { poll } from "../app.js";
-import { h, link, progressBar, signed, statusBadge, table, when, replace } from "../dom.js";
+import { cursorPager, h, link, progressBar, replace, signed, statusBadge, table, when } from "../dom.js";
 
 const STATUSES = ["", "queued", "running", "succeeded", "failed", "cancelled"];
 const PAGE = 25;
@@ -13,29 +13,19 @@ export async function render(page) {
   const status = h("select", { "aria-label": "filter by status", testid: "sequence-status" },
     STATUSES.map((s) => h("option", { value: s, selected: s === (params.get("status") || "") }, s || "any status")));
   const body = h("div", {}, h("p", { class: "muted" }, "Loading…"));
-  const pager = h("div", { class: "pager" });
-  const cursors = [null]; // cursors[i] opens page i
-  let at = 0;
-
-  const load = async () => {
+  const pager = cursorPager(async (cursor) => {
     const data = await api("/sequences" + query({
-      limit: PAGE, cursor: cursors[at], name: name.value.trim(), status: status.value,
+      limit: PAGE, cursor, name: name.value.trim(), status: status.value,
     }));
-    cursors[at + 1] = data.next_cursor;
     replace(body, data.items.length ? table(
       ["id ", "name", "status", "progress", "tasks", "Eq. 6.1 sum ", "method", "created"],
       data.items.map(row)) : h("p", { class: "muted" }, "No sequences match."));
-    replace(pager, 
-      h("button", { disabled: at === 0, onclick: () => { at -= 1; load(); } }, "← Newer"),
-      h("span", { class: "muted small" }, `page ${at + 1}`),
-      h("button", { disabled: !data.next_cursor, onclick: () => { at += 1; load(); } }, "Older →"));
-  };
+    return data.next_cursor;
+  });
   const refilter = () => {
-    cursors.length = 1;
-    at = 0;
     const search = query({ name: name.value.trim(), status: status.value });
     history.replaceState(null, "", `/ui/sequences${search}`);
-    load();
+    pager.reset();
   };
   name.addEventListener("input", debounce(refilter, 250));
   status.addEventListener("change", refilter);
@@ -43,8 +33,8 @@ export async function render(page) {
     h("div", { class: "filters" }, name, status,
       h("span", { class: "muted small" }, "Submit with ", h("code", {}, "simknot submit FILE.yaml"),
         " or POST /api/v1/sequences.")),
-    body, pager);
-  poll(load, 3000, page);
+    body, pager.el);
+  poll(() => pager.refresh(), 3000, page);
 }
 
 function row(item) {
