@@ -73,10 +73,25 @@ def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="the folder to create")
 
 
-def _load(args: argparse.Namespace) -> tuple[Any, Any, Any]:
+def _dataset(path: Path, flag: str) -> tuple[Any, str]:
+    """The dataset at ``path`` and where its bounds come from (``dataset`` or ``data``)."""
+    from workers.core.dataset import Dataset
+
+    dataset = Dataset.load(path)
+    if dataset.bounds is not None:
+        return dataset, "dataset"
+    print(
+        f"notice: --{flag} has no normalisation bounds; using the data's own minimum and "
+        "maximum of each variable (recorded as bounds from the data)",
+        file=sys.stderr,
+    )
+    return dataset.with_data_bounds(), "data"
+
+
+def _load(args: argparse.Namespace) -> tuple[Any, Any, Any, dict[str, str]]:
+    """The prepared source and target, the ReBA config, and where each one's bounds came from."""
     import torch
 
-    from workers.core.dataset import Dataset
     from workers.core.knowledge import prepare
     from workers.core.reba.config import ReBAConfig
 
@@ -89,12 +104,14 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, Any]:
     if args.epochs is not None:
         config = replace(config, epochs=args.epochs)
     prepared = []
+    bounds: dict[str, str] = {}
     for name in ("source", "target"):
         try:
-            prepared.append(prepare(Dataset.load(getattr(args, name)), config.k, workers=2))
+            dataset, bounds[name] = _dataset(getattr(args, name), name)
+            prepared.append(prepare(dataset, config.k, workers=2))
         except (ValueError, OSError, KeyError) as exc:
             raise CliError(f"--{name}: {exc}") from exc
-    return prepared[0], prepared[1], config
+    return prepared[0], prepared[1], config, bounds
 
 
 def run_align(args: argparse.Namespace) -> int:
@@ -102,7 +119,7 @@ def run_align(args: argparse.Namespace) -> int:
     from workers.core.run_info import write_run_record
     from workers.core.transfer import align
 
-    source, target, config = _load(args)
+    source, target, config, bounds = _load(args)
     out = new_run_folder(args.out)
     write_run_record(
         out,
@@ -111,10 +128,11 @@ def run_align(args: argparse.Namespace) -> int:
         target=str(args.target),
         seed=args.seed,
         config=config.to_dict(),
+        bounds=bounds,
     )
     alignment = align(source, target, config, args.seed)
     alignment.save(out)
-    summary = {"out": str(out), **alignment.summary()}
+    summary = {"out": str(out), **alignment.summary(), "bounds": bounds}
     _finish(out, summary, alignment.diagnostics)
     return 0
 
@@ -141,7 +159,7 @@ def run_similarity(args: argparse.Namespace) -> int:
     from workers.core.transfer import PairAlignment, align
     from workers.core.transfer.pairwise import alignment_diagnostics, train_target_models
 
-    source, target, config = _load(args)
+    source, target, config, bounds = _load(args)
     if args.alignment is not None:
         try:
             alignment = PairAlignment.load(args.alignment)
@@ -166,6 +184,7 @@ def run_similarity(args: argparse.Namespace) -> int:
         config=config.to_dict(),
         models=models_config.to_dict(),
         actions=args.actions,
+        bounds=bounds,
     )
     if args.alignment is None:
         alignment = align(source, target, config, args.seed)
@@ -188,6 +207,6 @@ def run_similarity(args: argparse.Namespace) -> int:
     )
     result = replace(result, reference_scores=references)
     diagnostics = alignment_diagnostics(alignment.states, alignment.actions, target)
-    summary = {"out": str(out), **result.to_dict(), "diagnostics": diagnostics}
+    summary = {"out": str(out), **result.to_dict(), "diagnostics": diagnostics, "bounds": bounds}
     _finish(out, summary, diagnostics)
     return 0

@@ -9,7 +9,7 @@ rewards and, per variable, whether each came from the space or from the data.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -91,6 +91,21 @@ class Dataset:
             self.truncated,
             bounds,
         )
+
+    def with_data_bounds(self) -> Dataset:
+        """This dataset with bounds from its own data: each variable's minimum and maximum.
+
+        For a dataset whose spaces are unknown (one brought from elsewhere without
+        ``bounds``): the format's rule, the space where finite and else the data's, with no
+        space. Each variable's ``source`` is recorded as ``"data"``.
+        """
+        states = np.concatenate([self.obs, self.next_obs])
+        bounds = DatasetBounds(
+            obs=bounds_from(None, None, states),
+            actions=bounds_from(None, None, self.actions),
+            rewards=bounds_from(None, None, self.rewards.reshape(-1, 1)),
+        )
+        return replace(self, bounds=bounds)
 
     def head(self, n: int) -> Dataset:
         """The first ``n`` transitions (e.g. the initial sampling period of Algorithm 1)."""

@@ -253,3 +253,28 @@ def test_experiment_transfer_matrix(runs: Path, tmp_path: Path, capsys) -> None:
     assert exit_info.value.code == 2
     assert "--targets: unknown Nope-v0" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
+
+
+def test_a_dataset_without_bounds_gets_the_datas_own_with_a_notice(
+    runs: Path, tmp_path: Path, capsys
+) -> None:
+    """A bring-your-own dataset need not carry bounds: they come from its data, recorded so."""
+    from workers.core.dataset import Dataset
+
+    recorded = Dataset.load(runs / "ip" / "seed_5" / "dataset.npz")
+    bare = tmp_path / "bare.npz"
+    Dataset(**{k: getattr(recorded, k) for k in DATASET_FIELDS}).save(bare)
+    assert Dataset.load(bare).bounds is None
+    source = runs / "idp" / "seed_5" / "dataset.npz"
+    args = ["--source", str(source), "--target", str(bare), "--epochs", "1"]
+    assert main(["align", *args, "--out", str(tmp_path / "a")]) == 0
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out.strip().splitlines()[-1])
+    assert summary["bounds"] == {"source": "dataset", "target": "data"}
+    assert "notice: --target has no normalisation bounds" in captured.err
+    assert "--source" not in captured.err
+    record = json.loads((tmp_path / "a" / "run.json").read_text())
+    assert record["bounds"] == {"source": "dataset", "target": "data"}
+
+
+DATASET_FIELDS = ("obs", "actions", "rewards", "next_obs", "terminated", "truncated")
