@@ -122,8 +122,11 @@ def write_sequence(
         entry = _post(
             worker, f"/api/v1/worker/knowledge-bases/{kb_id}/entries",
             {"task_id": step["task_id"], "n_transitions": end, "final_return": 9000.0 + position,
-             "job_id": job_id, "metadata": {"name": tasks[position]["name"],
-                                            "transferred_from": source}},
+             "job_id": job_id, "metadata": {
+                 "name": tasks[position]["name"], "transferred_from": source,
+                 # About what an entry of this size holds (docs/simknot-core.md).
+                 "storage": {"n_stored": end, "subsample": None, "memory_bytes": 200 * end,
+                             "disk_bytes": 90 * end}}},
             **{"Idempotency-Key": f"{name}-{created['id']}-entry-{position}"},
         )  # fmt: skip
         update = {

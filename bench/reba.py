@@ -1,17 +1,20 @@
 """Benchmark: ReBA alignment, neighbour index and Eq. 5.12 at the seed's data sizes.
 
-Synthetic data shaped like HalfCheetah: 17-dim states and 6-dim actions along smooth
-trajectories (1,000-step episodes of random sinusoid mixtures plus a random walk), rewards a
-smooth function of state and action; 1,000,000 source rows and 50,000 target rows. Measures:
+Real MuJoCo data (``bench/realistic_data.py``, ``policy_rollouts``): the source is
+HalfCheetah-v5, 1,000,000 rows (a 60k-step SAC run's replay data, then rollouts of its trained
+policy with per-episode action noise; 17-dim states, 6-dim actions); the target is Hopper-v5,
+50,000 rows the same way (a 20k-step run; 11-dim states, 3-dim actions). Measures:
 
-* neighbour precompute (k = 2) of the source's states and actions, exact k-d tree;
-* recall of the approximate index (used beyond ``EXACT_MAX_ROWS``) against the exact one;
+* neighbour precompute (k = 2) of the source's and the target's states and actions, as
+  ``prepare`` runs it (the HNSW graph beyond ``EXACT_MAX_ROWS``), and its recall@2 on
+  2,000 random source rows against brute force;
 * reward pair matching (Eq. 5.10);
 * one epoch of state + action alignment (Table A.2 settings), for 1M and for 100k source rows;
+* the issue's goal: the 1M source's index plus one ReBA epoch;
 * Eq. 5.12 for the 50,000 target rows (models trained briefly first: their training is not
   what is timed).
 
-Prints one JSON document. ``python bench/reba.py [--source-rows 1000000] [--threads 1]``.
+Prints one JSON document. ``python -m bench.reba [--source-rows 1000000] [--threads 1]``.
 """
 
 from __future__ import annotations
@@ -20,13 +23,15 @@ import argparse
 import json
 import time
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from workers.core.dataset import Dataset
-from workers.core.envs.factory import SpaceInfo
+from bench.neighbours import recall, true_neighbours
+from bench.realistic_data import policy_rollouts
+from workers.core.envs import TaskSpec
 from workers.core.knowledge import prepare, train_source_models
 from workers.core.models import ModelConfig
 from workers.core.reba.alignment import AlignmentSide, train_alignment
@@ -36,35 +41,6 @@ from workers.core.reba.pairing import pair_by_nearest_reward
 from workers.core.similarity import dynamics_similarity
 from workers.core.transfer.pairwise import train_target_models
 
-OBS_DIM, ACT_DIM, EPISODE = 17, 6, 1000
-
-
-def smooth_trajectories(rows: int, seed: int) -> Dataset:
-    """HalfCheetah-shaped transitions along smooth random trajectories."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(rows) % EPISODE
-    episode = np.arange(rows) // EPISODE
-    n_episodes = episode[-1] + 1
-    dims = OBS_DIM + ACT_DIM
-    freq = rng.uniform(0.005, 0.08, (n_episodes, dims))
-    phase = rng.uniform(0, 2 * np.pi, (n_episodes, dims))
-    amp = rng.uniform(0.3, 1.5, (n_episodes, dims))
-    signal = amp[episode] * np.sin(freq[episode] * t[:, None] + phase[episode])
-    walk = np.cumsum(rng.normal(0, 0.02, (rows, dims)), axis=0)
-    walk -= np.repeat(walk[np.r_[0, np.flatnonzero(t == 0)[1:]]], EPISODE, axis=0)[:rows]
-    values = (signal + walk).astype(np.float32)
-    obs = values[:, :OBS_DIM] * 3.0
-    actions = np.tanh(values[:, OBS_DIM:]).astype(np.float32)
-    next_obs = np.roll(obs, -1, axis=0)
-    rewards = (np.tanh(obs[:, 8]) - 0.1 * np.square(actions).sum(1)).astype(np.float32)
-    done = t == EPISODE - 1
-    data = Dataset(obs, actions, rewards, next_obs, np.zeros(rows, bool), done)
-    inf = (float("inf"),) * OBS_DIM
-    return data.with_bounds(
-        SpaceInfo("box", (OBS_DIM,), low=tuple(-v for v in inf), high=inf),
-        SpaceInfo("box", (ACT_DIM,), low=(-1.0,) * ACT_DIM, high=(1.0,) * ACT_DIM),
-    )
-
 
 def timed(fn: Any) -> tuple[Any, float]:
     started = time.perf_counter()
@@ -72,17 +48,13 @@ def timed(fn: Any) -> tuple[Any, float]:
     return value, time.perf_counter() - started
 
 
-def recall(approx: np.ndarray, exact: np.ndarray) -> float:
-    hits = sum(len(set(a) & set(e)) for a, e in zip(approx, exact, strict=True))
-    return hits / exact.size
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--source-rows", type=int, default=1_000_000)
     parser.add_argument("--small-source-rows", type=int, default=100_000)
     parser.add_argument("--target-rows", type=int, default=50_000)
-    parser.add_argument("--threads", type=int, default=1, help="torch and k-d tree threads")
+    parser.add_argument("--threads", type=int, default=1, help="torch and index threads")
+    parser.add_argument("--work", type=Path, default=Path("/work/data/realistic"))
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     report: dict[str, Any] = {
@@ -92,26 +64,22 @@ def main() -> None:
     }
 
     source_data, report["generate_seconds"] = timed(
-        lambda: smooth_trajectories(args.source_rows, 0)
+        lambda: policy_rollouts(args.work, TaskSpec("HalfCheetah-v5"), 60_000, args.source_rows)
     )
-    target_data = smooth_trajectories(args.target_rows, 1)
+    target_data = policy_rollouts(args.work, TaskSpec("Hopper-v5"), 20_000, args.target_rows)
     source, report["neighbours_source_seconds"] = timed(
         lambda: prepare(source_data, k=2, workers=args.threads)
     )
     target, report["neighbours_target_seconds"] = timed(
         lambda: prepare(target_data, k=2, workers=args.threads)
     )
-
-    sample = source.obs[:200_000]
-    exact = build_neighbour_index(sample, 2, args.threads)
-    approx, approx_seconds = timed(
-        lambda: build_neighbour_index(sample, 2, args.threads, exact_max_rows=0)
-    )
-    report["approximate_index"] = {
-        "rows": len(sample),
-        "seconds": approx_seconds,
-        "exact": approx.exact,
-        "recall_at_2": recall(approx.indices, exact.indices),
+    assert source.state_neighbours is not None
+    queries = np.random.default_rng(1).choice(len(source), 2_000, replace=False)
+    report["source_index"] = {
+        "exact": source.state_neighbours.exact,
+        "recall_at_2_states": recall(
+            source.state_neighbours.indices[queries], true_neighbours(source.obs, queries)
+        ),
     }
 
     pairs, report["pairing_seconds"] = timed(
@@ -176,11 +144,16 @@ def main() -> None:
         )
     )
     report["similarity"] = result.to_dict()
+    report["index_plus_one_epoch_seconds"] = (
+        report["neighbours_source_seconds"]
+        + report["neighbours_target_seconds"]
+        + report["pairing_seconds"]
+        + report["epoch_full"]["epoch_seconds"]
+    )
     report["goals"] = {
-        "epoch_full_under_60s": report["epoch_full"]["epoch_seconds"] <= 60,
-        "neighbours_1m_under_300s": report["neighbours_source_seconds"] <= 300,
+        "index_plus_one_epoch_1m_under_300s": report["index_plus_one_epoch_seconds"] <= 300,
         "similarity_50k_under_10s": report["similarity_seconds"] <= 10,
-        "approximate_recall_at_least_0.9": report["approximate_index"]["recall_at_2"] >= 0.9,
+        "source_recall_at_least_0.95": report["source_index"]["recall_at_2_states"] >= 0.95,
     }
     print(json.dumps(report, indent=2))
 

@@ -19,7 +19,17 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 # What the algorithm core may import besides the standard library and itself.
-CORE_ALLOWED = {"numpy", "torch", "gymnasium", "mujoco", "scipy", "sklearn", "numba", "workers"}
+CORE_ALLOWED = {
+    "numpy",
+    "torch",
+    "gymnasium",
+    "mujoco",
+    "scipy",
+    "sklearn",
+    "numba",
+    "faiss",
+    "workers",
+}
 CONTRACT_ALLOWED = {"pydantic", "pydantic_core", "contract"}
 SERVICE_FORBIDDEN = {"torch", "mujoco", "workers", "gymnasium.envs.mujoco"}
 

@@ -24,6 +24,7 @@ BUDGET_FIELDS: Final[frozenset[str]] = frozenset(
         "model_patience",
         "model_min_updates",
         "similarity_actions",
+        "shortlist",
     }
 )
 """The numbers a budget object may override (the fields of the workers' ``TransferBudget``;

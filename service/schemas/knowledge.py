@@ -18,12 +18,20 @@ class KnowledgeBaseCreate(Input):
 
 
 class KnowledgeBaseOut(Output):
-    """A knowledge base and how many entries it holds."""
+    """A knowledge base, how many entries it holds and what they cost to keep and use."""
 
     id: int
     name: str
     description: str
     n_entries: int = 0
+    n_stored_transitions: int = 0
+    """Transitions its continuous entries keep (each at most the workers' bound)."""
+    disk_bytes: int = 0
+    """Bytes of the artifacts its entries refer to in the artifact store (policy, dataset,
+    Q table and the entry bundle workers cache)."""
+    memory_bytes: int = 0
+    """Bytes a worker holds in RAM to use every entry as a source (prepared data, neighbour
+    indices, models), as the workers measured it when they consolidated each entry."""
     created_at: datetime
 
 

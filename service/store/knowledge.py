@@ -6,7 +6,7 @@ import math
 from collections.abc import Sequence as Seq
 from typing import Any
 
-from sqlalchemy import exists, func, select
+from sqlalchemy import exists, select
 from sqlalchemy.orm import Session
 
 from contract.common import Page
@@ -48,20 +48,50 @@ def get_knowledge_base(session: Session, knowledge_base_id: int) -> KnowledgeBas
     return kb
 
 
-def _entry_counts(session: Session, kb_ids: list[int]) -> dict[int, int]:
+def _usage(session: Session, kb_ids: list[int]) -> dict[int, dict[str, int]]:
+    """Per knowledge base: entries, stored transitions, artifact bytes, worker RAM bytes.
+
+    Two statements whatever the number of knowledge bases: the entries' sizes and artifact
+    ids, then the sizes of those artifacts.
+    """
+    usage = {
+        kb_id: {"n_entries": 0, "n_stored_transitions": 0, "disk_bytes": 0, "memory_bytes": 0}
+        for kb_id in kb_ids
+    }
     rows = session.execute(
-        select(KnowledgeBaseEntry.knowledge_base_id, func.count())
-        .where(KnowledgeBaseEntry.knowledge_base_id.in_(kb_ids))
-        .group_by(KnowledgeBaseEntry.knowledge_base_id)
+        select(
+            KnowledgeBaseEntry.knowledge_base_id,
+            KnowledgeBaseEntry.kind,
+            KnowledgeBaseEntry.n_transitions,
+            KnowledgeBaseEntry.policy_artifact_id,
+            KnowledgeBaseEntry.dataset_artifact_id,
+            KnowledgeBaseEntry.meta,
+        ).where(KnowledgeBaseEntry.knowledge_base_id.in_(kb_ids))
+    ).all()
+    artifacts: dict[int, int] = {}
+    for kb_id, kind, n_transitions, policy_id, dataset_id, meta in rows:
+        totals, storage = usage[kb_id], (meta or {}).get("storage") or {}
+        totals["n_entries"] += 1
+        if kind == "continuous":
+            totals["n_stored_transitions"] += int(storage.get("n_stored", n_transitions))
+        totals["memory_bytes"] += int(storage.get("memory_bytes") or 0)
+        for artifact_id in (policy_id, dataset_id, (meta or {}).get("bundle_artifact_id")):
+            if isinstance(artifact_id, int):
+                artifacts[artifact_id] = kb_id
+    sizes = session.execute(
+        select(Artifact.id, Artifact.size_bytes).where(Artifact.id.in_(list(artifacts)))
     )
-    return {kb_id: count for kb_id, count in rows}
+    for artifact_id, size in sizes:
+        usage[artifacts[artifact_id]]["disk_bytes"] += int(size or 0)
+    return usage
 
 
-def _kb_out(session: Session, kb: KnowledgeBase, n_entries: int | None = None) -> KnowledgeBaseOut:
+def _kb_out(
+    session: Session, kb: KnowledgeBase, usage: dict[str, int] | None = None
+) -> KnowledgeBaseOut:
     out = KnowledgeBaseOut.model_validate(kb)
-    out.n_entries = (
-        n_entries if n_entries is not None else _entry_counts(session, [kb.id]).get(kb.id, 0)
-    )
+    for key, value in (usage if usage is not None else _usage(session, [kb.id])[kb.id]).items():
+        setattr(out, key, value)
     return out
 
 
@@ -296,8 +326,8 @@ class KnowledgeStore:
             rows, next_cursor = paginate(
                 session, select(KnowledgeBase), KnowledgeBase.id, limit, cursor
             )
-            counts = _entry_counts(session, [kb.id for kb in rows])
-            items = [_kb_out(session, kb, counts.get(kb.id, 0)) for kb in rows]
+            usage = _usage(session, [kb.id for kb in rows])
+            items = [_kb_out(session, kb, usage[kb.id]) for kb in rows]
             return Page(items=items, next_cursor=next_cursor)
 
     def delete(self, knowledge_base_id: int) -> None:

@@ -11,6 +11,7 @@ from typing import Any
 
 from workers.cli.arguments import existing_dir, existing_file, new_run_folder, positive
 from workers.cli.errors import CliError
+from workers.cli.progress import StderrProgress
 
 
 def add_parsers(commands: Any) -> None:
@@ -88,38 +89,61 @@ def _dataset(path: Path, flag: str) -> tuple[Any, str]:
     return dataset.with_data_bounds(), "data"
 
 
-def _load(args: argparse.Namespace) -> tuple[Any, Any, Any, dict[str, str]]:
-    """The prepared source and target, the ReBA config, and where each one's bounds came from."""
-    import torch
-
-    from workers.core.knowledge import prepare
+def _config(args: argparse.Namespace) -> Any:
+    """The ReBA config the flags ask for."""
     from workers.core.reba.config import ReBAConfig
 
-    torch.set_num_threads(1)
     config = ReBAConfig.variant(
         args.reba_variant,
         alignment_loss=not args.no_alignment_loss,
         geometry_loss=not args.no_geometry_loss,
     )
-    if args.epochs is not None:
-        config = replace(config, epochs=args.epochs)
-    prepared = []
+    return config if args.epochs is None else replace(config, epochs=args.epochs)
+
+
+def _datasets(args: argparse.Namespace, k: int) -> tuple[dict[str, Any], dict[str, str]]:
+    """Both datasets, checked before any long work, and where each one's bounds come from."""
+    datasets: dict[str, Any] = {}
     bounds: dict[str, str] = {}
     for name in ("source", "target"):
         try:
-            dataset, bounds[name] = _dataset(getattr(args, name), name)
-            prepared.append(prepare(dataset, config.k, workers=2))
+            datasets[name], bounds[name] = _dataset(getattr(args, name), name)
         except (ValueError, OSError, KeyError) as exc:
             raise CliError(f"--{name}: {exc}") from exc
-    return prepared[0], prepared[1], config, bounds
+        if len(datasets[name]) <= k:
+            raise CliError(f"--{name}: {len(datasets[name])} rows; ReBA needs more than k={k}")
+    return datasets, bounds
+
+
+def _prepared(datasets: dict[str, Any], config: Any, progress: StderrProgress) -> list[Any]:
+    """The source and the target normalised, with progress lines.
+
+    Their neighbour indices are built only for a variant that reads Eq. 5.11's neighbours
+    (the seed-literal one): the default's geometry term is over all pairs of a sub-batch.
+    """
+    import torch
+
+    from workers.core.knowledge import prepare
+
+    torch.set_num_threads(1)
+    index = config.needs_neighbours
+    prepared = []
+    for name, dataset in datasets.items():
+        doing = "indexing" if index else "normalising"
+        with progress.phase(f"{doing} the {name} ({len(dataset):,} rows)"):
+            prepared.append(
+                prepare(dataset, config.k, workers=2, index=index, on_progress=progress.rows(name))
+            )
+    return prepared
 
 
 def run_align(args: argparse.Namespace) -> int:
     """Execute ``simknot align``."""
     from workers.core.run_info import write_run_record
-    from workers.core.transfer import align
 
-    source, target, config, bounds = _load(args)
+    progress = StderrProgress()
+    config = _config(args)
+    datasets, bounds = _datasets(args, config.k)
     out = new_run_folder(args.out)
     write_run_record(
         out,
@@ -130,11 +154,20 @@ def run_align(args: argparse.Namespace) -> int:
         config=config.to_dict(),
         bounds=bounds,
     )
-    alignment = align(source, target, config, args.seed)
+    source, target = _prepared(datasets, config, progress)
+    alignment = _aligned(source, target, config, args.seed, progress)
     alignment.save(out)
     summary = {"out": str(out), **alignment.summary(), "bounds": bounds}
     _finish(out, summary, alignment.diagnostics)
     return 0
+
+
+def _aligned(source: Any, target: Any, config: Any, seed: int, progress: StderrProgress) -> Any:
+    """ReBA on states and actions, with progress lines."""
+    from workers.core.transfer import align
+
+    with progress.phase("aligning (ReBA, states then actions)"):
+        return align(source, target, config, seed, on_epoch=progress.alignment_epochs("aligning"))
 
 
 def _finish(out: Path, summary: dict[str, Any], diagnostics: dict[str, Any]) -> None:
@@ -156,23 +189,12 @@ def run_similarity(args: argparse.Namespace) -> int:
     from workers.core.run_info import write_run_record
     from workers.core.similarity import dynamics_similarity
     from workers.core.similarity.references import reference_scores
-    from workers.core.transfer import PairAlignment, align
     from workers.core.transfer.pairwise import alignment_diagnostics, train_target_models
 
-    source, target, config, bounds = _load(args)
-    if args.alignment is not None:
-        try:
-            alignment = PairAlignment.load(args.alignment)
-        except (OSError, KeyError, ValueError) as exc:
-            raise CliError(f"--alignment: {exc}") from exc
-        dims = (
-            alignment.states.x_dim,
-            alignment.states.y_dim,
-            alignment.actions.x_dim,
-            alignment.actions.y_dim,
-        )
-        if dims != (source.obs_dim, target.obs_dim, source.act_dim, target.act_dim):
-            raise CliError("--alignment: it aligns spaces of other sizes than these datasets")
+    progress = StderrProgress()
+    config = _config(args)
+    datasets, bounds = _datasets(args, config.k)
+    given = None if args.alignment is None else _given_alignment(args.alignment, datasets)
     out = new_run_folder(args.out)
     models_config = ModelConfig(epochs=args.model_epochs)
     write_run_record(
@@ -186,27 +208,62 @@ def run_similarity(args: argparse.Namespace) -> int:
         actions=args.actions,
         bounds=bounds,
     )
-    if args.alignment is None:
-        alignment = align(source, target, config, args.seed)
+    source, target = _prepared(datasets, config, progress)
+    alignment = given
+    if alignment is None:
+        alignment = _aligned(source, target, config, args.seed, progress)
         alignment.save(out / "alignment")
-    source_models = train_source_models(source, models_config, args.seed)
-    target_models = train_target_models(target, models_config, args.seed)
+    with progress.phase("fitting the source's reward and transition models"):
+        source_models = train_source_models(
+            source, models_config, args.seed, on_epoch=progress.counter("source models", "epochs")
+        )
+    with progress.phase("fitting the target's reward model"):
+        target_models = train_target_models(
+            target, models_config, args.seed, on_epoch=progress.counter("target model", "epochs")
+        )
     source_models.save(out, "source_models")
     target_models.save(out, "target_models")
-    result = dynamics_similarity(
-        target,
-        alignment.states,
-        alignment.actions,
-        source_models,
-        target_models,
-        args.actions,
-        args.seed,
-    )
-    references = reference_scores(
-        source, target, source_models, target_models, args.actions, args.seed
-    )
+    with progress.phase("scoring Eq. 5.12 and its reference scores"):
+        result = dynamics_similarity(
+            target,
+            alignment.states,
+            alignment.actions,
+            source_models,
+            target_models,
+            args.actions,
+            args.seed,
+        )
+        references = reference_scores(
+            source, target, source_models, target_models, args.actions, args.seed
+        )
     result = replace(result, reference_scores=references)
     diagnostics = alignment_diagnostics(alignment.states, alignment.actions, target)
     summary = {"out": str(out), **result.to_dict(), "diagnostics": diagnostics, "bounds": bounds}
     _finish(out, summary, diagnostics)
     return 0
+
+
+def _given_alignment(folder: Path, datasets: dict[str, Any]) -> Any:
+    """The alignment ``--alignment`` names, checked against the datasets' spaces."""
+    from workers.core.transfer import PairAlignment
+
+    try:
+        alignment = PairAlignment.load(folder)
+    except (OSError, KeyError, ValueError) as exc:
+        raise CliError(f"--alignment: {exc}") from exc
+    source, target = datasets["source"], datasets["target"]
+    dims = (
+        alignment.states.x_dim,
+        alignment.states.y_dim,
+        alignment.actions.x_dim,
+        alignment.actions.y_dim,
+    )
+    spaces = (
+        source.obs.shape[1],
+        target.obs.shape[1],
+        source.actions.shape[1],
+        target.actions.shape[1],
+    )
+    if dims != spaces:
+        raise CliError("--alignment: it aligns spaces of other sizes than these datasets")
+    return alignment

@@ -27,6 +27,13 @@ def add_parser(commands: Any) -> None:
     add.add_argument("--run", type=existing_dir, required=True, help="a `simknot train` run")
     add.add_argument("--seed", type=int, default=None, help="which seed (default: the first)")
     add.add_argument("--model-epochs", type=positive, default=300)
+    add.add_argument(
+        "--max-transitions",
+        type=positive,
+        default=None,
+        help="keep at most this many transitions, a reward-stratified subsample "
+        "(default 200,000: docs/simknot-core.md)",
+    )
     add.set_defaults(handler=run_add)
     listing = actions.add_parser("list", help="list a knowledge base's entries as JSON")
     listing.add_argument("--kb", type=existing_dir, required=True)
@@ -41,6 +48,7 @@ def run_add(args: argparse.Namespace) -> int:
     from workers.core.envs import TaskSpec
     from workers.core.envs.factory import EnvInfo, SpaceInfo
     from workers.core.knowledge import KnowledgeBase
+    from workers.core.knowledge.subsample import MAX_TRANSITIONS
     from workers.core.models import ModelConfig
     from workers.core.sac import GaussianPolicy
 
@@ -80,6 +88,7 @@ def run_add(args: argparse.Namespace) -> int:
         summary["final_return"][str(seed)],
         ModelConfig(epochs=args.model_epochs),
         extra={"source_run": str(args.run), "seed": seed},
+        max_transitions=args.max_transitions or MAX_TRANSITIONS,
     )
     print(json.dumps({"kb": str(args.kb), "entry_id": entry.id, **entry.meta}))
     return 0
@@ -90,7 +99,10 @@ def run_list(args: argparse.Namespace) -> int:
     from workers.core.knowledge import KnowledgeBase
 
     entries = [
-        {k: e.meta[k] for k in ("id", "task", "n_transitions", "final_return", "created_at")}
+        {
+            k: e.meta.get(k)
+            for k in ("id", "task", "n_transitions", "n_stored", "final_return", "created_at")
+        }
         for e in KnowledgeBase(args.kb).entries()
     ]
     print(json.dumps({"kb": str(args.kb), "entries": entries}))

@@ -112,6 +112,11 @@ class Dataset:
         fields = {key: getattr(self, key)[:n] for key in DATASET_KEYS}
         return Dataset(**fields, bounds=self.bounds)
 
+    def take(self, rows: NDArray[np.integer]) -> Dataset:
+        """The transitions at ``rows`` (in that order), with the same bounds."""
+        fields = {key: getattr(self, key)[rows] for key in DATASET_KEYS}
+        return Dataset(**fields, bounds=self.bounds)
+
     def save(self, path: str | Path) -> Path:
         """Write the ``.npz`` file (compressed) and return its path."""
         path = Path(path)

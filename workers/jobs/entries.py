@@ -24,6 +24,10 @@ from workers.jobs.runner import JobRun
 BUNDLE = "entry.tar.gz"
 
 
+STORAGE_FIELDS = ("n_stored", "subsample", "memory_bytes", "disk_bytes")
+"""What an entry's ``metadata.storage`` says of its size (``workers.core.knowledge.base``)."""
+
+
 def consolidate(
     run: JobRun, knowledge_base_id: int, knowledge: Knowledge, task: TaskRecord, key: str
 ) -> dict[str, Any]:
@@ -100,7 +104,12 @@ def publish_entry(
         "n_transitions": int(local.meta["n_transitions"]),
         "final_return": local.meta["final_return"],
         "job_id": run.id,
-        "metadata": {**metadata, "bundle_artifact_id": bundle_id, "key": key},
+        "metadata": {
+            **metadata,
+            "bundle_artifact_id": bundle_id,
+            "key": key,
+            "storage": {name: local.meta.get(name) for name in STORAGE_FIELDS},
+        },
     }
     return run.client.add_entry(knowledge_base_id, body, key)
 

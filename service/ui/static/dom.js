@@ -47,6 +47,14 @@ export function signed(value, digits = 3) {
   return (value > 0 ? "+" : "") + value.toFixed(digits);
 }
 
+export function bytes(count) {
+  if (count === null || count === undefined) return "—";
+  const units = ["B", "kB", "MB", "GB", "TB"];
+  let value = count, unit = 0;
+  while (value >= 1000 && unit < units.length - 1) { value /= 1000; unit += 1; }
+  return `${unit ? value.toFixed(value < 10 ? 1 : 0) : value} ${units[unit]}`;
+}
+
 export function when(iso) {
   if (!iso) return "—";
   const date = new Date(iso);

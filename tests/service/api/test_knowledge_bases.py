@@ -249,3 +249,45 @@ def test_entries_pagination(api: Any, fake_worker: Any, ip_task: dict, problem: 
     problem(api.as_user("GET", f"{API}{url}", params={"limit": 0}), 422, "limit")
     problem(api.as_user("GET", f"{API}{url}", params={"limit": 501}), 422, "limit")
     problem(api.as_user("GET", f"{API}{url}", params={"cursor": "not-a-cursor"}), 422, "cursor")
+
+
+def _stored_artifact(api: Any, key: str, content: bytes) -> int:
+    registered = api.as_worker(
+        "POST",
+        f"{API}/worker/artifacts",
+        json={"kind": "dataset", "filename": f"{key}.npz"},
+        headers={"Idempotency-Key": key},
+    )
+    assert registered.status_code == 201, registered.text
+    artifact_id: int = registered.json()["id"]
+    uploaded = api.as_worker(
+        "PUT", f"{API}/worker/artifacts/{artifact_id}/content", content=content
+    )
+    assert uploaded.status_code in (200, 201), uploaded.text
+    return artifact_id
+
+
+def test_a_knowledge_base_reports_its_disk_and_memory_use(
+    api: Any, fake_worker: Any, ip_task: dict
+) -> None:
+    kb, other = new_kb(api), new_kb(api, "other")
+    dataset, bundle = _stored_artifact(api, "d", b"x" * 700), _stored_artifact(api, "b", b"y" * 300)
+    storage = {"n_stored": 400, "subsample": None, "memory_bytes": 5_000, "disk_bytes": 1_000}
+    add_entry(
+        fake_worker, kb["id"], ip_task["id"], "e-1", n_transitions=400, dataset_artifact_id=dataset,
+        metadata={"storage": storage, "bundle_artifact_id": bundle},
+    )  # fmt: skip
+    subsampled = {**storage, "n_stored": 200, "memory_bytes": 2_500}
+    add_entry(
+        fake_worker, kb["id"], ip_task["id"], "e-2", n_transitions=900,
+        metadata={"storage": {**subsampled, "subsample": {"rule": "reward-stratified"}}},
+    )  # fmt: skip
+    add_entry(fake_worker, kb["id"], ip_task["id"], "e-3", n_transitions=50)  # an older worker's
+    got = api.as_user("GET", f"{API}/knowledge-bases/{kb['id']}").json()
+    assert got["n_entries"] == 3
+    assert got["n_stored_transitions"] == 400 + 200 + 50
+    assert got["disk_bytes"] == 1_000  # the two stored artifacts
+    assert got["memory_bytes"] == 7_500
+    listed = {k["id"]: k for k in api.as_user("GET", f"{API}/knowledge-bases").json()["items"]}
+    assert listed[kb["id"]] == got
+    assert listed[other["id"]]["disk_bytes"] == listed[other["id"]]["memory_bytes"] == 0

@@ -213,6 +213,12 @@ def test_a_budget_carries_the_numbers_of_discrete_tasks(api: Any, ip_task: dict)
     assert get_sequence(api, created["id"])["budget"] == budget
 
 
+def test_a_budget_carries_the_shortlist(api: Any, ip_task: dict) -> None:
+    budget = {"profile": "cpu", "shortlist": 3}
+    created = submit(api, name="screened", tasks=[ip_task["id"]], budget=budget)
+    assert get_sequence(api, created["id"])["budget"] == budget
+
+
 def test_bad_sequences_are_422_and_change_nothing(api: Any, ip_task: dict, problem: Any) -> None:
     task_id = ip_task["id"]
     before = snapshot(api)
@@ -227,6 +233,8 @@ def test_bad_sequences_are_422_and_change_nothing(api: Any, ip_task: dict, probl
         ({"tasks": [task_id], "budget": {"warp_factor": 9}}, "budget"),
         ({"tasks": [task_id], "budget": {"profile": "cpu", "total_steps": -1}}, "budget"),
         ({"tasks": [task_id], "budget": {"profile": "gpu"}}, "budget"),
+        ({"tasks": [task_id], "budget": {"shortlist": -1}}, "budget"),
+        ({"tasks": [task_id], "budget": {"shortlist": "all"}}, "budget"),
         ({"tasks": [task_id], "budget": {"discrete": {"episodes": 0}}}, "budget"),
         ({"tasks": [task_id], "budget": {"discrete": {"total_steps": 9}}}, "budget"),
         ({"tasks": [task_id], "budget": {"discrete": {"gamma": 1.5}}}, "budget"),

@@ -267,6 +267,28 @@ def test_knowledge_base_page_shows_entries_forgetting_and_lineage(
     watch.assert_clean()
 
 
+def _bytes(count: int) -> str:
+    """dom.js's ``bytes``: decimal units, one decimal below 10."""
+    units, value, unit = ["B", "kB", "MB", "GB", "TB"], float(count), 0
+    while value >= 1000 and unit < len(units) - 1:
+        value, unit = value / 1000, unit + 1
+    return f"{count} B" if unit == 0 else f"{value:.{1 if value < 10 else 0}f} {units[unit]}"
+
+
+def test_knowledge_base_list_shows_what_each_costs(
+    page: tuple[Page, PageWatch], site: Site
+) -> None:
+    tab, watch = page
+    kb = site.user.get(f"/api/v1/knowledge-bases/{site.written.knowledge_base_id}").json()
+    assert kb["n_entries"] == 6 and kb["memory_bytes"] > 0
+    sign_in(tab, site.system.url, site.user_token, "/ui/knowledge-bases")
+    row = tab.get_by_test_id("kb-row").filter(has_text=kb["name"])
+    expect(row.get_by_test_id("kb-memory")).to_have_text(_bytes(kb["memory_bytes"]))
+    expect(row.get_by_test_id("kb-disk")).to_have_text(_bytes(kb["disk_bytes"]))
+    expect(row).to_contain_text(f"{kb['n_stored_transitions']:,}")
+    watch.assert_clean()
+
+
 def test_pages_refuse_other_origins() -> None:
     """The shell's policy: scripts, styles, images and requests from this origin only."""
     from service.ui.routes import CONTENT_SECURITY_POLICY

@@ -220,7 +220,44 @@ def test_a_collapsed_alignment_is_warned_about(runs: Path, tmp_path: Path, capsy
     # One epoch of the seed-literal variant on a few hundred rows: its states collapse.
     assert summary["diagnostics"]["states"]["collapsed"] is True
     assert "collapsed" in summary["warning"]
-    assert captured.err.startswith("warning: the alignment of states")
+    told = [line for line in captured.err.splitlines() if not line.startswith("progress: ")]
+    assert told[0].startswith("warning: the alignment of states")
+
+
+def test_similarity_reports_progress_for_every_phase(runs: Path, tmp_path: Path, capsys) -> None:
+    source = runs / "idp" / "seed_5" / "dataset.npz"
+    target = runs / "ip" / "seed_5" / "dataset.npz"
+    argv = ["similarity", "--source", str(source), "--target", str(target), "--epochs", "1"]
+    argv += ["--reba-variant", "seed-literal"]  # the variant that reads neighbour indices
+    assert main([*argv, "--model-epochs", "2", "--out", str(tmp_path / "s")]) == 0
+    captured = capsys.readouterr()
+    lines = captured.err.splitlines()
+    assert all(line.startswith(("progress: ", "warning: ")) for line in lines), lines
+    phases = [
+        "indexing the source",
+        "indexing the target",
+        "aligning (ReBA",
+        "fitting the source's reward and transition models",
+        "fitting the target's reward model",
+        "scoring Eq. 5.12",
+    ]
+    started = [
+        next(i for i, ln in enumerate(lines) if ln.startswith(f"progress: {p}")) for p in phases
+    ]
+    assert started == sorted(started)  # in the order they run
+    for phase in phases:
+        assert any(ln.startswith(f"progress: {phase}") and ": done in " in ln for ln in lines)
+    # Counted work reports its end: every row indexed, every model epoch.
+    assert any(ln.startswith("progress: indexing the target states: 400/400 rows") for ln in lines)
+    assert any(ln.startswith("progress: source models: 2/2 epochs") for ln in lines)
+    assert json.loads(captured.out.strip().splitlines()[-1])["n_rows"] == 400
+
+    # The default variant's geometry term reads no neighbours: nothing is indexed.
+    default = ["similarity", "--source", str(source), "--target", str(target), "--epochs", "1"]
+    assert main([*default, "--model-epochs", "1", "--out", str(tmp_path / "d")]) == 0
+    lines = capsys.readouterr().err.splitlines()
+    assert not any("indexing" in line for line in lines)
+    assert any(line.startswith("progress: normalising the source (") for line in lines)
 
 
 def test_experiment_transfer_matrix(runs: Path, tmp_path: Path, capsys) -> None:
@@ -278,3 +315,15 @@ def test_a_dataset_without_bounds_gets_the_datas_own_with_a_notice(
 
 
 DATASET_FIELDS = ("obs", "actions", "rewards", "next_obs", "terminated", "truncated")
+
+
+def test_kb_add_bounds_the_stored_transitions(runs: Path, tmp_path: Path, capsys) -> None:
+    kb = tmp_path / "kb"
+    argv = ["kb", "add", "--kb", str(kb), "--run", str(runs / "ip"), "--model-epochs", "1"]
+    assert main([*argv, "--max-transitions", "150"]) == 0
+    added = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert added["n_stored"] == 150 and added["n_transitions"] > 150
+    assert added["subsample"]["rule"] == "reward-stratified"
+    assert main(["kb", "list", "--kb", str(kb)]) == 0
+    (listed,) = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["entries"]
+    assert listed["n_stored"] == 150

@@ -4,8 +4,10 @@
 
     <kb>/entries/<entry id>/
         entry.json               id, ordinal, task (bookkeeping only: selection never reads
-                                 it), spaces, n_transitions, final_return, created_at
-        dataset.npz              the task's whole replay data (workers.core.dataset)
+                                 it), spaces, n_transitions, final_return, mean_point
+                                 (the shortlist's), created_at
+        dataset.npz              the task's replay data (workers.core.dataset), at most
+                                 MAX_TRANSITIONS rows (workers.core.knowledge.subsample)
         policy.pt, policy.json   the trained policy (state_dict + config)
         neighbours_states.npz    k-NN index of the normalised states (Eq. 5.11)
         neighbours_actions.npz   k-NN index of the normalised actions
@@ -26,6 +28,7 @@ import json
 import os
 import shutil
 import uuid
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from functools import cached_property
@@ -38,6 +41,7 @@ from workers.core.dataset import Dataset
 from workers.core.envs import TaskSpec
 from workers.core.envs.factory import EnvInfo
 from workers.core.knowledge.prepared import PreparedData, prepare
+from workers.core.knowledge.subsample import MAX_TRANSITIONS, reward_stratified_rows
 from workers.core.models.regression import ModelConfig, Regressors, train_models
 from workers.core.reba.neighbours import NeighbourIndex
 from workers.core.sac.policy import GaussianPolicy
@@ -95,11 +99,29 @@ class KnowledgeEntry:
         """``R̂_X`` (``reward``) and ``Φ̂_X`` (``transition``)."""
         return Regressors.load(self.directory, SOURCE_MODELS)
 
+    def mean_point(self) -> tuple[np.ndarray, np.ndarray]:
+        """The mean normalised state and action (``entry.json``; from the data if absent).
+
+        What the shortlist's screening score maps every target point to
+        (:mod:`workers.core.transfer.shortlist`).
+        """
+        stored = self.meta.get("mean_point")
+        if stored is not None:
+            return np.asarray(stored["obs"], np.float32), np.asarray(stored["actions"], np.float32)
+        data = prepare(self.dataset(), index=False)
+        return data.obs.mean(axis=0), data.actions.mean(axis=0)
+
 
 def train_source_models(
-    data: PreparedData, config: ModelConfig, seed: int, should_stop: StopCheck | None = None
+    data: PreparedData,
+    config: ModelConfig,
+    seed: int,
+    should_stop: StopCheck | None = None,
+    on_epoch: Callable[[int, int], None] | None = None,
 ) -> Regressors:
     """Fit a source's reward and transition models on its normalised data.
+
+    ``on_epoch`` is told (epochs done, most epochs) as :func:`train_models` runs.
 
     Raises:
         StoppedError: ``should_stop`` said so before the models were fitted.
@@ -110,10 +132,24 @@ def train_source_models(
         config,
         seed,
         should_stop,
+        on_epoch,
     )
     if history.stopped:
         raise StoppedError("fitting the source models was stopped")
     return models
+
+
+def memory_bytes(data: PreparedData, models: Regressors) -> int:
+    """Bytes a worker holds in RAM to use an entry as a source.
+
+    Its prepared arrays, its neighbour indices and its models' parameters.
+    """
+    arrays: list[np.ndarray] = [data.obs, data.actions, data.rewards, data.next_obs]
+    for index in (data.state_neighbours, data.action_neighbours):
+        if index is not None:
+            arrays += [index.indices, index.cos_d]
+    flat = models.nets.flat
+    return int(sum(a.nbytes for a in arrays) + flat.numel() * flat.element_size())
 
 
 class KnowledgeBase:
@@ -146,6 +182,7 @@ class KnowledgeBase:
         try:
             write(tmp)
             meta = {"id": entry_id, "ordinal": ordinal, **meta}
+            meta["disk_bytes"] = sum(f.stat().st_size for f in tmp.rglob("*") if f.is_file())
             meta.setdefault("created_at", datetime.now(UTC).isoformat())
             (tmp / "entry.json").write_text(json.dumps(meta, indent=2))
             os.replace(tmp, root / entry_id)
@@ -210,8 +247,13 @@ class KnowledgeBase:
         seed: int = 0,
         extra: dict[str, Any] | None = None,
         should_stop: StopCheck | None = None,
+        max_transitions: int | None = MAX_TRANSITIONS,
     ) -> KnowledgeEntry:
         """Consolidate a learned task: index its data, fit its models, store it all.
+
+        A dataset longer than ``max_transitions`` is stored as its reward-stratified
+        subsample (:mod:`workers.core.knowledge.subsample`); ``entry.json`` says so
+        (``n_transitions`` learned from, ``n_stored`` kept, ``subsample``).
 
         Args:
             dataset: The task's whole replay data (with bounds).
@@ -224,15 +266,20 @@ class KnowledgeBase:
             seed: Seeds the models.
             extra: More JSON-able facts to keep in ``entry.json``.
             should_stop: Asked while indexing and fitting (both take long on a big dataset).
+            max_transitions: Transitions kept at most (``None``: all).
 
         Raises:
             StoppedError: ``should_stop`` said so; nothing was stored.
         """
-        data = prepare(dataset, k, should_stop=should_stop)
+        stored, subsample = dataset, None
+        if max_transitions is not None and len(dataset) > max_transitions:
+            stored = dataset.take(reward_stratified_rows(dataset.rewards, max_transitions))
+            subsample = {"rule": "reward-stratified", "of": len(dataset), "kept": len(stored)}
+        data = prepare(stored, k, should_stop=should_stop)
         models = train_source_models(data, model_config or ModelConfig(), seed, should_stop)
 
         def write(folder: Path) -> None:
-            dataset.save(folder / "dataset.npz")
+            stored.save(folder / "dataset.npz")
             policy.save(folder)
             assert data.state_neighbours is not None and data.action_neighbours is not None
             data.state_neighbours.save(folder / "neighbours_states.npz")
@@ -244,8 +291,15 @@ class KnowledgeBase:
             "task": task.to_dict(),
             "env": env_info.to_dict(),
             "n_transitions": len(dataset),
+            "n_stored": len(stored),
+            "subsample": subsample,
+            "memory_bytes": memory_bytes(data, models),
             "final_return": None if final_return is None else float(final_return),
             "mean_reward": float(np.mean(dataset.rewards)) if len(dataset) else None,
+            "mean_point": {
+                "obs": data.obs.mean(axis=0).tolist(),
+                "actions": data.actions.mean(axis=0).tolist(),
+            },
             **(extra or {}),
         }
         return self._store(meta, write)

@@ -8,7 +8,9 @@ the actions (Eq. 5.11). A knowledge-base entry stores the index, so a source is 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
@@ -69,6 +71,7 @@ def prepare(
     action_neighbours: NeighbourIndex | None = None,
     index: bool = True,
     should_stop: StopCheck | None = None,
+    on_progress: Callable[[str, int, int], None] | None = None,
 ) -> PreparedData:
     """Normalise ``dataset`` and build (or reuse) its neighbour indices.
 
@@ -80,15 +83,24 @@ def prepare(
         action_neighbours: A stored index of the actions.
         index: Build missing indices (``False``: leave them ``None``).
         should_stop: Asked while indexing (see ``build_neighbour_index``).
+        on_progress: Told ``("states" | "actions", rows done, rows in all)`` while each
+            index is built.
 
     Raises:
         StoppedError: ``should_stop`` said so before the indices were built.
     """
     obs, actions, rewards, next_obs = normalise(dataset)
+
+    def indexed(points: NDArray[np.float32], space: str) -> NeighbourIndex:
+        report = None if on_progress is None else partial(on_progress, space)
+        return build_neighbour_index(
+            points, k, workers, should_stop=should_stop, on_progress=report
+        )
+
     if index and state_neighbours is None:
-        state_neighbours = build_neighbour_index(obs, k, workers, should_stop=should_stop)
+        state_neighbours = indexed(obs, "states")
     if index and action_neighbours is None:
-        action_neighbours = build_neighbour_index(actions, k, workers, should_stop=should_stop)
+        action_neighbours = indexed(actions, "actions")
     assert dataset.bounds is not None
     return PreparedData(
         obs, actions, rewards, next_obs, dataset.bounds, state_neighbours, action_neighbours

@@ -45,6 +45,7 @@ from workers.core.tabular.qlearning import curve_of, learn_from_scratch
 from workers.core.tabular.value_transfer import ValueSource, run_value_transfer
 from workers.core.transfer import budget_for, run_transfer
 from workers.core.transfer.cells import mean_over_seeds, most_chosen, row_details
+from workers.core.transfer.shortlist import Screening
 
 
 @dataclass
@@ -144,6 +145,7 @@ def learn_continuous(
             "total_reward": _area(steps, curves),
             "transferred": transfer.transferred,
             "guard": None if transfer.guard is None else vars(transfer.guard),
+            "screening": _public_screening(transfer.screening, to_public),
         }
         if scratch_curves is not None:
             metrics.update(scratch_metrics(steps, curves, steps, scratch_curves, task.threshold))
@@ -220,6 +222,7 @@ def learn_discrete(
             "total_reward": _area(steps, curves),
             "transferred": transfer.transferred,
             "guard": None,  # the guard is a continuous-task option
+            "screening": None,  # discrete similarity is cheap: every entry is scored
             "similarity_score": score,
             "value_similarity": {
                 to_public[k]: {"state": state[k], "action": action[k]} for k in state
@@ -292,6 +295,19 @@ def _area(steps: list[int], curves: np.ndarray) -> float:
 
 def _public(local_id: str | None, to_public: Mapping[str, str]) -> str | None:
     return None if local_id is None else to_public[local_id]
+
+
+def _public_screening(
+    screening: Screening | None, to_public: Mapping[str, str]
+) -> dict[str, Any] | None:
+    """The shortlist by public entry ids (``None``: every entry was aligned)."""
+    if screening is None:
+        return None
+    return {
+        "k": screening.k,
+        "scores": {to_public[e]: score for e, score in screening.scores.items()},
+        "kept": [to_public[e] for e in screening.kept],
+    }
 
 
 def _lineage(

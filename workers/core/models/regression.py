@@ -13,7 +13,7 @@ split) is held out; training stops once the held-out loss has not improved for
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -122,12 +122,27 @@ def _mse_terms(models: Regressors, x: Tensor, targets: Mapping[str, Tensor]) -> 
     )
 
 
+def _tensors(
+    inputs: NDArray[np.floating], targets: Mapping[str, NDArray[np.floating]]
+) -> tuple[Tensor, dict[str, Tensor]]:
+    """Inputs and ``(n, out)`` targets as contiguous float32 tensors."""
+    x = torch.from_numpy(np.ascontiguousarray(inputs, dtype=np.float32))
+    y = {
+        name: torch.from_numpy(
+            np.ascontiguousarray(np.asarray(t, dtype=np.float32).reshape(len(x), -1))
+        )
+        for name, t in targets.items()
+    }
+    return x, y
+
+
 def train_models(
     inputs: NDArray[np.floating],
     targets: Mapping[str, NDArray[np.floating]],
     config: ModelConfig,
     seed: int = 0,
     should_stop: StopCheck | None = None,
+    on_epoch: Callable[[int, int], None] | None = None,
 ) -> tuple[Regressors, TrainingHistory]:
     """Fit one MLP per target on ``inputs`` (normalised ``(n, d)``) with MSE and Adam.
 
@@ -139,14 +154,10 @@ def train_models(
         should_stop: Asked after each epoch and at most every ``POLL_SECONDS`` between
             batches; ``True`` ends training early with ``history.stopped`` set (the best
             epoch so far is kept, an unfinished epoch left out of the history).
+        on_epoch: Called with (epochs done, most epochs) after each epoch (early stopping
+            may end training before the most).
     """
-    x_all = torch.from_numpy(np.ascontiguousarray(inputs, dtype=np.float32))
-    y_all = {
-        name: torch.from_numpy(
-            np.ascontiguousarray(np.asarray(t, dtype=np.float32).reshape(len(x_all), -1))
-        )
-        for name, t in targets.items()
-    }
+    x_all, y_all = _tensors(inputs, targets)
     models = Regressors(x_all.shape[1], {n: y.shape[1] for n, y in y_all.items()}, config, seed)
     n = len(x_all)
     order = numpy_generator(seed, Stream.EVALUATION).permutation(n)
@@ -176,6 +187,8 @@ def train_models(
             history.stopped = True
             break
         history.train.append(dict(zip(names, (sums / max(batches, 1)).tolist(), strict=True)))
+        if on_epoch is not None:
+            on_epoch(epoch + 1, epochs)
         if n_holdout:
             with torch.no_grad():
                 held = _mse_terms(models, x_all[holdout], {k: v[holdout] for k, v in y_all.items()})

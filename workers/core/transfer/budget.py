@@ -17,6 +17,8 @@ mappings at all, measured in docs/results.md.)
 
 Any field can be overridden (``{"profile": "cpu", "total_steps": 30000}``), and
 ``reba_variant`` picks the ReBA variant (``"informative"``, the default, or ``"seed-literal"``).
+Every profile aligns at most ``shortlist`` = 5 entries per target (a larger knowledge base is
+screened first; ``0``: every entry).
 """
 
 from __future__ import annotations
@@ -62,6 +64,10 @@ class TransferBudget:
     """At least this many updates per model (more epochs on small data)."""
     similarity_actions: int
     """``|A_y|`` of Eq. 5.12."""
+    shortlist: int = 5
+    """Entries aligned per target at most: a larger knowledge base is screened first and
+    only its ``shortlist`` most promising entries get ReBA and Eq. 5.12
+    (:mod:`workers.core.transfer.shortlist`); ``0`` aligns every entry."""
     reba_variant: str = "informative"
     """Which ReBA runs (``ReBAConfig.variant``): ``"informative"`` (the default) or
     ``"seed-literal"`` (the seed as written, for replication)."""
@@ -76,6 +82,7 @@ class TransferBudget:
             "eval_every",
             "reba_epochs",
             "model_epochs",
+            "shortlist",
         ):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be non-negative")
@@ -187,6 +194,7 @@ def _defaults(profile: str, env_family: str) -> dict[str, Any]:
         "transfer_steps": transfer,
         "total_steps": total,
         **EFFORT[profile],
+        "shortlist": 5,
         "reba_variant": "informative",
     }
 

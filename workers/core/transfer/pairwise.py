@@ -139,14 +139,17 @@ def train_target_models(
     config: ModelConfig,
     seed: int = 0,
     should_stop: StopCheck | None = None,
+    on_epoch: Callable[[int, int], None] | None = None,
 ) -> Regressors:
     """``R̂_Y``: the target's reward model (``"reward"``) on its normalised data.
+
+    ``on_epoch`` is told (epochs done, most epochs) as :func:`train_models` runs.
 
     Raises:
         StoppedError: ``should_stop`` said so before the model was fitted.
     """
     models, history = train_models(
-        target.state_action(), {"reward": target.rewards}, config, seed, should_stop
+        target.state_action(), {"reward": target.rewards}, config, seed, should_stop, on_epoch
     )
     if history.stopped:
         raise StoppedError("fitting the target's reward model was stopped")

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal, get_args
 
 from workers.core.dataset import Dataset
@@ -36,6 +36,7 @@ from workers.core.transfer.budget import TransferBudget, budget_for
 from workers.core.transfer.guard import GuardDecision, decide, null_score
 from workers.core.transfer.mapping import PerSeedBehaviour, TransferredPolicy
 from workers.core.transfer.pairwise import PairResult, align_and_score, train_target_models
+from workers.core.transfer.shortlist import Screening, screen
 
 Method = Literal["simknot", "simknot-lss", "sac", "sac-fbo"]
 METHODS: tuple[str, ...] = get_args(Method)
@@ -67,6 +68,8 @@ class TransferResult:
     stopped: bool = False
     guard: GuardDecision | None = None
     """The guard's decision, when it was asked (``run_transfer(guard=True)``)."""
+    screening: Screening | None = None
+    """The shortlist, when the knowledge base had more entries than ``budget.shortlist``."""
 
     @property
     def transferred(self) -> bool:
@@ -92,6 +95,7 @@ class TransferResult:
             "curve": {"steps": curve.steps, "mean_returns": curve.mean_returns().tolist()},
             "stopped": self.stopped,
             "guard": None if self.guard is None else vars(self.guard),
+            "screening": None if self.screening is None else self.screening.to_dict(),
         }
 
 
@@ -270,7 +274,7 @@ def _choose_sources(
     Raises:
         StoppedError: ``stop`` said so (indexing, fitting, aligning or scoring).
     """
-    request = _scoring_request(run, entries)
+    request = _shortlisted(run, _scoring_request(run, entries))
     rows = scorer(request, run.report, run.stop)
     if run.stop():  # a scorer may end early on a stop and hand back what it had
         raise StoppedError("stopped while scoring the entries")
@@ -302,6 +306,21 @@ def _choose_sources(
         return PerSeedBehaviour(policies)
     result.chosen = [None] * n_seeds
     return None
+
+
+def _shortlisted(run: _TransferRun, request: ScoringRequest) -> ScoringRequest:
+    """``request`` with only the shortlist's entries, when there are more than it keeps."""
+    k = run.budget.shortlist
+    if k == 0 or len(request.entries) <= k:
+        return request
+    run.report("screening", 0, len(request.entries))
+    screening = screen(
+        request.entries, request.targets, request.target_models, request.seeds, k,
+        run.budget.similarity_actions, run.result.method == "simknot-lss", run.stop,
+    )  # fmt: skip
+    run.result.screening = screening
+    by_id = {entry.id: entry for entry in request.entries}
+    return replace(request, entries=[by_id[entry_id] for entry_id in screening.kept])
 
 
 def _scoring_request(run: _TransferRun, entries: Sequence[KnowledgeEntry]) -> ScoringRequest:

@@ -2,11 +2,12 @@
 
 from pathlib import Path
 
+import faiss
 import numpy as np
 import pytest
 from scipy.spatial.distance import cdist
 
-from workers.core.reba.neighbours import NeighbourIndex, build_neighbour_index
+from workers.core.reba.neighbours import NeighbourIndex, _fill_unfound, build_neighbour_index
 
 
 def _non_self_distances(points: np.ndarray) -> np.ndarray:
@@ -68,14 +69,50 @@ def test_approximate_search_beyond_exact_max_rows_keeps_high_recall() -> None:
     index = build_neighbour_index(points, k, exact_max_rows=10)
     assert index.exact is False
     assert not (index.indices == np.arange(len(points))[:, None]).any()
+    for row in index.indices:
+        assert len(set(row.tolist())) == k
     d = _non_self_distances(points)
     truth = np.argsort(d, axis=1)[:, :k]
     recall = np.mean([len(set(a) & set(b)) / k for a, b in zip(index.indices, truth, strict=True)])
-    assert recall >= 0.9
-    # Every hit lies within (1 + eps) of the true k-th distance, eps = 0.5.
+    assert recall >= 0.95
+    # cos_d comes from the exact distance to each listed neighbour, whoever found it.
     listed = np.take_along_axis(d, index.indices, axis=1)
-    assert (listed <= 1.5 * np.sort(d, axis=1)[:, k - 1 : k] + 1e-12).all()
+    np.testing.assert_allclose(index.cos_d, 1.0 - 2.0 * listed / np.sqrt(5), atol=1e-6)
     assert build_neighbour_index(points, k, exact_max_rows=2000).exact is True
+
+
+def test_approximate_index_is_the_same_for_the_same_points_and_leaves_faiss_threads() -> None:
+    points = np.random.default_rng(7).random((3000, 6))
+    threads = faiss.omp_get_max_threads()
+    first = build_neighbour_index(points, 2, workers=2, exact_max_rows=0)
+    second = build_neighbour_index(points, 2, workers=1, exact_max_rows=0)
+    np.testing.assert_array_equal(first.indices, second.indices)
+    assert faiss.omp_get_max_threads() == threads
+
+
+def test_rows_the_graph_left_short_are_searched_exactly() -> None:
+    points = np.random.default_rng(8).random((200, 3))
+    exact = build_neighbour_index(points, 2)
+    hits = np.concatenate([np.arange(200)[:, None], exact.indices], axis=1)
+    broken = hits.copy()
+    broken[[3, 50], 1:] = -1
+    np.testing.assert_array_equal(_fill_unfound(points, broken)[[3, 50], 1:], hits[[3, 50], 1:])
+    np.testing.assert_array_equal(_fill_unfound(points, hits), hits)
+
+
+@pytest.mark.parametrize(("exact_max_rows", "passes"), [(10_000, 1), (0, 2)])
+def test_progress_counts_every_row_of_every_pass(
+    monkeypatch: pytest.MonkeyPatch, exact_max_rows: int, passes: int
+) -> None:
+    monkeypatch.setattr("workers.core.reba.neighbours.ROWS_PER_QUERY", 300)
+    reports: list[tuple[int, int]] = []
+    points = np.random.default_rng(9).random((1000, 3))
+    build_neighbour_index(
+        points, 2, exact_max_rows=exact_max_rows, on_progress=lambda *r: reports.append(r)
+    )
+    assert reports[-1] == (passes * 1000, passes * 1000)
+    assert len(reports) == 4 * passes
+    assert [done for done, _ in reports] == sorted(done for done, _ in reports)
 
 
 def test_save_and_load_round_trip(tmp_path: Path) -> None:

@@ -64,3 +64,11 @@ def test_the_budget_says_which_reba_variant_runs() -> None:
     assert config == ReBAConfig.variant("seed-literal", epochs=5, min_updates=2000)
     with pytest.raises(ValueError, match="reba_variant"):
         budget_for({"profile": "cpu", "reba_variant": "best"}, "HopperEnv")
+
+
+def test_every_profile_shortlists_five_entries_and_takes_overrides() -> None:
+    for profile in ("smoke", "cpu", "paper"):
+        assert budget_for(profile, "HopperEnv").shortlist == 5
+    assert budget_for({"profile": "cpu", "shortlist": 0}, "HopperEnv").shortlist == 0
+    with pytest.raises(ValueError, match="shortlist must be non-negative"):
+        budget_for({"profile": "cpu", "shortlist": -1}, "HopperEnv")
