@@ -4,13 +4,14 @@ Source: HalfCheetah-v5, 1,000,000 real transitions (``bench/realistic_data.py``:
 SAC run's replay data, then noisy rollouts of its trained policy). For each M it keeps the
 reward-stratified subsample (``workers.core.knowledge.subsample``; M = all: the whole
 dataset), consolidates it as ``KnowledgeBase.add`` does (neighbour index, source models at
-the ``cpu`` budget) and scores two targets with the ``cpu`` budget's ReBA and Eq. 5.12 over
-``--seeds``: HalfCheetah-v5 (the first 10,000 steps of an independent SAC run, the cpu
-sampling period: the source's twin) and Hopper-v5 (10,000 rows of its rollouts). Reported
+the ``cpu`` budget) and scores two targets with the ``cpu`` budget's ReBA (``--reba-epochs``,
+default 1, with its at least 2,000 updates) and Eq. 5.12 over ``--seeds``: HalfCheetah-v5
+(the first 10,000 steps of an independent SAC run, the cpu sampling period: the source's twin)
+and Hopper-v5 (10,000 rows of its rollouts). Reported
 per M and target: Sim mean ± std over seeds, |ΔSim| against M = all, and the entry's size
 (RAM as a worker holds it, ``.npz`` bytes on disk) and consolidation + scoring seconds.
 
-``python -m bench.entry_memory [--sizes all,400000,200000,100000] [--seeds 0,1]``; JSON.
+``python -m bench.entry_memory [--sizes all,200000,50000] [--seeds 0,1]``; JSON.
 """
 
 from __future__ import annotations
@@ -39,9 +40,11 @@ from workers.core.transfer.pairwise import train_target_models
 CHEETAH, HOPPER = TaskSpec("HalfCheetah-v5"), TaskSpec("Hopper-v5")
 
 
-def one_size(source_data: Any, m: int | None, targets: dict[str, Any], seeds: list[int]) -> Any:
+def one_size(
+    source_data: Any, m: int | None, targets: dict[str, Any], seeds: list[int], epochs: int
+) -> Any:
     """Consolidate the M-row entry and score every target seed against it."""
-    budget = budget_for("cpu", "HalfCheetahEnv")
+    budget = budget_for({"profile": "cpu", "reba_epochs": epochs}, "HalfCheetahEnv")
     started = time.perf_counter()
     kept = source_data
     if m is not None and m < len(source_data):
@@ -78,8 +81,15 @@ def one_size(source_data: Any, m: int | None, targets: dict[str, Any], seeds: li
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--sizes", default="all,400000,200000,100000")
+    parser.add_argument("--sizes", default="all,200000,50000")
     parser.add_argument("--seeds", default="0,1")
+    parser.add_argument(
+        "--reba-epochs",
+        type=int,
+        default=1,
+        help="ReBA epochs (the cpu budget's at least 2,000 updates still apply: one epoch "
+        "over 1M pairs is 1,965 updates, so every M gets about as many updates)",
+    )
     parser.add_argument("--work", type=Path, default=Path("/work/data/realistic"))
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -95,12 +105,13 @@ def main() -> None:
         prepared = prepare(data)
         targets[name] = (prepared, train_target_models(prepared, budget.model_config(), 0))
     sizes = [None if s == "all" else int(s) for s in args.sizes.split(",")]
-    rows = [one_size(source, m, targets, seeds) for m in sizes]
+    rows = [one_size(source, m, targets, seeds, args.reba_epochs) for m in sizes]
     full = rows[0]
     for row in rows:
         for name, scored in row["targets"].items():
             scored["abs_delta_vs_all"] = abs(scored["mean"] - full["targets"][name]["mean"])
-    print(json.dumps({"source_rows": len(source), "seeds": seeds, "sizes": rows}, indent=2))
+    report = {"source_rows": len(source), "seeds": seeds, "reba_epochs": args.reba_epochs}
+    print(json.dumps({**report, "sizes": rows}, indent=2))
 
 
 if __name__ == "__main__":

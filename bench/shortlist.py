@@ -76,8 +76,9 @@ def similarity_phase(kb: Any, target: Any, target_models: Any, shortlist: int) -
     screening_seconds = 0.0
     if 0 < shortlist < len(entries):
         screening = screen(
-            entries, [target], [target_models], [0], shortlist, budget.similarity_actions
-        )
+            entries, [target], [target_models], [0], shortlist, budget.reba_config(),
+            budget.similarity_actions,
+        )  # fmt: skip
         screening_seconds = time.perf_counter() - started
         kept = [e for e in entries if e.id in screening.kept]
     alignments = []
@@ -89,11 +90,20 @@ def similarity_phase(kb: Any, target: Any, target_models: Any, shortlist: int) -
         )  # fmt: skip
         alignments.append({"entry": entry.id, "seconds": time.perf_counter() - begun,
                            "score": pair.similarity.score})  # fmt: skip
+    elapsed = time.perf_counter() - started
+    ranked = screen(
+        entries, [target], [target_models], [0], len(entries), budget.reba_config(),
+        budget.similarity_actions,
+    )  # fmt: skip
+    best = max(alignments, key=lambda a: a["score"])["entry"]
     return {
         "entries": len(entries),
         "aligned": len(kept),
+        # Where the best aligned entry sits in the screening order (1 = first): for a KB
+        # aligned whole, what a shortlist of k would have kept.
+        "best_aligned_screening_rank": ranked.kept.index(best) + 1,
         "screening_seconds": screening_seconds,
-        "seconds": time.perf_counter() - started,
+        "seconds": elapsed,
         "alignments": alignments,
     }
 

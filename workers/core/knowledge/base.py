@@ -4,8 +4,8 @@
 
     <kb>/entries/<entry id>/
         entry.json               id, ordinal, task (bookkeeping only: selection never reads
-                                 it), spaces, n_transitions, final_return, mean_point
-                                 (the shortlist's), created_at
+                                 it), spaces, n_transitions, n_stored, final_return,
+                                 memory_bytes, disk_bytes, created_at
         dataset.npz              the task's replay data (workers.core.dataset), at most
                                  MAX_TRANSITIONS rows (workers.core.knowledge.subsample)
         policy.pt, policy.json   the trained policy (state_dict + config)
@@ -98,18 +98,6 @@ class KnowledgeEntry:
     def source_models(self) -> Regressors:
         """``R̂_X`` (``reward``) and ``Φ̂_X`` (``transition``)."""
         return Regressors.load(self.directory, SOURCE_MODELS)
-
-    def mean_point(self) -> tuple[np.ndarray, np.ndarray]:
-        """The mean normalised state and action (``entry.json``; from the data if absent).
-
-        What the shortlist's screening score maps every target point to
-        (:mod:`workers.core.transfer.shortlist`).
-        """
-        stored = self.meta.get("mean_point")
-        if stored is not None:
-            return np.asarray(stored["obs"], np.float32), np.asarray(stored["actions"], np.float32)
-        data = prepare(self.dataset(), index=False)
-        return data.obs.mean(axis=0), data.actions.mean(axis=0)
 
 
 def train_source_models(
@@ -296,10 +284,6 @@ class KnowledgeBase:
             "memory_bytes": memory_bytes(data, models),
             "final_return": None if final_return is None else float(final_return),
             "mean_reward": float(np.mean(dataset.rewards)) if len(dataset) else None,
-            "mean_point": {
-                "obs": data.obs.mean(axis=0).tolist(),
-                "actions": data.actions.mean(axis=0).tolist(),
-            },
             **(extra or {}),
         }
         return self._store(meta, write)

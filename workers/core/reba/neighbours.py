@@ -1,8 +1,9 @@
 """k nearest neighbours of every point in its own (normalised) space, for Eq. 5.11.
 
 Computed once per dataset (a knowledge-base entry stores its index, so a source is indexed
-once, not once per target). Up to ``EXACT_MAX_ROWS`` rows the search is exact, with scipy's
-k-d tree. Beyond that it is approximate, with faiss's HNSW graph (Malkov & Yashunin, 2018):
+once, not once per target). Up to ``EXACT_MAX_ROWS`` rows, and in spaces of at most
+``EXACT_MAX_DIMS`` variables, the search is exact, with scipy's k-d tree. Beyond that it is
+approximate, with faiss's HNSW graph (Malkov & Yashunin, 2018):
 on states written by real SAC runs a k-d tree costs about n^1.9 (their intrinsic dimension is
 9-15 of HalfCheetah's 17, where a k-d tree prunes little), about half an hour for 1M rows,
 while the graph indexes 1M rows in about a minute on one core with recall@2 above 0.99.
@@ -35,6 +36,10 @@ EXACT_MAX_ROWS = 100_000
 """Datasets up to this many rows get exact neighbours: every dataset of the ``cpu`` budget
 (at most 60,000 rows) is indexed exactly, as before the graph existed (on real states a k-d
 tree takes about 10 s at 60,000 rows, the graph 2 s with recall@2 0.996)."""
+
+EXACT_MAX_DIMS = 8
+"""Spaces of at most this many variables are searched exactly at any size: a k-d tree prunes
+well there (1M HalfCheetah actions, 6 variables: 16 s exact, 66 s by the graph)."""
 
 HNSW_LINKS = 16
 """Graph links per point (faiss's ``M``)."""
@@ -109,7 +114,8 @@ def build_neighbour_index(
         k: Neighbours per point (Table A.2: 2).
         workers: Threads for the queries (the graph is always built on one thread, so
             the same points give the same index).
-        exact_max_rows: Exact search up to this many rows, approximate beyond.
+        exact_max_rows: Exact search up to this many rows, approximate beyond (unless the
+            space has at most ``EXACT_MAX_DIMS`` variables: always exact).
         should_stop: Asked between blocks of ``ROWS_PER_QUERY`` rows (at most every
             ``POLL_SECONDS``).
         on_progress: Told the rows done after each block (an approximate index counts
@@ -123,7 +129,7 @@ def build_neighbour_index(
     if n <= k:
         raise ValueError(f"need more than k={k} points for {k} neighbours, got {n}")
     blocks = _Blocks(n, StopPoller(should_stop), on_progress)
-    exact = n <= exact_max_rows
+    exact = n <= exact_max_rows or dim <= EXACT_MAX_DIMS
     search = _exact_hits if exact else _graph_hits
     hits = search(x, k, workers, blocks)
     indices = _drop_self(hits, k)

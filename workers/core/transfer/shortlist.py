@@ -1,47 +1,54 @@
 """Screening a large knowledge base: the ``k`` entries worth aligning with a target.
 
-ReBA (two alignments per (target seed, entry)) is what makes a step's similarity phase
-cost grow with the knowledge base. Before it runs, every entry gets a screening score that
-needs no alignment, and only the ``k`` best are aligned and scored with Eq. 5.12 (every
-entry when there are no more than ``k``).
+ReBA (two alignments per (target seed, entry)) is what makes a step's similarity phase cost
+grow with the knowledge base. Before it runs, every entry gets a screening score, and only
+the ``k`` best are aligned and scored in full (every entry when there are no more than ``k``).
 
-The screening score is Eq. 5.12's own ``collapse`` reference
-(:mod:`workers.core.similarity.references`): every target state and action mapped to the
-entry's mean normalised state and action, scored with the same reward models
-(``R̂_X`` of the entry, ``R̂_Y`` of the target). It asks how well the entry's reward model can
-explain the target's rewards at all, which is the part of Eq. 5.12 an alignment cannot
-change: an alignment moves the source's points, but the score is bounded by how close the
-two reward distributions are. It costs one model evaluation over the target rows per entry
-and needs only the entry's stored models and mean point (``entry.json``), not its dataset.
-Measured on the Fig. 5.6 matrix at ``cpu`` (``docs/simknot-core.md``): the full scan's top
-source is within the screening's top 3 for 6 of 6 targets.
+The screening score is Eq. 5.12 itself after a **short** ReBA: the step's own ReBA settings,
+stopped after about ``SCREENING_UPDATES`` updates per space instead of the budget's thousands,
+on at most ``SCREENING_SOURCE_ROWS`` of the entry's transitions (its reward-stratified
+subsample, :mod:`workers.core.knowledge.subsample`). It is the same quantity as the full
+score, estimated early, so it ranks entries as the full score does; a score that needs no
+alignment cannot. Measured (``docs/simknot-core.md``): on a Hopper target against Hopper and
+HalfCheetah entries, Eq. 5.12's collapse reference and the reward distributions' Wasserstein
+distance both ranked the three Hopper entries (the full scan's top 3) below five HalfCheetah
+ones, while 100 updates ranked them top 3 in the full scan's order, at ~1/20 of an
+alignment's cost.
 
-Entries are ranked by the screening score averaged over the target seeds, so every seed
-aligns the same shortlist (the seeds of one step share its entries and its fan-out).
+Entries are ranked by the screening score averaged over the target seeds, so every seed aligns
+the same shortlist (the seeds of one step share its entries and its fan-out).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
 from typing import Any
 
 from workers.core.knowledge.base import KnowledgeEntry
 from workers.core.knowledge.prepared import PreparedData
+from workers.core.knowledge.subsample import reward_stratified_rows
 from workers.core.models.regression import Regressors
+from workers.core.reba.config import ReBAConfig
 from workers.core.similarity.dynamics import dynamics_similarity
-from workers.core.similarity.references import ConstantMap
 from workers.core.stopping import StopCheck
+from workers.core.transfer.pairwise import align
+
+SCREENING_UPDATES = 100
+"""ReBA updates per space (at least) of a screening alignment."""
+
+SCREENING_SOURCE_ROWS = 10_000
+"""An entry's transitions a screening alignment reads at most."""
 
 
 @dataclass(frozen=True)
 class Screening:
-    """Every entry's screening score and the entries kept for ReBA.
+    """Every entry's screening score and the entries kept for the full alignment.
 
     Attributes:
         k: Entries kept at most.
-        scores: Entry id → the collapse reference of Eq. 5.12, mean over target seeds.
-        kept: The ids aligned and scored, most promising first.
+        scores: Entry id → Eq. 5.12 after a short ReBA, mean over target seeds.
+        kept: The ids aligned and scored in full, most promising first.
     """
 
     k: int
@@ -53,27 +60,50 @@ class Screening:
         return {"k": self.k, "scores": self.scores, "kept": self.kept}
 
 
+def screening_config(reba: ReBAConfig) -> ReBAConfig:
+    """``reba`` stopped early: one epoch, or as many as ``SCREENING_UPDATES`` updates take."""
+    return replace(reba, epochs=1, min_updates=SCREENING_UPDATES)
+
+
+def screening_source(source: PreparedData) -> PreparedData:
+    """At most ``SCREENING_SOURCE_ROWS`` of ``source``, chosen by reward rank."""
+    if len(source) <= SCREENING_SOURCE_ROWS:
+        return source
+    rows = reward_stratified_rows(source.rewards, SCREENING_SOURCE_ROWS)
+    return replace(
+        source,
+        obs=source.obs[rows],
+        actions=source.actions[rows],
+        rewards=source.rewards[rows],
+        next_obs=source.next_obs[rows],
+        state_neighbours=None,  # they index the whole dataset's rows
+        action_neighbours=None,
+    )
+
+
 def screening_score(
-    entry: KnowledgeEntry,
+    source: PreparedData,
     source_models: Regressors,
     target: PreparedData,
     target_models: Regressors,
+    reba: ReBAConfig,
     n_actions: int,
     seed: int,
     should_stop: StopCheck | None = None,
 ) -> float:
-    """Eq. 5.12 with every target point mapped to the entry's mean state and action."""
-    mean_obs, mean_action = entry.mean_point()
+    """Eq. 5.12 of ``target`` against ``source`` after a short ReBA.
+
+    Raises:
+        StoppedError: ``should_stop`` said so, aligning or scoring.
+    """
+    config = screening_config(reba)
+    if config.needs_neighbours:  # the seed-literal geometry reads Eq. 5.11's neighbours
+        config = replace(config, geometry="all_pairs")
+    pair = align(screening_source(source), target, config, seed, should_stop=should_stop)
     return dynamics_similarity(
-        target,
-        ConstantMap(mean_obs),
-        ConstantMap(mean_action),
-        source_models,
-        target_models,
-        n_actions,
-        seed,
+        target, pair.states, pair.actions, source_models, target_models, n_actions, seed,
         should_stop,
-    ).score
+    ).score  # fmt: skip
 
 
 def screen(
@@ -82,26 +112,33 @@ def screen(
     target_models: Sequence[Regressors],
     seeds: Sequence[int],
     k: int,
+    reba: ReBAConfig,
     n_actions: int,
     least_similar: bool = False,
     should_stop: StopCheck | None = None,
+    on_progress: Callable[[int, int], None] | None = None,
 ) -> Screening:
     """Score every entry against every target seed and keep the ``k`` best on average.
 
     ``least_similar`` keeps the ``k`` lowest instead (``simknot-lss`` transfers from the
-    least similar entry, so its shortlist is the other end of the ranking).
+    least similar entry, so its shortlist is the other end of the ranking). ``on_progress``
+    is told (entries screened, entries in all) after each.
 
     Raises:
         StoppedError: ``should_stop`` said so while scoring.
     """
     scores: dict[str, float] = {}
     for entry in entries:
-        models = entry.source_models()
+        source, models = entry.prepared(), entry.source_models()
         per_seed = [
-            screening_score(entry, models, target, target_model, n_actions, seed, should_stop)
+            screening_score(
+                source, models, target, target_model, reba, n_actions, seed, should_stop
+            )
             for target, target_model, seed in zip(targets, target_models, seeds, strict=True)
         ]
         scores[entry.id] = sum(per_seed) / len(per_seed)
+        if on_progress is not None:
+            on_progress(len(scores), len(entries))
     sign = 1.0 if least_similar else -1.0
     kept = sorted(scores, key=lambda entry_id: sign * scores[entry_id])[:k]
     return Screening(k, scores, kept)

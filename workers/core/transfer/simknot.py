@@ -315,8 +315,9 @@ def _shortlisted(run: _TransferRun, request: ScoringRequest) -> ScoringRequest:
         return request
     run.report("screening", 0, len(request.entries))
     screening = screen(
-        request.entries, request.targets, request.target_models, request.seeds, k,
+        request.entries, request.targets, request.target_models, request.seeds, k, run.reba,
         run.budget.similarity_actions, run.result.method == "simknot-lss", run.stop,
+        lambda done, total: run.report("screening", done, total),
     )  # fmt: skip
     run.result.screening = screening
     by_id = {entry.id: entry for entry in request.entries}

@@ -3,20 +3,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 
-from workers.core.envs import TaskSpec
 from workers.core.knowledge import KnowledgeBase
 from workers.core.models import ModelConfig
-from workers.core.sac import SACConfig, SACTrainer
-
-
-@pytest.fixture(scope="module")
-def trained() -> SACTrainer:
-    torch.set_num_threads(1)
-    trainer = SACTrainer(TaskSpec("InvertedPendulum-v5"), [7], SACConfig(eval_every=300))
-    trainer.train(300)
-    return trainer
+from workers.core.sac import SACTrainer
 
 
 def test_an_entry_holds_policy_dataset_index_and_models(

@@ -4,13 +4,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 
-from workers.core.envs import TaskSpec
 from workers.core.knowledge import KnowledgeBase
 from workers.core.knowledge.subsample import MAX_TRANSITIONS, reward_stratified_rows
 from workers.core.models import ModelConfig
-from workers.core.sac import SACConfig, SACTrainer
+from workers.core.sac import SACTrainer
 
 
 def test_rows_are_distinct_ascending_and_all_when_there_are_few() -> None:
@@ -52,14 +50,6 @@ def test_a_random_subsample_is_no_closer_than_the_stratified_one() -> None:
         gap(rng.choice(rewards, m, replace=False)) for rng in map(np.random.default_rng, range(20))
     ]
     assert stratified < min(randoms)
-
-
-@pytest.fixture(scope="module")
-def trained() -> SACTrainer:
-    torch.set_num_threads(1)
-    trainer = SACTrainer(TaskSpec("InvertedPendulum-v5"), [8], SACConfig(eval_every=300))
-    trainer.train(300)
-    return trainer
 
 
 def test_an_entry_over_the_bound_stores_its_subsample_and_says_so(

@@ -7,7 +7,12 @@ import numpy as np
 import pytest
 from scipy.spatial.distance import cdist
 
-from workers.core.reba.neighbours import NeighbourIndex, _fill_unfound, build_neighbour_index
+from workers.core.reba.neighbours import (
+    EXACT_MAX_DIMS,
+    NeighbourIndex,
+    _fill_unfound,
+    build_neighbour_index,
+)
 
 
 def _non_self_distances(points: np.ndarray) -> np.ndarray:
@@ -63,8 +68,8 @@ def test_fewer_rows_than_neighbours_is_an_error() -> None:
 
 def test_approximate_search_beyond_exact_max_rows_keeps_high_recall() -> None:
     rng = np.random.default_rng(5)
-    centres = rng.random((20, 5))
-    points = centres[rng.integers(0, 20, 2000)] + rng.normal(0.0, 0.03, (2000, 5))
+    centres = rng.random((20, 10))  # more variables than EXACT_MAX_DIMS: the graph's turn
+    points = centres[rng.integers(0, 20, 2000)] + rng.normal(0.0, 0.03, (2000, 10))
     k = 3
     index = build_neighbour_index(points, k, exact_max_rows=10)
     assert index.exact is False
@@ -77,17 +82,26 @@ def test_approximate_search_beyond_exact_max_rows_keeps_high_recall() -> None:
     assert recall >= 0.95
     # cos_d comes from the exact distance to each listed neighbour, whoever found it.
     listed = np.take_along_axis(d, index.indices, axis=1)
-    np.testing.assert_allclose(index.cos_d, 1.0 - 2.0 * listed / np.sqrt(5), atol=1e-6)
+    np.testing.assert_allclose(index.cos_d, 1.0 - 2.0 * listed / np.sqrt(10), atol=1e-6)
     assert build_neighbour_index(points, k, exact_max_rows=2000).exact is True
 
 
 def test_approximate_index_is_the_same_for_the_same_points_and_leaves_faiss_threads() -> None:
-    points = np.random.default_rng(7).random((3000, 6))
+    points = np.random.default_rng(7).random((3000, 10))
     threads = faiss.omp_get_max_threads()
     first = build_neighbour_index(points, 2, workers=2, exact_max_rows=0)
     second = build_neighbour_index(points, 2, workers=1, exact_max_rows=0)
     np.testing.assert_array_equal(first.indices, second.indices)
     assert faiss.omp_get_max_threads() == threads
+
+
+def test_a_space_of_few_variables_is_searched_exactly_at_any_size() -> None:
+    points = np.random.default_rng(10).random((3000, EXACT_MAX_DIMS))
+    index = build_neighbour_index(points, 2, exact_max_rows=10)
+    assert index.exact is True
+    _check_against_brute_force(points, index, 2)
+    wider = np.random.default_rng(10).random((3000, EXACT_MAX_DIMS + 1))
+    assert build_neighbour_index(wider, 2, exact_max_rows=10).exact is False
 
 
 def test_rows_the_graph_left_short_are_searched_exactly() -> None:
@@ -106,7 +120,7 @@ def test_progress_counts_every_row_of_every_pass(
 ) -> None:
     monkeypatch.setattr("workers.core.reba.neighbours.ROWS_PER_QUERY", 300)
     reports: list[tuple[int, int]] = []
-    points = np.random.default_rng(9).random((1000, 3))
+    points = np.random.default_rng(9).random((1000, 10))
     build_neighbour_index(
         points, 2, exact_max_rows=exact_max_rows, on_progress=lambda *r: reports.append(r)
     )
@@ -116,7 +130,7 @@ def test_progress_counts_every_row_of_every_pass(
 
 
 def test_save_and_load_round_trip(tmp_path: Path) -> None:
-    points = np.random.default_rng(6).random((50, 3))
+    points = np.random.default_rng(6).random((50, 10))
     for exact_max_rows in (10, 100):
         index = build_neighbour_index(points, 2, exact_max_rows=exact_max_rows)
         path = index.save(tmp_path / "sub" / f"n{exact_max_rows}.npz")

@@ -1,19 +1,24 @@
 """The shortlist: a knowledge base larger than ``budget.shortlist`` is screened before ReBA."""
 
-import json
-
 import numpy as np
 import pytest
 
 from workers.core.envs import TaskSpec
 from workers.core.knowledge import KnowledgeBase, prepare
-from workers.core.knowledge.base import KnowledgeEntry
+from workers.core.knowledge.subsample import reward_stratified_rows
 from workers.core.models import ModelConfig
+from workers.core.reba.config import ReBAConfig
 from workers.core.sac import ProgressEvent, SACConfig, SACTrainer
-from workers.core.similarity.references import reference_scores
-from workers.core.transfer import run_transfer
+from workers.core.similarity import dynamics_similarity
+from workers.core.transfer import align, run_transfer, shortlist
 from workers.core.transfer.pairwise import train_target_models
-from workers.core.transfer.shortlist import screen, screening_score
+from workers.core.transfer.shortlist import (
+    SCREENING_UPDATES,
+    screen,
+    screening_config,
+    screening_score,
+    screening_source,
+)
 
 TARGET = TaskSpec("InvertedPendulum-v5", reward="dense")
 
@@ -65,45 +70,62 @@ def _target(seed: int = 0):
     return target, train_target_models(target, ModelConfig(epochs=3), seed)
 
 
-def test_the_screening_score_is_the_collapse_reference(pendulum_kb: KnowledgeBase) -> None:
+REBA = ReBAConfig(hidden_sizes=(16, 16))
+
+
+def test_the_screening_score_is_eq_5_12_after_a_short_reba(pendulum_kb: KnowledgeBase) -> None:
     target, target_models = _target()
     for entry in pendulum_kb.entries():
-        models = entry.source_models()
-        collapse = reference_scores(entry.prepared(), target, models, target_models, 4, 0)
-        assert screening_score(entry, models, target, target_models, 4, 0) == pytest.approx(
-            collapse["collapse"], abs=1e-6
+        source, models = entry.prepared(), entry.source_models()
+        config = screening_config(REBA)
+        assert config.epochs == 1 and config.min_updates == SCREENING_UPDATES
+        pair = align(source, target, config, 0)
+        n_batches = -(-pair.state_history.n_pairs // config.batch_size)
+        updates = len(pair.state_history.epochs) * n_batches
+        assert SCREENING_UPDATES <= updates < SCREENING_UPDATES + n_batches  # short, not 1 epoch
+        expected = dynamics_similarity(
+            target, pair.states, pair.actions, models, target_models, 4, 0
         )
+        assert screening_score(source, models, target, target_models, REBA, 4, 0) == pytest.approx(
+            expected.score, abs=1e-6
+        )
+
+
+def test_a_screening_alignment_reads_a_bounded_reward_stratified_source(
+    pendulum_kb: KnowledgeBase, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    source = pendulum_kb.entries()[0].prepared()
+    assert screening_source(source) is source  # small: whole
+    monkeypatch.setattr(shortlist, "SCREENING_SOURCE_ROWS", 50)
+    small = screening_source(source)
+    rows = reward_stratified_rows(source.rewards, 50)
+    np.testing.assert_array_equal(small.obs, source.obs[rows])
+    np.testing.assert_array_equal(small.next_obs, source.next_obs[rows])
+    assert small.state_neighbours is None and len(small) == 50
+    # The seed-literal variant's neighbours index the whole dataset: screening uses all pairs.
+    target, target_models = _target()
+    literal = ReBAConfig.variant("seed-literal", hidden_sizes=(16, 16))
+    score = screening_score(
+        source, pendulum_kb.entries()[0].source_models(), target, target_models, literal, 4, 0
+    )
+    assert np.isfinite(score)
 
 
 def test_screening_averages_the_seeds_and_keeps_the_best_k(pendulum_kb: KnowledgeBase) -> None:
     (t0, m0), (t1, m1) = _target(0), _target(1)
     entries = pendulum_kb.entries()
-    screening = screen(entries, [t0, t1], [m0, m1], [0, 1], 1, 4)
+    told: list[tuple[int, int]] = []
+    screening = screen(
+        entries, [t0, t1], [m0, m1], [0, 1], 1, REBA, 4, on_progress=lambda *r: told.append(r)
+    )
     for entry in entries:
-        models = entry.source_models()
+        source, models = entry.prepared(), entry.source_models()
         per_seed = [
-            screening_score(entry, models, t, m, 4, s) for t, m, s in ((t0, m0, 0), (t1, m1, 1))
+            screening_score(source, models, t, m, REBA, 4, s)
+            for t, m, s in ((t0, m0, 0), (t1, m1, 1))
         ]
         assert screening.scores[entry.id] == pytest.approx(np.mean(per_seed))
     assert screening.kept == [max(screening.scores, key=screening.scores.__getitem__)]
-
-
-def test_an_entry_without_a_stored_mean_point_computes_it(
-    pendulum_kb: KnowledgeBase, tmp_path
-) -> None:
-    entry = pendulum_kb.entries()[0]
-    stored_obs, stored_actions = entry.mean_point()
-    data = entry.prepared()
-    np.testing.assert_allclose(stored_obs, data.obs.mean(axis=0), atol=1e-6)
-    np.testing.assert_allclose(stored_actions, data.actions.mean(axis=0), atol=1e-6)
-    # An entry consolidated before the shortlist existed has no mean_point in entry.json.
-    old = tmp_path / entry.directory.name
-    old.mkdir()
-    for name in ("entry.json", "dataset.npz"):
-        (old / name).write_bytes((entry.directory / name).read_bytes())
-    meta = json.loads((old / "entry.json").read_text())
-    del meta["mean_point"]
-    (old / "entry.json").write_text(json.dumps(meta))
-    obs, actions = KnowledgeEntry(old).mean_point()
-    np.testing.assert_allclose(obs, stored_obs, atol=1e-6)
-    np.testing.assert_allclose(actions, stored_actions, atol=1e-6)
+    assert told == [(1, 2), (2, 2)]
+    lowest = screen(entries, [t0], [m0], [0], 1, REBA, 4, least_similar=True)
+    assert lowest.kept == [min(lowest.scores, key=lowest.scores.__getitem__)]
