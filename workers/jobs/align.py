@@ -64,7 +64,9 @@ def align_job(run: JobRun) -> dict[str, Any]:
         source_data, source_models = source.prepared(), source.source_models()
         pairs: list[dict[str, Any]] = []
         for index, (seed, dataset) in enumerate(zip(spec.seeds, datasets, strict=True)):
-            target = prepare(dataset, reba.k, should_stop=run.should_stop)
+            target = prepare(
+                dataset, reba.k, index=reba.needs_neighbours, should_stop=run.should_stop
+            )
             target_models = train_target_models(target, models, seed, run.should_stop)
             pair = align_and_score(
                 source.id, source_data, source_models, target, target_models, reba,

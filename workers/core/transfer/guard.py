@@ -58,7 +58,7 @@ def null_score(
     """
     rng = np.random.default_rng(derive_seed(seed, Stream.EVALUATION, GUARD_KEY))
     shuffled = replace(dataset, rewards=dataset.rewards[rng.permutation(len(dataset.rewards))])
-    source = prepare(shuffled, reba.k, should_stop=should_stop)
+    source = prepare(shuffled, reba.k, index=reba.needs_neighbours, should_stop=should_stop)
     source_models = train_source_models(source, models, seed, should_stop)
     pair = align_and_score(
         "null", source, source_models, target, target_models, reba, n_actions, seed, should_stop

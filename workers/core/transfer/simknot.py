@@ -328,7 +328,8 @@ def _scoring_request(run: _TransferRun, entries: Sequence[KnowledgeEntry]) -> Sc
     """Each seed's ``I_preTL`` data, prepared, with its target models (``R̂_Y``)."""
     trainer, budget = run.trainer, run.budget
     datasets = [trainer.dataset(i).head(budget.sampling_steps) for i in range(len(trainer.seeds))]
-    targets = [prepare(d, run.reba.k, should_stop=run.stop) for d in datasets]
+    index = run.reba.needs_neighbours  # only the seed-literal geometry reads Eq. 5.11's
+    targets = [prepare(d, run.reba.k, index=index, should_stop=run.stop) for d in datasets]
     target_models = [
         train_target_models(t, run.models, seed, run.stop)
         for t, seed in zip(targets, trainer.seeds, strict=True)
