@@ -20,6 +20,8 @@ DEFAULT_METHOD: Final[Method] = "simknot"
 DEFAULT_BUDGET: Final[str] = "cpu"
 DEFAULT_BASELINE: Final[bool] = True
 DEFAULT_GUARD: Final[bool] = False
+DEFAULT_CONCURRENT_BASELINE: Final[bool | None] = None
+DEFAULT_REUSE_BASELINES: Final[bool] = True
 DEFAULT_DISCRETE_SIMILARITY: Final[DiscreteScore] = "state"
 
 
@@ -114,6 +116,11 @@ class SequenceOptions(Spec):
     guard: bool = DEFAULT_GUARD
     """Learn from scratch when no entry beats the null score."""
     discrete_similarity: DiscreteScore = DEFAULT_DISCRETE_SIMILARITY
+    concurrent_baseline: bool | None = DEFAULT_CONCURRENT_BASELINE
+    """Train a continuous step's baseline in a second process beside its transfer run
+    (``None``: when a core is spare and the training is long enough)."""
+    reuse_baselines: bool = DEFAULT_REUSE_BASELINES
+    """Reuse a stored scratch baseline with the same task, seeds, budget and code version."""
 
 
 class SequenceSpec(SequenceOptions):

@@ -26,6 +26,7 @@ from service.api.offloop import add_body_schemas
 from service.api.problems import install_problem_handlers
 from service.api.routes import (
     artifacts,
+    baselines,
     curves,
     health,
     jobs,
@@ -47,6 +48,7 @@ from service.jobs.dispatch import CeleryDispatcher, Dispatcher
 from service.observability import JobsCollector, Metrics, MetricsMiddleware
 from service.settings import Settings
 from service.store.artifacts import ArtifactStore
+from service.store.baselines import BaselineStore
 from service.store.context import StoreContext
 from service.store.jobs import JobStore
 from service.store.knowledge import KnowledgeStore
@@ -80,6 +82,7 @@ def build_stores(ctx: StoreContext, storage: ArtifactStorage) -> Stores:
         runs=RunStore(ctx),
         similarity=SimilarityStore(ctx),
         artifacts=ArtifactStore(ctx, storage),
+        baselines=BaselineStore(ctx),
         tokens=TokenStore(ctx),
         settings=ctx.settings,
     )
@@ -97,8 +100,8 @@ async def _reaper_loop(stores: Stores, interval: float) -> None:
 
 
 RESOURCE_MODULES = (
-    tasks, knowledge_bases, sequences, jobs, runs, curves, similarity, artifacts, worker_jobs,
-    worker_results, me,
+    tasks, knowledge_bases, sequences, jobs, runs, curves, similarity, artifacts, baselines,
+    worker_jobs, worker_results, me,
 )  # fmt: skip
 """One router per resource; each carries its full prefix, so route templates are whole."""
 

@@ -14,6 +14,7 @@ from typing import Any
 import httpx
 from pydantic import BaseModel
 
+from contract.baselines import BaselineCreate
 from contract.jobs import JobKind
 from contract.worker import (
     ArtifactCreate,
@@ -259,6 +260,23 @@ class ServiceClient:
         """What this worker knows about a step (the fields it sets; the rest stay)."""
         path = f"/worker/sequences/{sequence_id}/steps/{position}"
         self.request("PATCH", path, json=body_of(update))
+
+    # ---- scratch baselines ---------------------------------------------------------------
+
+    def baseline(self, key: str) -> dict[str, Any] | None:
+        """The scratch baseline stored under ``key`` (``None``: there is none)."""
+        try:
+            body: dict[str, Any] = self.request("GET", f"/baselines/{key}")
+        except ServiceError as exc:
+            if exc.status == 404:
+                return None
+            raise
+        return body
+
+    def keep_baseline(self, key: str, body: BaselineCreate) -> dict[str, Any]:
+        """Store a trained baseline (the first one under a key stays)."""
+        stored: dict[str, Any] = self.request("PUT", f"/worker/baselines/{key}", json=body_of(body))
+        return stored
 
     def _pages(self, path: str) -> Iterator[dict[str, Any]]:
         cursor = None

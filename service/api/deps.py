@@ -14,6 +14,7 @@ from service.auth import Principal, TokenStore
 from service.errors import Forbidden, InvalidInput, Unauthorized
 from service.settings import Settings
 from service.store.artifacts import ArtifactStore
+from service.store.baselines import BaselineStore
 from service.store.idempotency import IdempotencyKey
 from service.store.jobs import JobStore
 from service.store.knowledge import KnowledgeStore
@@ -35,6 +36,7 @@ class Stores:
     runs: RunStore
     similarity: SimilarityStore
     artifacts: ArtifactStore
+    baselines: BaselineStore
     tokens: TokenStore
     settings: Settings
 

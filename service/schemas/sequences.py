@@ -36,6 +36,14 @@ class SequenceCreate(Input):
     discrete_similarity: DiscreteSimilarity = "state"
     """Which of Chapter 4's scores picks the source of a discrete target: the mean of the
     state similarities I^S (``state``) or of the action similarities I^A (``action``)."""
+    concurrent_baseline: bool | None = None
+    """Train each continuous step's scratch baseline in a second process beside its transfer
+    run, on the same worker (``null``: when the worker has a spare core and the task has at
+    least 5,000 steps). The curves are the same either way."""
+    reuse_baselines: bool = True
+    """Reuse a scratch baseline already trained (by any sequence) with the same task spec,
+    seeds, budget and code version, instead of training it again; the step's
+    ``metrics.baseline`` says where its baseline came from."""
 
 
 class SequenceCreated(Output):

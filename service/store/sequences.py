@@ -262,6 +262,8 @@ def _options(body: SequenceCreate) -> dict[str, Any]:
         "baseline": body.baseline,
         "guard": body.guard,
         "discrete_similarity": body.discrete_similarity,
+        "concurrent_baseline": body.concurrent_baseline,
+        "reuse_baselines": body.reuse_baselines,
     }
 
 

@@ -57,5 +57,7 @@ def test_sequence_defaults_are_the_same_in_the_api_the_contract_and_the_core() -
     core = LifelongSettings()
     contract = SequenceOptions()
     api = SequenceCreate.model_fields
-    for name in ("method", "budget", "baseline", "guard", "discrete_similarity"):
+    names = ("method", "budget", "baseline", "guard", "discrete_similarity",
+             "concurrent_baseline", "reuse_baselines")  # fmt: skip
+    for name in names:
         assert getattr(core, name) == getattr(contract, name) == api[name].default, name

@@ -23,6 +23,7 @@ from service.db.models import (
     JobEvent,
     KnowledgeBase,
     KnowledgeBaseEntry,
+    ScratchBaseline,
     Sequence,
     SimilarityCell,
     SimilarityMatrix,
@@ -370,4 +371,30 @@ def test_0006_adds_job_events_that_go_with_their_job(empty_database: str) -> Non
     assert _task_and_job(empty_database) == ((task_id, "before"), task_id)
     upgrade(empty_database)
     assert _event_rows(empty_database) == []
+    assert _differences(empty_database) == []
+
+
+# ---- 0007: scratch baselines ------------------------------------------------------------------
+
+
+def test_0007_adds_scratch_baselines_and_its_downgrade_drops_only_them(
+    empty_database: str,
+) -> None:
+    """The table comes and goes alone; the schema then matches the models again."""
+    upgrade(empty_database, "0006")
+    task_id = _add_task_with_job(empty_database, "before")
+    assert "scratch_baselines" not in _tables(empty_database)
+    upgrade(empty_database)
+    assert "scratch_baselines" in _tables(empty_database)
+    engine = make_engine(empty_database)
+    try:
+        with Session(engine) as session, session.begin():
+            session.add(ScratchBaseline(key="a" * 64, env_id="X-v0", seeds=[0], inputs={},
+                                        steps=[0], curves=[[1.0]], origin={}))  # fmt: skip
+    finally:
+        engine.dispose()
+    downgrade(empty_database, "0006")
+    assert "scratch_baselines" not in _tables(empty_database)
+    assert _task_and_job(empty_database) == ((task_id, "before"), task_id)
+    upgrade(empty_database)
     assert _differences(empty_database) == []

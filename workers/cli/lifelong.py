@@ -14,7 +14,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from contract.specs import SequenceOptions
-from workers.cli.arguments import existing_file, new_run_folder, seed_list
+from workers.cli.arguments import existing_file, new_run_folder, positive, seed_list
 from workers.cli.errors import CliError
 
 
@@ -50,6 +50,28 @@ def add_parser(commands: Any) -> None:
         default=None,
         help="which Chapter 4 score chooses a discrete target's source (default: the "
         "file's, else state)",
+    )
+    parser.add_argument(
+        "--concurrent-baseline",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="train each continuous step's scratch baseline in a second process beside its "
+        "transfer run (default: the file's, else when a core is spare and the task has at "
+        "least 5,000 steps)",
+    )
+    parser.add_argument(
+        "--baselines",
+        default=None,
+        help="folder of scratch baselines reused across runs with the same task, seeds, "
+        "budget and code version, and kept for later ones (default: "
+        "$XDG_CACHE_HOME/simknot/baselines; 'none': train every baseline, keep none)",
+    )
+    parser.add_argument(
+        "--processes",
+        type=positive,
+        default=None,
+        help="processes that align a target's (seed, entry) pairs at once (default: one per "
+        "available CPU; 1: all in this process; the scores are the same)",
     )
     parser.set_defaults(handler=run)
 
@@ -95,6 +117,8 @@ def read_sequence_file(args: argparse.Namespace) -> SequenceFile:
         "budget": _budget_argument(args.budget),
         "guard": args.guard,
         "discrete_similarity": args.discrete_similarity,
+        "concurrent_baseline": args.concurrent_baseline,
+        "reuse_baselines": False if args.baselines == "none" else None,
     }
     chosen = {key: document[key] for key in SequenceOptions.model_fields if key in document}
     chosen |= {key: value for key, value in overrides.items() if value is not None}
@@ -110,6 +134,15 @@ def read_sequence_file(args: argparse.Namespace) -> SequenceFile:
         tuple(args.seeds or document.get("seeds", [0])),
         Path(kb) if isinstance(kb, str) else None,
     )  # fmt: skip
+
+
+def _baseline_store(argument: str | None, reuse: bool) -> Any:
+    """The ``--baselines`` folder as a store (``None``: reuse is off)."""
+    from workers.core.lifelong.baseline import FolderBaselines, default_cache_dir
+
+    if not reuse or argument == "none":
+        return None
+    return FolderBaselines(Path(argument) if argument else default_cache_dir())
 
 
 def _budget_argument(value: str | None) -> Any:
@@ -140,6 +173,8 @@ def run(args: argparse.Namespace) -> int:
         "name": sequence.name, "method": options.method, "budget": options.budget,
         "seeds": list(sequence.seeds), "kb": str(kb_dir), "guard": options.guard,
         "discrete_similarity": options.discrete_similarity,
+        "concurrent_baseline": options.concurrent_baseline,
+        "reuse_baselines": options.reuse_baselines,
     }  # fmt: skip
     tasks = sequence.tasks
     write_run_record(
@@ -148,13 +183,15 @@ def run(args: argparse.Namespace) -> int:
     )  # fmt: skip
     settings = LifelongSettings(
         options.method, options.budget, sequence.seeds, options.baseline, options.guard,
-        options.discrete_similarity,
+        options.discrete_similarity, options.concurrent_baseline, options.reuse_baselines,
     )  # fmt: skip
+    baselines = _baseline_store(args.baselines, options.reuse_baselines)
     with _progress_bar(len(tasks)) as (on_event, on_step):
         try:
             results = run_lifelong_in_folder(
-                tasks, KnowledgeBase(kb_dir), settings, on_event, on_step
-            )
+                tasks, KnowledgeBase(kb_dir), settings, on_event, on_step,
+                baselines=baselines, processes=args.processes,
+            )  # fmt: skip
         except ValueError as exc:
             raise CliError(str(exc)) from exc
     summary = write_report(results, out, options.method, header)

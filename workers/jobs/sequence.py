@@ -13,6 +13,7 @@ from typing import Any
 from contract.specs import SequenceSpec
 from workers.core.lifelong import LifelongSettings, StepPorts, run_lifelong
 from workers.core.metrics import sequence_score
+from workers.jobs.baselines import ServiceBaselines
 from workers.jobs.runner import JobRun
 from workers.jobs.service_ports import ServiceEntries, ServiceSink
 from workers.jobs.specs import lifelong_task
@@ -27,6 +28,8 @@ def settings_of(spec: SequenceSpec) -> LifelongSettings:
         baseline=spec.baseline,
         guard=spec.guard,
         discrete_similarity=spec.discrete_similarity,
+        concurrent_baseline=spec.concurrent_baseline,
+        reuse_baselines=spec.reuse_baselines,
     )
 
 
@@ -36,10 +39,11 @@ def sequence_job(run: JobRun) -> dict[str, Any]:
     prefix = f"sequence-{spec.sequence_id}"
     entries = ServiceEntries(run, spec.knowledge_base_id, prefix, spec.tasks)
     sink = ServiceSink(run, spec, entries, run.client.sequence(spec.sequence_id)["steps"])
+    baselines = ServiceBaselines(run, spec.sequence_id, sink.run_ids)
     results = run_lifelong(
         [lifelong_task(t) for t in spec.tasks],
         settings_of(spec),
-        StepPorts(entries, entries, sink, run.should_stop),
+        StepPorts(entries, entries, sink, run.should_stop, baselines),
     )
     run.check()
     score, undefined = sequence_score(

@@ -218,11 +218,20 @@ class ServiceSink:
             metrics=metrics,
         )  # fmt: skip
 
+    def run_ids(self, position: int, role: str) -> list[int]:
+        """The service runs of step ``position``'s ``transfer`` or ``baseline`` training."""
+        return self._run_ids.get((position, role), [])
+
     def _metrics(self, result: StepResult) -> dict[str, Any]:
         metrics = {**result.metrics, "phases": result.phases}
         metrics["transfer_run_ids"] = self._run_ids.get((result.position, "transfer"), [])
+        baseline = result.metrics.get("baseline") or {}
         if (result.position, "baseline") in self._run_ids:
             metrics["baseline_run_ids"] = self._run_ids[(result.position, "baseline")]
+        elif baseline.get("source") == "transfer-run":  # the transfer run learned from scratch
+            metrics["baseline_run_ids"] = metrics["transfer_run_ids"]
+        elif baseline.get("source") == "reused":  # the runs of the step that trained it
+            metrics["baseline_run_ids"] = list((baseline.get("origin") or {}).get("run_ids", []))
         return metrics
 
     def _patch(self, position: int, **fields: Any) -> None:

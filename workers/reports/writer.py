@@ -88,6 +88,9 @@ def _markdown(results: list[StepResult], summary: dict[str, Any], method: str) -
             + ", ".join(f"{p['name']} [{p[f'start_{unit}']}, {p[f'end_{unit}']})" for p in r.phases)
             + ".",
         ]
+        baseline = r.metrics.get("baseline")
+        if baseline is not None:
+            lines.append(_baseline_line(baseline))
         periods = r.metrics.get("significant_periods")
         if periods is not None:
             lines.append(
@@ -102,3 +105,22 @@ def _markdown(results: list[StepResult], summary: dict[str, Any], method: str) -
             )
         lines += ["", f"![curves](figures/curves-{r.position}.png)", ""]
     return "\n".join(lines)
+
+
+BASELINE_SOURCES = {
+    "reused": "reused (trained before with the same task, seeds, budget and code version",
+    "transfer-run": "the transfer run itself (no entry to transfer from: SAC on the same seeds)",
+    "concurrent": "trained beside the transfer run, in a second process",
+    "trained": "trained after the transfer run",
+}
+
+
+def _baseline_line(baseline: dict[str, Any]) -> str:
+    """Where a step's scratch baseline came from (``metrics.baseline``)."""
+    text = BASELINE_SOURCES.get(baseline["source"], baseline["source"])
+    if baseline["source"] == "reused":
+        origin = baseline.get("origin") or {}
+        text += f": step {origin.get('position', '?')}, {origin.get('task', '?')})"
+    elif baseline.get("seconds"):
+        text += f", {baseline['seconds']:.0f} s"
+    return f"Scratch baseline: {text}."

@@ -2,6 +2,7 @@
 
 from service.db.models.artifacts import Artifact
 from service.db.models.auth import ApiToken, IdempotencyRecord
+from service.db.models.baselines import ScratchBaseline
 from service.db.models.jobs import Job, JobEvent
 from service.db.models.knowledge import KnowledgeBase, KnowledgeBaseEntry
 from service.db.models.runs import MetricPoint, MetricSeries, Run
@@ -20,6 +21,7 @@ __all__ = [
     "MetricPoint",
     "MetricSeries",
     "Run",
+    "ScratchBaseline",
     "Sequence",
     "SequenceStep",
     "SimilarityCell",

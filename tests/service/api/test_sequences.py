@@ -53,6 +53,8 @@ def test_submit_with_task_ids_makes_a_knowledge_base(
         "baseline": True,
         "guard": False,
         "discrete_similarity": "state",
+        "concurrent_baseline": None,
+        "reuse_baselines": True,
     }
     assert sequence["job_id"] == created["job_id"]
     assert sequence["similarity_matrix_id"] == created["similarity_matrix_id"]
@@ -94,6 +96,8 @@ def test_submit_with_inline_tasks_into_an_existing_kb(api: Any, ip_task: dict) -
         seeds=[0, 1, 2],
         baseline=False,
         guard=True,
+        concurrent_baseline=False,
+        reuse_baselines=False,
     )
     assert created["knowledge_base_id"] == kb["id"]
     assert ids(api, "/knowledge-bases") == kbs_before
@@ -110,6 +114,8 @@ def test_submit_with_inline_tasks_into_an_existing_kb(api: Any, ip_task: dict) -
         "baseline": False,
         "guard": True,
         "discrete_similarity": "state",
+        "concurrent_baseline": False,
+        "reuse_baselines": False,
     }
 
     idp = api.as_user("GET", f"{API}/tasks/{new_ids[0]}").json()

@@ -85,3 +85,39 @@ def test_a_bad_sequence_file_is_one_line_and_exit_2(tmp_path: Path) -> None:
     )
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "out").exists()
+
+
+def _lifelong(sequence: Path, out: Path, *options: str) -> dict:
+    done = subprocess.run(
+        [sys.executable, "-m", "workers.cli.main", "lifelong", "--sequence", str(sequence),
+         "--out", str(out), *options],
+        cwd=ROOT, capture_output=True, text=True, timeout=600, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    summary: dict = json.loads((out / "summary.json").read_text())
+    return summary
+
+
+def test_a_second_run_reuses_the_baselines_kept_in_the_baselines_folder(tmp_path: Path) -> None:
+    sequence = tmp_path / "two.yaml"
+    sequence.write_text(
+        "name: two\nbudget: smoke\nseeds: [0]\ntasks:\n"
+        "  - {name: ip-dense, env_id: InvertedPendulum-v5, reward: dense}\n"
+        "  - {name: idp, env_id: InvertedDoublePendulum-v5}\n"
+    )
+    folder = tmp_path / "baselines"
+    first = _lifelong(sequence, tmp_path / "first", "--baselines", str(folder))
+    again = _lifelong(sequence, tmp_path / "again", "--baselines", str(folder))
+    none = _lifelong(sequence, tmp_path / "none", "--baselines", "none", "--processes", "1")
+
+    def sources(summary: dict) -> list[str]:
+        return [s["metrics"]["baseline"]["source"] for s in summary["steps"]]
+
+    assert sources(first) == ["transfer-run", "trained"]  # smoke: too short to run beside
+    assert sources(again) == ["reused", "reused"] and sources(none) == sources(first)
+    assert len(list(folder.glob("*.json"))) == 2
+    ratios = [[s["metrics"]["total_reward_ratio"] for s in x["steps"]] for x in (first, again)]
+    assert ratios[0] == ratios[1]
+    assert "Scratch baseline: reused" in (tmp_path / "again" / "report.md").read_text()
+    run = json.loads((tmp_path / "again" / "run.json").read_text())
+    assert run["reuse_baselines"] is True and run["concurrent_baseline"] is None

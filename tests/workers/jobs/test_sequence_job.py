@@ -102,3 +102,44 @@ def test_a_discrete_train_then_transfer_job_over_http(service: LiveService, tmp_
     entry_id = entries[0]["id"]
     assert set(result["similarity"]) == set(result["value_similarity"]) == {str(entry_id)}
     assert result["chosen_entry_id"] == entry_id and len(result["run_ids"]) == 2
+
+
+def test_a_second_sequence_reuses_the_baselines_of_the_first(
+    service: LiveService, tmp_path: Path
+) -> None:
+    """Same tasks, seeds and budget: the second sequence trains no baseline and points at the
+    first one's runs; the first trains its step-1 baseline beside the transfer run (a task
+    repeated within one sequence would already reuse its first step's)."""
+    torch.set_num_threads(1)
+    settings = WorkerSettings(
+        data_dir=tmp_path / "worker", api_url=service.url, worker_token=service.worker_token,
+        fan_out_grace_seconds=0.0,
+    )  # fmt: skip
+    idp = {"name": "idp", "env_id": "InvertedDoublePendulum-v5"}
+    body = {"tasks": [IP, idp, {**IP, "name": "ip-again"}], "budget": "smoke", "seeds": [7],
+            "concurrent_baseline": True}  # fmt: skip
+    with _as_user(service) as user:
+        steps = []
+        for name in ("trains", "reuses"):
+            created = user.post("/sequences", json={**body, "name": name})
+            assert created.status_code == 202, created.text
+            _run_queued(user, settings, "probe")
+            assert _run_queued(user, settings, "sequence") == ["succeeded"]
+            sequence = user.get(f"/sequences/{created.json()['id']}").json()
+            assert sequence["options"]["concurrent_baseline"] is True
+            steps.append([s["metrics"] for s in sequence["steps"]])
+        stored = user.get("/baselines").json()["items"]
+        points = user.get(f"/runs/{steps[0][1]['baseline_run_ids'][0]}/metrics")
+    trained, reused = steps
+    assert [m["baseline"]["source"] for m in trained] == ["transfer-run", "concurrent", "reused"]
+    assert [m["baseline"]["source"] for m in reused] == ["reused"] * 3
+    assert trained[0]["baseline_run_ids"] == trained[0]["transfer_run_ids"]
+    assert trained[2]["baseline_run_ids"] == trained[0]["transfer_run_ids"]  # the same task
+    for first, second in zip(trained, reused, strict=True):
+        assert second["baseline"]["key"] == first["baseline"]["key"]
+        assert second["baseline_run_ids"] == first["baseline_run_ids"]  # the curves' runs
+        assert second["total_reward_ratio"] == first["total_reward_ratio"]
+    mine = [b for b in stored if b["seeds"] == [7]]
+    assert {b["key"] for b in mine} == {m["baseline"]["key"] for m in trained}
+    assert all(b["origin"]["job_id"] and b["origin"]["run_ids"] for b in mine)
+    assert points.status_code == 200 and points.json()["points"]  # recorded live, as ever

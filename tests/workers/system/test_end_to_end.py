@@ -75,7 +75,15 @@ def test_a_smoke_sequence_runs_end_to_end(system: System) -> None:
         assert record["transferred_from"] == entry_ids[0]
         assert set(record["alignment"]["diagnostics"]) == {"states", "actions"}
         runs = client.get("/runs", params={"sequence_id": created["id"]}).json()["items"]
-        assert {r["name"] for r in runs} >= {"step-0:transfer", "step-2:baseline"}
+        assert {r["name"] for r in runs} >= {"step-0:transfer", "step-1:baseline"}
+        # Step 0 learned from scratch (an empty knowledge base): its transfer run is the
+        # baseline; step 2 repeats step 0's task and seeds, so it reuses that baseline.
+        sources = [s["metrics"]["baseline"]["source"] for s in steps]
+        assert sources == ["transfer-run", "trained", "reused"]
+        assert "step-2:baseline" not in {r["name"] for r in runs}
+        transfer_0 = steps[0]["metrics"]["transfer_run_ids"]
+        assert steps[0]["metrics"]["baseline_run_ids"] == transfer_0
+        assert steps[2]["metrics"]["baseline_run_ids"] == transfer_0
         curve = client.get(f"/runs/{runs[0]['id']}/metrics", params={"key": "episode_return"})
         assert curve.status_code == 200 and len(curve.json()["points"]) >= 2
         matrix = client.get(f"/similarity-matrices/{done['similarity_matrix_id']}").json()

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from workers.core.knowledge import KnowledgeBase, KnowledgeEntry
+from workers.core.lifelong.baseline import BaselineStore
 from workers.core.lifelong.ports import (
     Knowledge,
     LifelongSettings,
@@ -25,6 +26,7 @@ from workers.core.lifelong.step import run_lifelong
 from workers.core.sac.events import TrainingEvent
 from workers.core.tabular.qlearning import CurvePoint
 from workers.core.transfer import TransferBudget
+from workers.core.transfer.parallel import ScoringInProcesses, available_cpus, worth_processes
 from workers.core.transfer.simknot import EntryScorer
 
 EventHandler = Callable[[TrainingRun, Any], None]
@@ -36,13 +38,21 @@ class FolderEntries:
     """Entries from a knowledge-base folder, scored here; new entries stored into it."""
 
     knowledge_base: KnowledgeBase
+    processes: int = 1
+    """Processes a target's (seed, entry) pairs may be aligned in (1: this one only)."""
 
     def entries(self, kind: StepKind | None = None) -> Mapping[str, KnowledgeEntry]:
         """The folder's entries by their own ids."""
         return {entry.id: entry for entry in self.knowledge_base.entries(kind)}
 
     def scorer(self, run: TrainingRun, budget: TransferBudget) -> EntryScorer | None:
-        """Offline, every pair is aligned here."""
+        """Child processes align the pairs when that pays, else this one does.
+
+        ``workers.core.transfer.parallel`` says when (``processes`` ≥ 2, targets of at least
+        ``MIN_TARGET_ROWS`` rows).
+        """
+        if worth_processes(budget, self.processes):
+            return ScoringInProcesses(self.processes)
         return None
 
     def store(self, knowledge: Knowledge, should_stop: Callable[[], bool] | None) -> str:
@@ -128,8 +138,16 @@ def run_lifelong_in_folder(
     on_event: EventHandler | None = None,
     on_step: Callable[[StepResult], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
+    baselines: BaselineStore | None = None,
+    processes: int | None = None,
 ) -> list[StepResult]:
-    """:func:`run_lifelong` over a knowledge-base folder (it may start filled: Table 6.1)."""
-    entries = FolderEntries(knowledge_base)
-    ports = StepPorts(entries, entries, CallbackSink(on_event, on_step), should_stop)
+    """:func:`run_lifelong` over a knowledge-base folder (it may start filled: Table 6.1).
+
+    ``baselines`` (e.g. a :class:`~workers.core.lifelong.baseline.FolderBaselines`) lets the
+    steps reuse scratch baselines trained before and keep the ones they train. ``processes``:
+    how many processes may align a target's pairs at once (``None``: one per available CPU;
+    the scores are the same for any number).
+    """
+    entries = FolderEntries(knowledge_base, processes or available_cpus())
+    ports = StepPorts(entries, entries, CallbackSink(on_event, on_step), should_stop, baselines)
     return run_lifelong(tasks, settings, ports)

@@ -6,7 +6,9 @@ differ. ``simknot lifelong`` plugs in a folder (``workers.core.lifelong.folder``
 
 * :class:`EntrySource`: where the knowledge base's entries come from (and how they are scored);
 * :class:`StepSink`: where the curves and the step's results go;
-* :class:`Consolidator`: how a step's policy and data become an entry.
+* :class:`Consolidator`: how a step's policy and data become an entry;
+* a ``BaselineStore`` (optional): where scratch baselines are reused from
+  (``workers.core.lifelong.baseline``).
 
 Entries are named by *public* ids (the folder's entry ids offline, the service's entry ids in
 a job): every similarity row, choice and forgetting record a step returns uses them.
@@ -24,6 +26,7 @@ from workers.core.dataset import Dataset
 from workers.core.envs import EnvInfo, TaskSpec
 from workers.core.knowledge import KnowledgeEntry
 from workers.core.knowledge.forgetting import ForgettingRecord
+from workers.core.lifelong.baseline import BaselineStore
 from workers.core.models import ModelConfig
 from workers.core.sac import GaussianPolicy
 from workers.core.sac.events import TrainingEvent
@@ -65,6 +68,13 @@ class LifelongSettings:
     """Learn from scratch when no entry beats the null score (``workers.core.transfer.guard``)."""
     discrete_similarity: Score = "state"
     """Which Chapter 4 score chooses a discrete target's source: mean I^S or mean I^A."""
+    concurrent_baseline: bool | None = None
+    """Train a continuous step's baseline in a second process beside its transfer run
+    (``None``: when there is a spare core and the training is long enough; see
+    ``workers.core.lifelong.baseline``)."""
+    reuse_baselines: bool = True
+    """Reuse a stored baseline with the same task, seeds, budget and code version, and store
+    the ones trained (when the ports have a ``baselines`` store)."""
 
     def runs_baseline(self, kind: StepKind) -> bool:
         """Whether a step of this kind trains a scratch baseline (``sac`` *is* one)."""
@@ -196,12 +206,14 @@ class StepSink(Protocol):
 
 @dataclass(frozen=True)
 class StepPorts:
-    """The three ports of a run, and its cooperative stop."""
+    """The three ports of a run, its cooperative stop, and an optional baseline store."""
 
     entries: EntrySource
     consolidator: Consolidator
     sink: StepSink
     should_stop: Callable[[], bool] | None = None
+    baselines: BaselineStore | None = None
+    """Where scratch baselines are reused from and kept (``None``: none is reused)."""
 
 
 def public_ids(entries: Mapping[str, KnowledgeEntry]) -> dict[str, str]:

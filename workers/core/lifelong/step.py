@@ -5,8 +5,9 @@ learns from scratch):
 
 1. learn it: SimKnoT or a baseline method (continuous tasks, Chapters 5-6), or Chapter 4's
    value-based similarity and Q transfer (discrete tasks, against the discrete entries only);
-2. learn it again from scratch on the same seeds, when Eq. 6.1 is asked for, and measure the
-   SPEC §2 metrics against that baseline;
+2. have its scratch baseline on the same seeds, when Eq. 6.1 is asked for (reused, or trained
+   beside or after the transfer run: ``workers.core.lifelong.baseline``), and measure the
+   SPEC §2 metrics against it;
 3. consolidate seed 0's policy and data (or Q table) as a new entry;
 4. re-evaluate every entry's policy on its own task (forgetting, SPEC §1).
 
@@ -38,14 +39,16 @@ from workers.core.lifelong.ports import (
     TrainingRun,
     public_ids,
 )
+from workers.core.lifelong.scratch import ScratchBaseline
 from workers.core.metrics import compare_to_scratch, dominance_periods, total_reward
 from workers.core.stopping import StoppedError
 from workers.core.tabular.budget import tabular_budget_for
 from workers.core.tabular.qlearning import curve_of, learn_from_scratch
 from workers.core.tabular.value_transfer import ValueSource, run_value_transfer
-from workers.core.transfer import budget_for, run_transfer
+from workers.core.transfer import TransferBudget, budget_for, run_transfer
 from workers.core.transfer.cells import mean_over_seeds, most_chosen, row_details
 from workers.core.transfer.shortlist import Screening
+from workers.core.transfer.simknot import TransferResult
 
 
 @dataclass
@@ -117,26 +120,23 @@ def learn_continuous(
     budget = budget_for(settings.budget, task_family(task.spec))
     transfer_run = TrainingRun(
         position, "transfer", settings.method, budget.total_steps, budget.to_dict(), task,
-        _transfer_share(settings, "continuous"),
     )  # fmt: skip
-    with _recording(ports, transfer_run) as recorder:
-        transfer = run_transfer(
-            task.spec, list(entries.values()), settings.method, budget, settings.seeds,
-            callback=recorder, should_stop=ports.should_stop,
-            score_entries=ports.entries.scorer(transfer_run, budget) if entries else None,
-            guard=settings.guard,
-        )  # fmt: skip
+    baseline = None
+    if settings.runs_baseline("continuous"):
+        baseline = ScratchBaseline(transfer_run, budget, settings, ports, bool(entries))
+        transfer_run = replace(transfer_run, span=(0.0, baseline.transfer_share))
+    try:
+        transfer = _transfer(transfer_run, entries, budget, settings, ports, baseline)
+    except BaseException:
+        if baseline is not None:
+            baseline.close()
+        raise
     trainer = transfer.trainer
     try:
         if transfer.stopped:
             raise StoppedError(f"step {position} was stopped")
         steps, curves = list(trainer.curve.steps), trainer.curve.mean_returns().T
-        scratch_curves = None
-        if settings.runs_baseline("continuous"):
-            scratch_run = replace(
-                transfer_run, role="baseline", method="sac", span=(transfer_run.span[1], 1.0)
-            )
-            scratch_curves = _sac_baseline(task, budget, settings, ports, scratch_run)
+        scratch = None if baseline is None else baseline.finish(steps, curves)
         to_public = public_ids(entries)
         similarity = mean_over_seeds(transfer.similarity, lambda pair: pair.similarity.score)
         chosen = _public(most_chosen(transfer.chosen), to_public)
@@ -147,12 +147,15 @@ def learn_continuous(
             "guard": None if transfer.guard is None else vars(transfer.guard),
             "screening": _public_screening(transfer.screening, to_public),
         }
-        if scratch_curves is not None:
-            metrics.update(scratch_metrics(steps, curves, steps, scratch_curves, task.threshold))
+        if scratch is not None:
+            metrics.update(scratch_metrics(steps, curves, scratch.steps, scratch.curves,
+                                           task.threshold))  # fmt: skip
+            metrics["baseline"] = scratch.record()
         result = StepResult(
             position, task, "continuous", {str(to_public[k]): v for k, v in similarity.items()},
-            details, chosen, steps, curves, None if scratch_curves is None else steps,
-            scratch_curves, [vars(p) for p in transfer.phases], metrics, budget.eval_episodes,
+            details, chosen, steps, curves, None if scratch is None else scratch.steps,
+            None if scratch is None else scratch.curves, [vars(p) for p in transfer.phases],
+            metrics, budget.eval_episodes,
         )  # fmt: skip
         knowledge = Knowledge(
             "continuous", position, task, describe_env(trainer.envs[0]),
@@ -161,31 +164,33 @@ def learn_continuous(
             policy=trainer.policy(0), model_config=budget.model_config(),
         )  # fmt: skip
     except BaseException:
+        if baseline is not None:
+            baseline.close()
         trainer.close()
         raise
     return Learned(result, knowledge, trainer.close)
 
 
-def _sac_baseline(
-    task: LifelongTask,
-    budget: Any,
+def _transfer(
+    run: TrainingRun,
+    entries: Mapping[str, KnowledgeEntry],
+    budget: TransferBudget,
     settings: LifelongSettings,
     ports: StepPorts,
-    run: TrainingRun,
-) -> np.ndarray:
-    """SAC from scratch on the same seeds: the mean evaluation return per seed."""
-    with _recording(ports, run) as recorder:
-        scratch = run_transfer(
-            task.spec, [], "sac", budget, settings.seeds, callback=recorder,
-            should_stop=ports.should_stop,
+    baseline: ScratchBaseline | None,
+) -> TransferResult:
+    """The step's transfer run (a concurrent baseline trains beside it)."""
+    with contextlib.ExitStack() as stack:
+        recorder = stack.enter_context(_recording(ports, run))
+        callback = recorder if baseline is None else stack.enter_context(
+            baseline.following(recorder)
         )  # fmt: skip
-    try:
-        if scratch.stopped:
-            raise StoppedError(f"the baseline of step {run.position} was stopped")
-        curves: np.ndarray = scratch.trainer.curve.mean_returns().T
-        return curves
-    finally:
-        scratch.trainer.close()
+        return run_transfer(
+            run.task.spec, list(entries.values()), settings.method, budget, settings.seeds,
+            callback=callback, should_stop=ports.should_stop,
+            score_entries=ports.entries.scorer(run, budget) if entries else None,
+            guard=settings.guard,
+        )  # fmt: skip
 
 
 def learn_discrete(
@@ -331,12 +336,13 @@ def _recording(ports: StepPorts, run: TrainingRun) -> Iterator[Recorder]:
         recorder.close()
 
 
-TRANSFER_SHARE: dict[StepKind, float] = {"continuous": 0.6, "discrete": 0.5}
-"""The share of a step's progress its transfer run covers when a baseline follows."""
+DISCRETE_TRANSFER_SHARE = 0.5
+"""The share of a discrete step's progress its transfer run covers when a baseline follows
+(a continuous step's depends on where its baseline comes from: ``lifelong.scratch``)."""
 
 
 def _transfer_share(settings: LifelongSettings, kind: StepKind) -> tuple[float, float]:
-    return (0.0, TRANSFER_SHARE[kind] if settings.runs_baseline(kind) else 1.0)
+    return (0.0, DISCRETE_TRANSFER_SHARE if settings.runs_baseline(kind) else 1.0)
 
 
 def _stopped(ports: StepPorts) -> bool:
