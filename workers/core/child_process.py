@@ -104,6 +104,14 @@ def read_frame(stream: IO[bytes]) -> tuple[str, Any] | None:
     return kind, payload
 
 
+def available_cpus() -> int:
+    """CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
 class ChildProcess:
     """``python -m module`` with a request pipe (its stdin) and a reply pipe."""
 

@@ -128,6 +128,12 @@ class Dataset:
             np.savez_compressed(f, **arrays)
         return path
 
+    @staticmethod
+    def load_bounds(path: str | Path) -> DatasetBounds | None:
+        """Only the bounds of a dataset written by :meth:`save` (its arrays stay on disk)."""
+        with np.load(path, allow_pickle=False) as data:
+            return _bounds_of(data)
+
     @classmethod
     def load(cls, path: str | Path) -> Dataset:
         """Read a dataset written by :meth:`save` (no pickles are loaded)."""
@@ -135,11 +141,7 @@ class Dataset:
             missing = [k for k in DATASET_KEYS if k not in data]
             if missing:
                 raise ValueError(f"{path}: not a dataset, missing {', '.join(missing)}")
-            bounds = (
-                DatasetBounds.from_dict(json.loads(str(data["bounds"])))
-                if "bounds" in data
-                else None
-            )
+            bounds = _bounds_of(data)
             return cls(
                 obs=data["obs"].astype(np.float32),
                 actions=data["actions"].astype(np.float32),
@@ -153,3 +155,10 @@ class Dataset:
 
 def _array(values: tuple[float, ...] | None) -> NDArray[np.float64] | None:
     return None if values is None else np.asarray(values, dtype=np.float64)
+
+
+def _bounds_of(data: Any) -> DatasetBounds | None:
+    """The ``bounds`` member of an open dataset file, if it has one."""
+    if "bounds" not in data:
+        return None
+    return DatasetBounds.from_dict(json.loads(str(data["bounds"])))

@@ -61,7 +61,8 @@ def align_job(run: JobRun) -> dict[str, Any]:
     try:
         datasets = _target_datasets(run, spec, trainer, budget)
         run.report(phase="aligning", progress=0.1)
-        source_data, source_models = source.prepared(), source.source_models()
+        source_data = source.prepared(neighbours=reba.needs_neighbours)
+        source_models = source.source_models()
         pairs: list[dict[str, Any]] = []
         for index, (seed, dataset) in enumerate(zip(spec.seeds, datasets, strict=True)):
             target = prepare(

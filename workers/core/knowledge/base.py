@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from workers.core.dataset import Dataset
+from workers.core.dataset import Dataset, DatasetBounds
 from workers.core.envs import TaskSpec
 from workers.core.envs.factory import EnvInfo
 from workers.core.knowledge.prepared import PreparedData, prepare
@@ -87,13 +87,25 @@ class KnowledgeEntry:
         """The stored policy."""
         return GaussianPolicy.load(self.directory)
 
-    def prepared(self) -> PreparedData:
-        """The normalised dataset with its stored neighbour indices."""
+    def prepared(self, neighbours: bool = True) -> PreparedData:
+        """The normalised dataset with its stored neighbour indices.
+
+        ``neighbours=False`` leaves the indices out (and unread): for an alignment that never
+        reads Eq. 5.11's neighbours.
+        """
+        if not neighbours:
+            return prepare(self.dataset(), index=False)
         return prepare(
             self.dataset(),
             state_neighbours=NeighbourIndex.load(self.directory / "neighbours_states.npz"),
             action_neighbours=NeighbourIndex.load(self.directory / "neighbours_actions.npz"),
         )
+
+    def bounds(self) -> DatasetBounds:
+        """The normalisation bounds of the stored data (read without the data)."""
+        bounds = Dataset.load_bounds(self.directory / "dataset.npz")
+        assert bounds is not None, "an entry's dataset always has bounds"
+        return bounds
 
     def source_models(self) -> Regressors:
         """``R̂_X`` (``reward``) and ``Φ̂_X`` (``transition``)."""

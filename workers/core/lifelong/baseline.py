@@ -39,8 +39,12 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
+from workers.core.child_process import available_cpus
 from workers.core.envs import TaskSpec
 from workers.core.run_info import package_versions
+from workers.core.sac.events import Callback
+from workers.core.stopping import StopCheck
+from workers.core.transfer import run_transfer
 from workers.core.transfer.budget import TransferBudget
 
 BaselineSourceName = Literal["reused", "transfer-run", "concurrent", "trained"]
@@ -188,11 +192,7 @@ def default_cache_dir() -> Path:
 
 def spare_cores() -> int:
     """CPUs this process may use beyond its own (0 on a one-core machine)."""
-    try:
-        available = len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        available = os.cpu_count() or 1
-    return max(available - 1, 0)
+    return max(available_cpus() - 1, 0)
 
 
 def trains_concurrently(choice: bool | None, budget: TransferBudget) -> bool:
@@ -204,3 +204,24 @@ def trains_concurrently(choice: bool | None, budget: TransferBudget) -> bool:
     if choice is not None:
         return choice
     return spare_cores() >= 1 and budget.total_steps >= CONCURRENT_MIN_STEPS
+
+
+def train_from_scratch(
+    spec: TaskSpec,
+    budget: TransferBudget,
+    seeds: Sequence[int],
+    callback: Callback | None = None,
+    should_stop: StopCheck | None = None,
+) -> tuple[list[int], np.ndarray] | None:
+    """SAC from scratch on ``seeds``: ``(steps, curves)``, or ``None`` if it was stopped.
+
+    The one definition of a scratch baseline, here or in a second process.
+    """
+    scratch = run_transfer(spec, [], "sac", budget, seeds, callback=callback,
+                           should_stop=should_stop)  # fmt: skip
+    try:
+        if scratch.stopped:
+            return None
+        return list(scratch.trainer.curve.steps), scratch.trainer.curve.mean_returns().T
+    finally:
+        scratch.trainer.close()

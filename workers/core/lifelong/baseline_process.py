@@ -24,22 +24,17 @@ def train_scratch(
     kind: str, payload: Any, replies: Replies, should_stop: Callable[[], bool]
 ) -> None:
     """One ``train`` request: SAC from scratch, its events and then its curves."""
-    from workers.core.transfer import run_transfer
+    from workers.core.lifelong.baseline import train_from_scratch
 
     os.nice(NICENESS)
     spec, budget, seeds = payload
-    scratch = run_transfer(
-        spec, [], "sac", budget, seeds,
-        callback=lambda event: replies.send("event", event), should_stop=should_stop,
-    )  # fmt: skip
-    try:
-        if scratch.stopped:
-            replies.send("stopped", None)
-        else:
-            curve = scratch.trainer.curve
-            replies.send("done", (list(curve.steps), curve.mean_returns().T))
-    finally:
-        scratch.trainer.close()
+    trained = train_from_scratch(
+        spec, budget, seeds, lambda event: replies.send("event", event), should_stop
+    )
+    if trained is None:
+        replies.send("stopped", None)
+    else:
+        replies.send("done", trained)
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from workers.core.child_process import available_cpus
 from workers.core.knowledge import KnowledgeBase, KnowledgeEntry
 from workers.core.lifelong.baseline import BaselineStore
 from workers.core.lifelong.ports import (
@@ -26,7 +27,7 @@ from workers.core.lifelong.step import run_lifelong
 from workers.core.sac.events import TrainingEvent
 from workers.core.tabular.qlearning import CurvePoint
 from workers.core.transfer import TransferBudget
-from workers.core.transfer.parallel import ScoringInProcesses, available_cpus, worth_processes
+from workers.core.transfer.parallel import ScoringInProcesses, worth_processes
 from workers.core.transfer.simknot import EntryScorer
 
 EventHandler = Callable[[TrainingRun, Any], None]

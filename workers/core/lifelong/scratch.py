@@ -22,12 +22,13 @@ from workers.core.lifelong.baseline import (
     baseline_inputs,
     baseline_key,
     code_version,
+    train_from_scratch,
     trains_concurrently,
 )
 from workers.core.lifelong.ports import LifelongSettings, Recorder, StepPorts, TrainingRun
 from workers.core.sac.events import Callback, TrainingEvent
 from workers.core.stopping import StoppedError
-from workers.core.transfer import TransferBudget, run_transfer
+from workers.core.transfer import TransferBudget
 
 SIMKNOT_METHODS = frozenset({"simknot", "simknot-lss"})
 """Methods that, with no entry to transfer from, run as SAC on the same seeds (Algorithm 1)."""
@@ -135,18 +136,14 @@ class ScratchBaseline:
         run = replace(self.run, span=(self.transfer_share, 1.0))
         recorder = self.ports.sink.recorder(run)
         try:
-            scratch = run_transfer(
-                run.task.spec, [], "sac", self.budget, self.settings.seeds, callback=recorder,
-                should_stop=self.ports.should_stop,
-            )  # fmt: skip
+            trained = train_from_scratch(
+                run.task.spec, self.budget, self.settings.seeds, recorder, self.ports.should_stop
+            )
         finally:
             recorder.close()
-        try:
-            if scratch.stopped:
-                raise StoppedError(f"the baseline of step {run.position} was stopped")
-            return list(scratch.trainer.curve.steps), scratch.trainer.curve.mean_returns().T
-        finally:
-            scratch.trainer.close()
+        if trained is None:
+            raise StoppedError(f"the baseline of step {run.position} was stopped")
+        return trained
 
     def _keep(self, baseline: StepBaseline, role: str) -> None:
         """Store a baseline this step trained (``role``: the training whose curves it is)."""

@@ -37,7 +37,8 @@ class PairScorer:
         targets, target_models, reba, n_actions, seeds = self.setup
         entry, index = payload
         if self.loaded is None or self.loaded[0] != entry.directory:
-            self.loaded = (entry.directory, entry.prepared(), entry.source_models())
+            source = entry.prepared(neighbours=reba.needs_neighbours)
+            self.loaded = (entry.directory, source, entry.source_models())
         _, source, source_models = self.loaded
         try:
             result = align_and_score(

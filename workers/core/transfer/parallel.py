@@ -14,7 +14,6 @@ The service does the same across workers with child ``align`` jobs
 
 from __future__ import annotations
 
-import os
 import select
 from collections import deque
 
@@ -29,14 +28,6 @@ CHILD_MODULE = "workers.core.transfer.pair_process"
 MIN_TARGET_ROWS = 1_000
 """Smaller targets align in about a second: starting a process (importing torch) costs more."""
 POLL_SECONDS = 0.25
-
-
-def available_cpus() -> int:
-    """CPUs this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
 
 
 def worth_processes(budget: TransferBudget, processes: int) -> bool:

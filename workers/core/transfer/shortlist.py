@@ -129,7 +129,7 @@ def screen(
     """
     scores: dict[str, float] = {}
     for entry in entries:
-        source, models = entry.prepared(), entry.source_models()
+        source, models = entry.prepared(neighbours=False), entry.source_models()  # unread
         per_seed = [
             screening_score(
                 source, models, target, target_model, reba, n_actions, seed, should_stop

@@ -135,7 +135,8 @@ def score_locally(
     rows: list[dict[str, PairResult]] = [{} for _ in request.seeds]
     n_pairs = len(request.seeds) * len(request.entries)
     for e_index, entry in enumerate(request.entries):
-        source, source_models = entry.prepared(), entry.source_models()  # once per run
+        source = entry.prepared(neighbours=request.reba.needs_neighbours)  # once per run
+        source_models = entry.source_models()
         for index, seed in enumerate(request.seeds):
             report("aligning", e_index * len(request.seeds) + index, n_pairs)
             rows[index][entry.id] = align_and_score(
@@ -300,7 +301,7 @@ def _choose_sources(
         result.chosen.append(chosen)
         pair, source = row[chosen].alignment, by_id[chosen]
         policies.append(TransferredPolicy(
-            source.policy(), pair.states, pair.actions, source.prepared().bounds, target.bounds
+            source.policy(), pair.states, pair.actions, source.bounds(), target.bounds
         ))  # fmt: skip
     if policies:
         return PerSeedBehaviour(policies)
