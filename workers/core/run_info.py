@@ -57,6 +57,28 @@ def cuda_devices() -> list[str]:
     return [torch.cuda.get_device_name(i) for i in range(torch.cuda.device_count())]
 
 
+def cpu_description(cpuinfo: Path = Path("/proc/cpuinfo")) -> dict[str, str | None]:
+    """The processor, and the instruction set torch's CPU kernels were dispatched to.
+
+    Floating-point results of the same code and seeds can differ between, say, AVX2 and AVX-512
+    kernels, and a 200k-step SAC run amplifies the difference: the record says which ran.
+    """
+    import torch  # here, not at import (see cuda_devices)
+
+    model = None
+    try:
+        for line in cpuinfo.read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "model": model or platform.processor() or None,
+        "kernels": torch.backends.cpu.get_cpu_capability(),
+    }
+
+
 def run_metadata(**fields: Any) -> dict[str, Any]:
     """The record of a run: the caller's fields plus environment facts and a timestamp."""
     return {
@@ -64,6 +86,7 @@ def run_metadata(**fields: Any) -> dict[str, Any]:
         "created_at": datetime.now(UTC).isoformat(),
         "python": sys.version.split()[0],
         "platform": platform.platform(),
+        "cpu": cpu_description(),
         "cuda_devices": cuda_devices(),
         "packages": package_versions(),
         "git": git_revision(),

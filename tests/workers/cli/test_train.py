@@ -41,6 +41,7 @@ def test_train_writes_a_run_folder_and_a_json_summary(tmp_path: Path, capsys) ->
     assert run["task"] == {"env_id": "InvertedPendulum-v5", "env_kwargs": {}, "reward": "dense"}
     assert {"torch", "gymnasium", "numpy"} <= set(run["packages"])
     assert "commit" in run["git"]
+    assert run["cpu"]["kernels"] in {"DEFAULT", "AVX2", "AVX512", "ZVECTOR", "VSX", "SVE256"}
     curve = json.loads((out / "curve.json").read_text())
     assert curve["steps"] == [0, 100, 200, 250]  # the grid plus a final evaluation
     assert len(Dataset.load(out / "seed_1" / "dataset.npz")) == 250
