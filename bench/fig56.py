@@ -5,8 +5,13 @@ seed 1000 + i; 200,000 steps each in ``docs/results.md``), consolidated into a k
 with ``simknot kb add --model-epochs 50``. Targets: the seed's sampling periods (10,000 steps
 in IP and IDP, 50,000 in the others) of SAC runs of each target seed. Every (target, source,
 seed) cell is aligned with the budget's ReBA and scored beside its reference scores and
-diagnostics, and cached in ``--work/cells``, so the run resumes and several processes
-(``--seeds 0`` and ``--seeds 1``) can share the work.
+diagnostics, and cached in ``--cells`` (default ``--work/cells``), so the run resumes and
+several processes (``--seeds 0`` and ``--seeds 1``) can share the work.
+
+Each cell also holds the entry's **screening score** (``workers.core.transfer.shortlist``: Eq.
+5.12 after a short ReBA, what a step computes for a knowledge base larger than its
+``shortlist``), so the summary reports how often the screening keeps the full scan's top-1
+source in a shortlist of ``k`` (issue #16), beside a random shortlist's ``k / 6``.
 
 ``python bench/fig56.py --runs runs/fig56 --work runs/fig56/work --seeds 0,1,2``
 prints the 6 × 6 mean ± std matrix, each target's twin rank and margins, as JSON.
@@ -32,6 +37,7 @@ from workers.core.envs import TaskSpec
 from workers.core.knowledge import KnowledgeBase, prepare
 from workers.core.transfer import align_and_score, budget_for
 from workers.core.transfer.pairwise import train_target_models
+from workers.core.transfer.shortlist import screening_score
 
 TASKS = {
     "ip-dense": TaskSpec("InvertedPendulum-v5", reward="dense"),
@@ -67,20 +73,30 @@ def knowledge_base(runs: Path, work: Path) -> dict[str, Any]:
     return {Path(e.meta["source_run"]).name[4:]: e for e in KnowledgeBase(work / "kb").entries()}
 
 
-def cell(work: Path, target: str, source: str, seed: int) -> Path:
+def cell(cells: Path, target: str, source: str, seed: int) -> Path:
     """Where one (target, source, seed) result is cached."""
-    return work / "cells" / f"{target}--{source}--seed{seed}.json"
+    return cells / f"{target}--{source}--seed{seed}.json"
+
+
+def has_screening(path: Path) -> bool:
+    """Whether the cached cell at ``path`` exists and holds its screening score."""
+    return path.exists() and "screening" in json.loads(path.read_text())
 
 
 def score_cells(
-    entries: dict[str, Any], work: Path, seeds: list[int], budget_name: str, targets: list[str]
+    entries: dict[str, Any],
+    work: Path,
+    cells: Path,
+    seeds: list[int],
+    budget_name: str,
+    targets: list[str],
 ) -> None:
-    """Align and score every missing cell of ``seeds`` and ``targets``."""
+    """Align, score and screen every missing cell of ``seeds`` and ``targets``."""
     for seed in seeds:
         for target, task in TASKS.items():
             if target not in targets:
                 continue
-            missing = [s for s in TASKS if not cell(work, target, s, seed).exists()]
+            missing = [s for s in TASKS if not has_screening(cell(cells, target, s, seed))]
             if not missing:
                 continue
             budget = budget_for(budget_name, FAMILIES[target])
@@ -89,21 +105,73 @@ def score_cells(
             prepared = prepare(data)
             models = train_target_models(prepared, budget.model_config(), seed)
             for source in missing:
+                path = cell(cells, target, source, seed)
+                result = json.loads(path.read_text()) if path.exists() else None
                 entry = entries[source]
+                if result is None:
+                    started = time.perf_counter()
+                    pair = align_and_score(
+                        source, entry.prepared(), entry.source_models(), prepared, models,
+                        budget.reba_config(), budget.similarity_actions, seed,
+                    )  # fmt: skip
+                    result = {
+                        **pair.similarity.to_dict(),
+                        "diagnostics": pair.alignment.diagnostics,
+                        "seconds": time.perf_counter() - started,
+                    }
                 started = time.perf_counter()
-                pair = align_and_score(
-                    source, entry.prepared(), entry.source_models(), prepared, models,
+                result["screening"] = screening_score(
+                    entry.prepared(neighbours=False), entry.source_models(), prepared, models,
                     budget.reba_config(), budget.similarity_actions, seed,
                 )  # fmt: skip
-                result = {
-                    **pair.similarity.to_dict(),
-                    "diagnostics": pair.alignment.diagnostics,
-                    "seconds": time.perf_counter() - started,
-                }
-                path = cell(work, target, source, seed)
+                result["screening_seconds"] = time.perf_counter() - started
                 path.parent.mkdir(parents=True, exist_ok=True)
                 path.write_text(json.dumps(result))
-                print(f"{target} <- {source} seed {seed}: {result['score']:.4f}", file=sys.stderr)
+                print(
+                    f"{target} <- {source} seed {seed}: {result['score']:.4f}"
+                    f" (screening {result['screening']:.4f})",
+                    file=sys.stderr,
+                )
+
+
+def shortlist_retention(cells: Path, seeds: list[int]) -> dict[str, Any]:
+    """How often the screening keeps the full scan's top-1 source in a shortlist of ``k``.
+
+    A case is one (target, seed) whose six cells all hold a screening score. Two rules:
+    ``per_seed`` ranks the entries by that seed's screening scores; ``step`` ranks them by the
+    mean over the seeds, as a sequence step does (its seeds share one shortlist). The
+    reference is a random shortlist, which keeps any given entry with probability ``k / 6``.
+    """
+    found: dict[str, dict[int, dict[str, dict[str, float]]]] = {}
+    for target in TASKS:
+        for seed in seeds:
+            paths = {s: cell(cells, target, s, seed) for s in TASKS}
+            if all(has_screening(p) for p in paths.values()):
+                found.setdefault(target, {})[seed] = {
+                    s: json.loads(p.read_text()) for s, p in paths.items()
+                }
+    rules: dict[str, dict[str, float]] = {"per_seed": {}, "step": {}}
+    misses: list[dict[str, Any]] = []
+    cases = sum(len(by_seed) for by_seed in found.values())
+    for k in range(1, len(TASKS)):
+        kept = {"per_seed": 0, "step": 0}
+        for target, by_seed in found.items():
+            mean_screening = {
+                s: float(np.mean([c[s]["screening"] for c in by_seed.values()])) for s in TASKS
+            }
+            step_list = sorted(TASKS, key=lambda s: -mean_screening[s])[:k]
+            for seed, row in by_seed.items():
+                best = max(TASKS, key=lambda s: row[s]["score"])
+                own = sorted(TASKS, key=lambda s: -row[s]["screening"])[:k]
+                kept["per_seed"] += best in own
+                kept["step"] += best in step_list
+                if k == 1 and best not in own:
+                    misses.append({"target": target, "seed": seed, "full_top1": best,
+                                   "screening_top1": own[0]})  # fmt: skip
+        for rule in rules:
+            rules[rule][str(k)] = kept[rule] / cases if cases else float("nan")
+    random_reference = {str(k): k / len(TASKS) for k in range(1, len(TASKS))}
+    return {"cases": cases, **rules, "random": random_reference, "top1_misses": misses}
 
 
 def prior_seeds(prior: dict[str, Any], target: str, source: str) -> list[dict[str, Any]]:
@@ -127,38 +195,39 @@ def prior_seeds(prior: dict[str, Any], target: str, source: str) -> list[dict[st
     ]  # fmt: skip
 
 
-def summary(work: Path, seeds: list[int], prior: dict[str, Any] | None = None) -> dict[str, Any]:
+def summary(cells: Path, seeds: list[int], prior: dict[str, Any] | None = None) -> dict[str, Any]:
     """Mean ± std per cell over the seeds found (and ``prior``'s), twin ranks and margins."""
     rows: dict[str, Any] = {}
     for target in TASKS:
-        cells: dict[str, Any] = {}
+        by_source: dict[str, Any] = {}
         for source in TASKS:
             found = [
-                json.loads(cell(work, target, source, s).read_text())
+                json.loads(cell(cells, target, source, s).read_text())
                 for s in seeds
-                if cell(work, target, source, s).exists()
+                if cell(cells, target, source, s).exists()
             ]
             if prior is not None:
                 found += prior_seeds(prior, target, source)
             if not found:
                 continue
             scores = np.array([f["score"] for f in found])
-            cells[source] = {
+            by_source[source] = {
                 "mean": float(scores.mean()),
                 "std": float(scores.std()),
                 "seeds": len(found),
                 "margin_over_collapse": float(np.mean([f["margin"] for f in found])),
                 "collapsed": sum(bool(f["diagnostics"]["collapsed"]) for f in found),
             }
-        if target not in cells:
+        if target not in by_source:
             continue
-        order = sorted(cells, key=lambda s: -cells[s]["mean"])
+        order = sorted(by_source, key=lambda s: -by_source[s]["mean"])
         others = [s for s in order if s != target]
+        twin = by_source[target]["mean"]
         rows[target] = {
-            "cells": cells,
+            "cells": by_source,
             "twin_rank": order.index(target) + 1,
-            "twin_gap": cells[target]["mean"] - cells[others[0]]["mean"] if others else None,
-            "twin_std": cells[target]["std"],
+            "twin_gap": twin - by_source[others[0]]["mean"] if others else None,
+            "twin_std": by_source[target]["std"],
             "ranking": order,
         }
     ranks = [r["twin_rank"] for r in rows.values()]
@@ -167,6 +236,7 @@ def summary(work: Path, seeds: list[int], prior: dict[str, Any] | None = None) -
         "twin_first": sum(r == 1 for r in ranks),
         "twin_top2": sum(r <= 2 for r in ranks),
         "targets": len(ranks),
+        "shortlist_retention": shortlist_retention(cells, seeds),
     }
 
 
@@ -202,6 +272,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=Path, default=Path("runs/fig56"))
     parser.add_argument("--work", type=Path, default=Path("runs/fig56/work"))
+    parser.add_argument(
+        "--cells", type=Path, help="where the cells are cached (default: --work/cells)"
+    )
     parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--budget", default="cpu")
     parser.add_argument("--targets", default=",".join(TASKS), help="comma-separated labels")
@@ -213,11 +286,13 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     seeds = [int(s) for s in args.seeds.split(",")]
+    cells = args.cells or args.work / "cells"
     if not args.summary_only:
         targets = args.targets.split(",")
-        score_cells(knowledge_base(args.runs, args.work), args.work, seeds, args.budget, targets)
+        entries = knowledge_base(args.runs, args.work)
+        score_cells(entries, args.work, cells, seeds, args.budget, targets)
     prior = json.loads(args.prior.read_text()) if args.prior else None
-    report = summary(args.work, seeds, prior)
+    report = summary(cells, seeds, prior)
     print(json.dumps(report, indent=1))
     if args.markdown:
         print(markdown(report), file=sys.stderr)

@@ -1,0 +1,44 @@
+"""The Fig. 5.6 benchmark's shortlist retention, on hand-made cells."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from bench.fig56 import TASKS, cell, shortlist_retention
+
+
+def write_row(
+    cells: Path, target: str, seed: int, scores: list[float], screening: list[float]
+) -> None:
+    """One (target, seed) case: every source's full score and screening score."""
+    for source, score, screened in zip(TASKS, scores, screening, strict=True):
+        path = cell(cells, target, source, seed)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({"score": score, "screening": screened}))
+
+
+def test_retention_counts_the_full_scans_top1_in_the_screening_top_k(tmp_path: Path) -> None:
+    # Seed 0: the screening ranks the full scan's best source (index 0) first.
+    write_row(tmp_path, "hopper", 0, [0.9, 0.8, 0.7, 0.6, 0.5, 0.4], [0.6, 0.5, 0.4, 0.3, 0.2, 0.1])
+    # Seed 1: it ranks it third (behind sources 1 and 2).
+    write_row(tmp_path, "hopper", 1, [0.9, 0.8, 0.7, 0.6, 0.5, 0.4], [0.3, 0.5, 0.4, 0.2, 0.1, 0.0])
+    report = shortlist_retention(tmp_path, [0, 1])
+    assert report["cases"] == 2
+    assert report["per_seed"] == {"1": 0.5, "2": 0.5, "3": 1.0, "4": 1.0, "5": 1.0}
+    # Mean screening: source 1 0.5, source 0 0.45, source 2 0.4: the step's list has it second.
+    assert report["step"] == {"1": 0.0, "2": 1.0, "3": 1.0, "4": 1.0, "5": 1.0}
+    assert report["random"]["2"] == pytest.approx(2 / 6)
+    assert report["top1_misses"] == [
+        {"target": "hopper", "seed": 1, "full_top1": "ip-dense", "screening_top1": "idp"}
+    ]
+
+
+def test_a_case_missing_a_screening_score_is_not_counted(tmp_path: Path) -> None:
+    write_row(
+        tmp_path, "swimmer", 0, [0.1, 0.2, 0.3, 0.4, 0.5, 0.6], [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
+    )
+    (tmp_path / "swimmer--idp--seed0.json").write_text(json.dumps({"score": 0.2}))
+    assert shortlist_retention(tmp_path, [0])["cases"] == 0
