@@ -86,6 +86,7 @@ def write_sequence(
     points: int = 1000,
     name: str = "dashboard",
     finish: bool = True,
+    method: str = "simknot",
 ) -> Written:
     """A sequence of ``n_steps`` MuJoCo tasks, as a worker would have written it.
 
@@ -97,10 +98,13 @@ def write_sequence(
         points: Points per curve.
         name: The sequence's name.
         finish: Succeed the job at the end (else it stays running).
+        method: ``"apgt"`` writes APGT steps: no similarity row, ``metrics.apgt`` with every
+            earlier entry as a source and each seed's selections (the latest entry chosen
+            twice out of three).
     """
     rng = random.Random(0)
     tasks = [{"name": n, "env_id": e, "reward": r} for n, e, r in MUJOCO[:n_steps]]
-    body = {"name": name, "tasks": tasks, "budget": "smoke", "seeds": list(seeds)}
+    body = {"name": name, "tasks": tasks, "budget": "smoke", "seeds": list(seeds), "method": method}
     created = _post(user, "/api/v1/sequences", body)
     sequence = user.get(f"/api/v1/sequences/{created['id']}").json()
     job_id, kb_id = created["job_id"], created["knowledge_base_id"]
@@ -129,16 +133,20 @@ def write_sequence(
                              "disk_bytes": 90 * end}}},
             **{"Idempotency-Key": f"{name}-{created['id']}-entry-{position}"},
         )  # fmt: skip
+        metrics = _step_metrics(position, end, ids, written.entry_ids)
+        if method == "apgt":
+            metrics["apgt"] = _apgt_record(written.entry_ids, len(seeds), end)
         update = {
             "status": "succeeded",
             "phase": "done",
             "job_id": job_id,
             "source_entry_id": source,
             "entry_id": entry["id"],
-            "similarity": {str(e): round(0.6 + 0.05 * ((position + j) % 5), 4)
-                           for j, e in enumerate(written.entry_ids)},
+            "similarity": {} if method == "apgt" else {
+                str(e): round(0.6 + 0.05 * ((position + j) % 5), 4)
+                for j, e in enumerate(written.entry_ids)},
             "total_reward_ratio": round(0.05 * position, 4),
-            "metrics": _step_metrics(position, end, ids, written.entry_ids),
+            "metrics": metrics,
         }  # fmt: skip
         path = f"/api/v1/worker/sequences/{created['id']}/steps/{position}"
         response = worker.patch(path, json=update)
@@ -151,6 +159,20 @@ def write_sequence(
     if finish:
         _post(worker, f"/api/v1/worker/jobs/{job_id}/succeed", {"result": {"steps": n_steps}})
     return written
+
+
+def _apgt_record(earlier: list[int], n_seeds: int, end: int) -> dict[str, Any]:
+    """``metrics.apgt`` of a step with ``earlier`` entries: three selections per seed."""
+    sources = [str(e) for e in earlier]
+    selections: list[dict[str, Any]] = []
+    for seed_index in range(n_seeds if sources else 0):
+        for k, step in enumerate((end // 3, 2 * end // 3, end)):
+            chosen = sources[-1] if k < 2 or len(sources) == 1 else sources[0]
+            distances = {e: (1.0 if e == chosen else 2.0 + j) for j, e in enumerate(sources)}
+            selections.append({"step": step, "seed_index": seed_index, "chosen": chosen,
+                               "distances": distances, "n_states": 1000})  # fmt: skip
+    return {"sources": sources, "skipped": {}, "selections": selections,
+            "config": {"archive_episodes": 10}}  # fmt: skip
 
 
 def _step_metrics(

@@ -38,6 +38,7 @@ class Site:
     written: Written
     stale_job: int
     matrix_job: int
+    apgt: Written
 
 
 def _client(system: System, token: str) -> httpx.Client:
@@ -77,6 +78,9 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Site]:
         worker_token = (data_dir / "worker-token").read_text().strip()
         user, worker = _client(system, user_token), _client(system, worker_token)
         written = write_sequence(user, worker, n_steps=6, seeds=(0, 1), points=2000)
+        apgt = write_sequence(
+            user, worker, n_steps=3, seeds=(0, 1), points=200, name="apgt-steps", method="apgt"
+        )
         task = user.get("/api/v1/tasks", params={"limit": 1}).json()["items"][0]
         for i in range(27):  # more than a page of the list (25)
             body = {"name": f"filler-{i:02d}", "tasks": [task["id"]], "seeds": [0]}
@@ -95,7 +99,7 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Site]:
         result = _matrix_result(labels, ["ip-dense", "idp"])
         worker.post(f"/api/v1/worker/jobs/{matrix['id']}/succeed", json={"result": result})
         yield Site(system, user, worker, user_token, worker_token, written, stale["id"],
-                   matrix["id"])  # fmt: skip
+                   matrix["id"], apgt)  # fmt: skip
     finally:
         system.stop()
 
@@ -147,7 +151,7 @@ def test_sequences_list_filters_and_pages(page: tuple[Page, PageWatch], site: Si
     rows = tab.get_by_test_id("sequence-row")
     expect(rows).to_have_count(25)
     tab.get_by_role("button", name="Older →").click()
-    expect(rows).to_have_count(28 - 25)
+    expect(rows).to_have_count(29 - 25)  # the dashboard, apgt-steps and 27 fillers
     tab.get_by_role("button", name="← Newer").click()
     expect(rows).to_have_count(25)
     tab.get_by_test_id("sequence-filter").fill("dashboard")
@@ -159,7 +163,7 @@ def test_sequences_list_filters_and_pages(page: tuple[Page, PageWatch], site: Si
     expect(row).to_contain_text("6/6")
     tab.get_by_test_id("sequence-filter").fill("")
     tab.get_by_test_id("sequence-status").select_option("succeeded")
-    expect(rows).to_have_count(1)
+    expect(rows).to_have_count(2)
     expect(tab).to_have_url(re.compile(r"status=succeeded"))
 
     queued = site.user.get("/api/v1/sequences", params={"name": "filler-00"}).json()["items"][0]
@@ -212,6 +216,33 @@ def test_sequence_page_shows_steps_heatmap_realised_matrix_and_curves(
     expect(chart.locator("g.series path").last).not_to_have_attribute("d", before or "")
     expect(chart.locator("g.phases text")).to_have_count(3)  # fbo and training share a label
     expect(chart.locator("g.phases")).to_contain_text("fbo → training")
+    expect(tab.get_by_test_id("apgt-selections")).to_be_hidden()  # a simknot sequence
+    watch.assert_clean()
+
+
+def test_an_apgt_step_shows_which_source_critic_each_update_followed(
+    page: tuple[Page, PageWatch], site: Site
+) -> None:
+    tab, watch = page
+    written = site.apgt
+    sign_in(tab, site.system.url, site.user_token, f"/ui/sequences/{written.sequence_id}")
+    steps = tab.get_by_test_id("step-row")
+    expect(steps).to_have_count(3)
+    panel = tab.get_by_test_id("apgt-selections")
+    steps.nth(2).locator("td").first.click()
+    expect(panel).to_contain_text("APGT source selections (step 2)")
+    sources = panel.get_by_test_id("apgt-source")
+    expect(sources).to_have_count(2)  # the entries of steps 0 and 1
+    # Each of 2 seeds chose step 1's entry twice and step 0's once: 4/6 and 2/6, most first.
+    expect(sources.nth(0)).to_contain_text(f"entry {written.entry_ids[1]}")
+    expect(sources.nth(0)).to_contain_text("4 / 6")
+    expect(sources.nth(0)).to_contain_text("67 %")
+    expect(sources.nth(1)).to_contain_text(f"entry {written.entry_ids[0]}")
+    expect(sources.nth(1)).to_contain_text("2 / 6")
+    expect(steps.nth(2)).to_contain_text(f"entry {written.entry_ids[1]}")  # the step's source
+    steps.nth(0).locator("td").first.click()
+    expect(panel).to_contain_text("APGT source selections (step 0)")
+    expect(panel).to_contain_text("APGT ran as plain PPO")
     watch.assert_clean()
 
 

@@ -4,6 +4,7 @@ import { all, api } from "../api.js";
 import { banner, poll } from "../app.js";
 import { FINISHED, fmt, h, link, progressBar, signed, statusBadge, table, when, replace } from "../dom.js";
 import { heatmap } from "../heatmap.js";
+import { drawSelections } from "./apgt.js";
 import { SCRATCH, TRANSFER, curvePanel } from "./curves.js";
 import { transferMatrixPanel } from "./transfer_matrix.js";
 
@@ -13,9 +14,12 @@ export async function render(page, id) {
   const steps = h("div", { class: "card" });
   const similarity = h("div", { class: "card" });
   const realised = h("div", {});
+  const selections = h("div", { class: "card", testid: "apgt-selections", hidden: true });
   const curves = curvePanel();
-  page.root.append(head, h("h2", {}, "Steps"), steps,
+  page.root.append(head, h("h2", {}, "Steps"), steps, selections,
     h("div", { class: "row" }, similarity, h("div", { class: "card" }, curves.root)), realised);
+  state.drawSelections = () => drawSelections(selections,
+    state.sequence.steps.find((s) => s.position === state.selected), (id) => entryLabel(state, id));
 
   const select = async (position) => {
     state.selected = position;
@@ -140,12 +144,14 @@ function forgettingText(records) {
   return `${signed(mean, 1)} (${records.length})`;
 }
 
+function entryLabel(state, entryId) {
+  const column = state.matrix?.columns.find((c) => c.entry_id === entryId);
+  return column ? column.label : `entry ${entryId}`;
+}
+
 function drawSteps(el, state, select) {
   const sequence = state.sequence;
-  const entryLabel = (entryId) => {
-    const column = state.matrix?.columns.find((c) => c.entry_id === entryId);
-    return column ? column.label : `entry ${entryId}`;
-  };
+  state.drawSelections?.();
   const rows = sequence.steps.map((step) => {
     const m = step.metrics || {};
     return h("tr", {
@@ -156,7 +162,7 @@ function drawSteps(el, state, select) {
       h("td", {}, taskName(state, step.task_id)),
       h("td", {}, statusBadge(step.status)),
       h("td", {}, phaseBar(step)),
-      h("td", {}, step.source_entry_id ? link(`/ui/knowledge-bases/${sequence.knowledge_base_id}`, entryLabel(step.source_entry_id))
+      h("td", {}, step.source_entry_id ? link(`/ui/knowledge-bases/${sequence.knowledge_base_id}`, entryLabel(state, step.source_entry_id))
         : h("span", { class: "muted" }, m.transferred === false ? "scratch" : "—")),
       h("td", { class: "small" }, guardText(m.guard)),
       h("td", { class: "num", testid: "step-eq61" }, signed(step.total_reward_ratio)),
