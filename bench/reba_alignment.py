@@ -8,12 +8,15 @@ margin over the collapse value, and the states' and actions' diagnostics; then w
 variant passes.
 
 ``python bench/reba_alignment.py --work runs/reba-data > bench/results/reba_alignment.json``
-(``--variants`` picks some of ``VARIANTS``, comma-separated; ``--sizes 2000`` one size).
+(``--variants`` picks some of ``VARIANTS``, comma-separated; ``--sizes 2000`` one size;
+``--candidates '{"gp512": {"geometry_points": 512}}'`` adds variants of the default, with
+``min_updates`` overriding the budget's).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -48,6 +51,21 @@ VARIANTS: dict[str, ReBAConfig] = {
 MARGIN_GOAL = {2000: 0.05, 10000: 0.02}
 
 
+def candidate_configs(candidates: dict[str, dict[str, Any]], budget: Any) -> dict[str, ReBAConfig]:
+    """Variants of the default: the budget's ReBA with each candidate's changes."""
+    configs: dict[str, ReBAConfig] = {}
+    for name, changes in candidates.items():
+        changes = dict(changes)
+        min_updates = changes.pop("min_updates", None)
+        if "lambdas" in changes:
+            changes["lambdas"] = tuple(changes["lambdas"])
+        config = budget.reba_config(ReBAConfig.variant("informative", **changes))
+        if min_updates is not None:
+            config = dataclasses.replace(config, min_updates=int(min_updates))
+        configs[name] = config
+    return configs
+
+
 def passes(result: dict[str, Any], n_rows: int) -> dict[str, bool]:
     """The issue's criteria on one (seed, size) result."""
     checks: dict[str, bool] = {}
@@ -69,12 +87,19 @@ def main() -> None:
     parser.add_argument("--sizes", default="2000,10000")
     parser.add_argument("--variants", default="informative,seed-literal")
     parser.add_argument("--budget", default="cpu")
+    parser.add_argument(
+        "--candidates", type=json.loads, default={}, help="JSON: name -> ReBAConfig changes"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     seeds = [int(s) for s in args.seeds.split(",")]
     sizes = [int(s) for s in args.sizes.split(",")]
     task = TaskSpec("InvertedDoublePendulum-v5")
     budget = budget_for(args.budget, "InvertedDoublePendulumEnv")
+    configs = {
+        **{name: budget.reba_config(VARIANTS[name]) for name in args.variants.split(",") if name},
+        **candidate_configs(args.candidates, budget),
+    }
     source_data, target_runs = source_and_targets(args.work, task, 20_000, max(sizes), seeds)
     source = prepare(source_data)
     source_models = train_source_models(source, budget.model_config(), 0)
@@ -83,8 +108,7 @@ def main() -> None:
         for seed, run in zip(seeds, target_runs, strict=True):
             target = prepare(sampling_period(run, task, n_rows))
             target_models = train_target_models(target, budget.model_config(), seed)
-            for name in args.variants.split(","):
-                config = budget.reba_config(VARIANTS[name])
+            for name, config in configs.items():
                 started = time.perf_counter()
                 pair = align_and_score(
                     "idp", source, source_models, target, target_models, config,
