@@ -40,6 +40,8 @@ from workers.core.transfer import budget_for, run_transfer
 
 TARGETS = TASKS
 """The six MuJoCo tasks, by Fig. 5.6's labels."""
+SOURCE_FREE = ("sac", "sac-fbo")
+"""Methods whose cells do not depend on the knowledge base."""
 
 
 def run_cell(
@@ -64,6 +66,34 @@ def run_cell(
         "seconds": time.perf_counter() - started,
         **extra,
     }
+
+
+def kb_fingerprint(entries: list[KnowledgeEntry]) -> list[str]:
+    """What the knowledge base's sources are: task, transitions and stored return of each.
+
+    A cell resumed from another machine's run of ``bench/fig56_sources.sh`` transferred from
+    other sources (SAC repeats exactly on one machine, not always across machines), so a cell
+    is reused only when the fingerprint it recorded is this knowledge base's.
+    """
+    return sorted(
+        f"{e.meta['task']['env_id']}/{e.meta['task']['reward']} n={e.meta['n_transitions']} "
+        f"return={float(e.meta.get('final_return') or 0.0):.3f}"
+        for e in entries
+    )
+
+
+def cached_cell(path: Path, method: str, fingerprint: list[str]) -> dict[str, Any] | None:
+    """The cell at ``path`` when it can be reused (``None``: run it).
+
+    ``sac`` and ``sac-fbo`` read no source; the others must have run against the same ones.
+    """
+    if not path.exists():
+        return None
+    cell: dict[str, Any] = json.loads(path.read_text())
+    if method in SOURCE_FREE or cell.get("kb") == fingerprint:
+        return cell
+    print(f"progress: {path} ran against other sources; running it again", file=sys.stderr)
+    return None
 
 
 def summarise(cells: dict[str, dict[str, Any]]) -> dict[str, Any]:
@@ -113,19 +143,23 @@ def main() -> None:
     seeds = [int(s) for s in args.seeds.split(",")]
     profile = json.loads(args.budget) if args.budget.lstrip().startswith("{") else args.budget
     entries = KnowledgeBase(args.kb).entries("continuous")
-    report: dict[str, Any] = {"kb": str(args.kb), "seeds": seeds, "targets": {}}
+    fingerprint = kb_fingerprint(entries)
+    report: dict[str, Any] = {"kb": str(args.kb), "sources": fingerprint, "seeds": seeds,
+                              "targets": {}}  # fmt: skip
     for name in args.targets.split(","):
         task = TARGETS[name]
         budget = budget_for(profile, task_family(task))
         cells: dict[str, dict[str, Any]] = {}
         for method in args.methods.split(","):
             path = args.out / name / f"{method}.json"
-            if not path.exists():
+            cell = cached_cell(path, method, fingerprint)
+            if cell is None:
                 print(f"progress: {name} {method} ({len(seeds)} seeds)", file=sys.stderr)
                 path.parent.mkdir(parents=True, exist_ok=True)
-                cell = run_cell(task, method, entries, budget, seeds)
-                path.write_text(json.dumps({"budget": budget.to_dict(), **cell}))
-            cells[method] = json.loads(path.read_text())
+                cell = {"budget": budget.to_dict(), "kb": fingerprint,
+                        **run_cell(task, method, entries, budget, seeds)}  # fmt: skip
+                path.write_text(json.dumps(cell))
+            cells[method] = cell
         summary = summarise(cells)
         figure(name, summary, args.out / name / "curves.png")
         report["targets"][name] = summary
