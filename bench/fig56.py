@@ -265,6 +265,21 @@ def markdown(report: dict[str, Any]) -> str:
         f"Twin first for {report['twin_first']}/{report['targets']} targets, in the top 2 for "
         f"{report['twin_top2']}/{report['targets']}; (c): some seed's alignment collapsed."
     )
+    retention = report.get("shortlist_retention")
+    if retention and retention["cases"]:
+        ks = list(retention["random"])
+        lines += [
+            "",
+            f"Shortlist retention over {retention['cases']} (target, seed) cases: the full "
+            "scan's top-1 source among the screening's k best.",
+            "",
+            "| rule | " + " | ".join(f"k = {k}" for k in ks) + " |",
+            "|" + " --- |" * (len(ks) + 1),
+        ]
+        for rule in ("per_seed", "step", "random"):
+            lines.append(
+                f"| {rule} | " + " | ".join(f"{retention[rule][k]:.2f}" for k in ks) + " |"
+            )
     return "\n".join(lines) + "\n"
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from bench.fig56 import TASKS, cell, shortlist_retention
+from bench.fig56 import TASKS, cell, markdown, shortlist_retention
 
 
 def write_row(
@@ -42,3 +42,13 @@ def test_a_case_missing_a_screening_score_is_not_counted(tmp_path: Path) -> None
     )
     (tmp_path / "swimmer--idp--seed0.json").write_text(json.dumps({"score": 0.2}))
     assert shortlist_retention(tmp_path, [0])["cases"] == 0
+
+
+def test_the_markdown_report_holds_the_retention_table(tmp_path: Path) -> None:
+    write_row(tmp_path, "hopper", 0, [0.9, 0.8, 0.7, 0.6, 0.5, 0.4], [0.3, 0.5, 0.4, 0.2, 0.1, 0.0])
+    report = {"rows": {}, "twin_first": 0, "twin_top2": 0, "targets": 0,
+              "shortlist_retention": shortlist_retention(tmp_path, [0])}  # fmt: skip
+    text = markdown(report)
+    assert "over 1 (target, seed) cases" in text
+    assert "| per_seed | 0.00 | 0.00 | 1.00 | 1.00 | 1.00 |" in text
+    assert "| random | 0.17 | 0.33 | 0.50 | 0.67 | 0.83 |" in text
