@@ -82,17 +82,24 @@ def kb_fingerprint(entries: list[KnowledgeEntry]) -> list[str]:
     )
 
 
-def cached_cell(path: Path, method: str, fingerprint: list[str]) -> dict[str, Any] | None:
+def cached_cell(
+    path: Path, method: str, fingerprint: list[str], budget: dict[str, Any], seeds: list[int]
+) -> dict[str, Any] | None:
     """The cell at ``path`` when it can be reused (``None``: run it).
 
-    ``sac`` and ``sac-fbo`` read no source; the others must have run against the same ones.
+    It must have run with the same budget and seeds; ``sac`` and ``sac-fbo`` read no source,
+    the others must have run against the same ones.
     """
     if not path.exists():
         return None
     cell: dict[str, Any] = json.loads(path.read_text())
-    if method in SOURCE_FREE or cell.get("kb") == fingerprint:
+    if cell.get("budget") != budget or cell.get("seeds", seeds) != seeds:
+        reason = "another budget or other seeds"
+    elif method not in SOURCE_FREE and cell.get("kb") != fingerprint:
+        reason = "other sources"
+    else:
         return cell
-    print(f"progress: {path} ran against other sources; running it again", file=sys.stderr)
+    print(f"progress: {path} ran with {reason}; running it again", file=sys.stderr)
     return None
 
 
@@ -149,15 +156,18 @@ def main() -> None:
     for name in args.targets.split(","):
         task = TARGETS[name]
         budget = budget_for(profile, task_family(task))
+        budget_record = json.loads(json.dumps(budget.to_dict()))  # as a cell file holds it
         cells: dict[str, dict[str, Any]] = {}
         for method in args.methods.split(","):
             path = args.out / name / f"{method}.json"
-            cell = cached_cell(path, method, fingerprint)
+            cell = cached_cell(path, method, fingerprint, budget_record, seeds)
             if cell is None:
                 print(f"progress: {name} {method} ({len(seeds)} seeds)", file=sys.stderr)
                 path.parent.mkdir(parents=True, exist_ok=True)
-                cell = {"budget": budget.to_dict(), "kb": fingerprint,
-                        **run_cell(task, method, entries, budget, seeds)}  # fmt: skip
+                cell = {"budget": budget_record, "kb": fingerprint, "seeds": seeds,
+                        **run_cell(task, method, entries, budget, seeds),
+                        "run": run_metadata(kind="bench.table51.cell", target=name,
+                                            method=method)}  # fmt: skip
                 path.write_text(json.dumps(cell))
             cells[method] = cell
         summary = summarise(cells)

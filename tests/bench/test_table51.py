@@ -1,25 +1,41 @@
-"""Table 5.1's resumable cells are reused only against the sources they ran with."""
+"""Table 5.1's resumable cells are reused only when they ran as this run would run them."""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 from bench.table51 import cached_cell
 
 SOURCES = ["Hopper-v5/default n=200000 return=310.355"]
 OTHER = ["Hopper-v5/default n=200000 return=1661.000"]
+BUDGET: dict[str, Any] = {"total_steps": 60000, "hidden_sizes": [256, 256]}
+SEEDS = [0, 1, 2, 3, 4]
+
+
+def _cell(tmp_path: Path, **fields: Any) -> Path:
+    path = tmp_path / "cell.json"
+    cell = {"kb": OTHER, "budget": BUDGET, "seeds": SEEDS, "curves": [[1.0]], **fields}
+    path.write_text(json.dumps(cell))
+    return path
 
 
 def test_a_cell_of_other_sources_is_run_again_unless_it_reads_none(tmp_path: Path) -> None:
-    path = tmp_path / "simknot.json"
-    path.write_text(json.dumps({"kb": OTHER, "curves": [[1.0]]}))
-    assert cached_cell(path, "simknot", SOURCES) is None
-    assert cached_cell(path, "apgt", SOURCES) is None
-    assert cached_cell(path, "sac", SOURCES) == {"kb": OTHER, "curves": [[1.0]]}
-    assert cached_cell(path, "sac-fbo", SOURCES) is not None
-    assert cached_cell(path, "simknot", OTHER) == {"kb": OTHER, "curves": [[1.0]]}
+    path = _cell(tmp_path)
+    assert cached_cell(path, "simknot", SOURCES, BUDGET, SEEDS) is None
+    assert cached_cell(path, "apgt", SOURCES, BUDGET, SEEDS) is None
+    assert cached_cell(path, "sac", SOURCES, BUDGET, SEEDS) == json.loads(path.read_text())
+    assert cached_cell(path, "sac-fbo", SOURCES, BUDGET, SEEDS) is not None
+    assert cached_cell(path, "simknot", OTHER, BUDGET, SEEDS) is not None
+
+
+def test_a_cell_of_another_budget_or_other_seeds_is_run_again(tmp_path: Path) -> None:
+    path = _cell(tmp_path)
+    assert cached_cell(path, "sac", OTHER, {**BUDGET, "total_steps": 20000}, SEEDS) is None
+    assert cached_cell(path, "sac", OTHER, BUDGET, [0, 1, 2]) is None
+    assert cached_cell(path, "simknot", OTHER, BUDGET, [0, 1, 2]) is None
 
 
 def test_a_missing_cell_is_run(tmp_path: Path) -> None:
-    assert cached_cell(tmp_path / "absent.json", "sac", SOURCES) is None
+    assert cached_cell(tmp_path / "absent.json", "sac", SOURCES, BUDGET, SEEDS) is None

@@ -99,6 +99,10 @@ def running_api(data_dir: Path) -> Iterator[Server]:
     log = data_dir / "api.log"
     command = [sys.executable, "-m", "uvicorn", "service.app:create_app", "--factory"]
     command += ["--host", "127.0.0.1", "--port", str(port), "--no-access-log"]
+    # uvicorn closes a connection idle for 5 s by default; a client that sends on it at that
+    # moment gets "Server disconnected" (the keep-alive race, encode/httpx#2487), which is not
+    # what this test measures.
+    command += ["--timeout-keep-alive", "60"]
     with log.open("ab") as out:
         process = subprocess.Popen(command, cwd=ROOT, env=env, stdout=out, stderr=out)
     url = f"http://127.0.0.1:{port}"
@@ -243,12 +247,14 @@ def _mix(world: World) -> list[Read]:
 
 
 async def _read(client: httpx.AsyncClient, read: Read, abandon: bool) -> int | str:
-    """The status of one read, ``"abandoned"`` if the client gave up on it on purpose."""
+    """One read's status code, ``"abandoned"`` if the client gave up on purpose, or its error."""
     timeout = httpx.Timeout(READ_TIMEOUT, read=0.005) if abandon else READ_TIMEOUT
     try:
         response = await client.get(read.path, headers=read.headers, timeout=timeout)
     except httpx.TimeoutException:
         return "abandoned" if abandon else "timed out"
+    except httpx.TransportError as error:  # reported with the other outcomes, not as a crash
+        return f"{type(error).__name__}: {error}"
     return response.status_code
 
 
