@@ -15,6 +15,10 @@ The knowledge base must hold the sources with their critics (APGT needs them): t
 document (also ``OUT/table51.json``)::
 
     nice python -m bench.table51 --kb runs/fig56/work/kb --out runs/table51 --seeds 0,1,2,3,4
+
+``--summary-only`` summarises the cells already written (a method without a cell is left out
+of its target) and runs nothing; ``--markdown`` also prints the table beside the seed's
+(:mod:`bench.table51_report`).
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import numpy as np
 import torch
 
 from bench.fig56 import TASKS
+from bench.table51_report import markdown
 from workers.core.apgt import run_apgt
 from workers.core.envs import TaskSpec, task_family
 from workers.core.knowledge import KnowledgeBase, KnowledgeEntry
@@ -145,6 +150,10 @@ def main() -> None:
     parser.add_argument("--methods", default=",".join(METHODS))
     parser.add_argument("--seeds", default="0,1,2,3,4")
     parser.add_argument("--budget", default="cpu", help="a profile name or a JSON object")
+    parser.add_argument(
+        "--summary-only", action="store_true", help="summarise the cells there are, run none"
+    )
+    parser.add_argument("--markdown", action="store_true", help="print the table on stderr too")
     args = parser.parse_args()
     torch.set_num_threads(1)
     seeds = [int(s) for s in args.seeds.split(",")]
@@ -161,6 +170,8 @@ def main() -> None:
         for method in args.methods.split(","):
             path = args.out / name / f"{method}.json"
             cell = cached_cell(path, method, fingerprint, budget_record, seeds)
+            if cell is None and args.summary_only:
+                continue
             if cell is None:
                 print(f"progress: {name} {method} ({len(seeds)} seeds)", file=sys.stderr)
                 path.parent.mkdir(parents=True, exist_ok=True)
@@ -170,12 +181,17 @@ def main() -> None:
                                             method=method)}  # fmt: skip
                 path.write_text(json.dumps(cell))
             cells[method] = cell
+        if not cells:
+            continue
         summary = summarise(cells)
         figure(name, summary, args.out / name / "curves.png")
         report["targets"][name] = summary
     report["run"] = run_metadata(kind="bench.table51")
+    args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "table51.json").write_text(json.dumps(report, indent=2))
     print(json.dumps(report, indent=2))
+    if args.markdown:
+        print(markdown(report), file=sys.stderr)
 
 
 if __name__ == "__main__":

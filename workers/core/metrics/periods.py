@@ -38,6 +38,9 @@ class Period:
     start_step: float
     end_step: float
     points: int
+    mean_return: float
+    """The top method's smoothed mean over its seeds, averaged over the period (the score on
+    the left of Table 5.1's slash)."""
 
 
 def dominance_periods(
@@ -65,9 +68,10 @@ def dominance_periods(
         if array.shape[0] < 2:
             raise ValueError(f"{method}: a t-test needs at least 2 seeds")
     methods = list(smoothed)
+    seed_means = {m: array.mean(axis=0) for m, array in smoothed.items()}
     winners: list[str | None] = []
     for t in range(len(steps)):
-        means = {m: float(smoothed[m][:, t].mean()) for m in methods}
+        means = {m: float(seed_means[m][t]) for m in methods}
         top = max(methods, key=lambda m: means[m])
         better = all(
             means[top] > means[other]
@@ -81,9 +85,11 @@ def dominance_periods(
     start = 0
     for t in range(1, len(steps) + 1):
         if t == len(steps) or winners[t] != winners[start]:
-            if winners[start] is not None:
+            winner = winners[start]
+            if winner is not None:
+                score = float(seed_means[winner][start:t].mean())
                 periods.append(
-                    Period(str(winners[start]), float(steps[start]), float(steps[t - 1]), t - start)
+                    Period(winner, float(steps[start]), float(steps[t - 1]), t - start, score)
                 )
             start = t
     return periods

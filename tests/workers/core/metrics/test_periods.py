@@ -31,6 +31,9 @@ def test_a_method_that_leads_clearly_owns_that_period() -> None:
         ("a", 0.0, 19.0),
         ("b", 20.0, 39.0),
     ]
+    # Table 5.1's score: the winner's mean over seeds, averaged over its period.
+    assert periods[0].mean_return == pytest.approx(_seeds(a, 0.5)[:, :20].mean())
+    assert periods[1].mean_return == pytest.approx(_seeds(b, 0.5, seed=1)[:, 20:].mean())
 
 
 def test_equal_curves_have_no_significant_period() -> None:

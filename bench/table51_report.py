@@ -1,0 +1,126 @@
+"""Table 5.1 as Markdown: each method's significant top periods per target, beside the seed's.
+
+A cell reads ``score / start, end``: the method's mean return (over seeds, smoothed) averaged
+over an uninterrupted period in which it was on top and significantly better than every other
+method, and the period's first and last evaluation step in thousands. ``—``: never
+significantly on top. Bold: the target's period of highest score (the seed's rule).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+METHOD_NAMES = {
+    "sac": "SAC",
+    "sac-fbo": "SAC+FBO",
+    "apgt": "APGT",
+    "simknot-lss": "SimKnoT LSS",
+    "simknot": "SimKnoT MSS",
+}
+"""Our method names and the seed's."""
+
+TARGET_NAMES = {
+    "halfcheetah": "H. Cheetah",
+    "hopper": "Hopper",
+    "ip-dense": "IP",
+    "swimmer": "Swimmer",
+    "walker2d": "Walker2D",
+    "idp": "IDP",
+}
+"""Fig. 5.6's labels and the seed's column names, in the seed's column order."""
+
+SEED_TABLE_51: dict[str, dict[str, tuple[float, int, int]]] = {
+    "sac": {"idp": (9351.5, 780, 781)},
+    "sac-fbo": {
+        "halfcheetah": (35.2, 90, 91),
+        "hopper": (182.9, 45, 46),
+        "ip-dense": (373.6, 16, 21),
+        "walker2d": (235.2, 50, 53),
+        "idp": (90.2, 10, 21),
+    },
+    "apgt": {"hopper": (229.3, 60, 63)},
+    "simknot-lss": {"halfcheetah": (-234.8, 1, 2)},
+    "simknot": {
+        "halfcheetah": (6531.8, 948, 949),
+        "hopper": (2014.9, 944, 945),
+        "ip-dense": (9998.6, 302, 303),
+        "walker2d": (1194.3, 933, 937),
+        "idp": (9357.1, 229, 230),
+    },
+}
+"""The seed's Table 5.1 (1M steps per target): method → target → (score, start, end × 10³)."""
+
+
+def _period(score: float, start: float, end: float, bold: bool) -> str:
+    text = f"{score:.1f} / {start:g}, {end:g}"
+    return f"**{text}**" if bold else text
+
+
+def _seed_rows(targets: list[str]) -> list[str]:
+    best = {
+        t: max((row[t][0], m) for m, row in SEED_TABLE_51.items() if t in row)[1]
+        for t in targets
+        if any(t in row for row in SEED_TABLE_51.values())
+    }
+    rows = []
+    for method, name in METHOD_NAMES.items():
+        cells = []
+        for target in targets:
+            entry = SEED_TABLE_51[method].get(target)
+            cells.append("—" if entry is None else _period(*entry, bold=best.get(target) == method))
+        rows.append(f"| {name} | " + " | ".join(cells) + " |")
+    return rows
+
+
+def _our_rows(report: dict[str, Any], targets: list[str]) -> list[str]:
+    periods = {t: report["targets"][t]["significant_periods"] for t in targets}
+    best = {t: max(ps, key=lambda p: p["mean_return"])["method"] if ps else None
+            for t, ps in periods.items()}  # fmt: skip
+    rows = []
+    for method, name in METHOD_NAMES.items():
+        cells = []
+        for target in targets:
+            summary = report["targets"][target]
+            if method not in summary["mean"]:
+                cells.append("not run")
+                continue
+            if len(summary["mean"]) < 2:
+                cells.append("no other method run")
+                continue
+            own = [p for p in periods[target] if p["method"] == method]
+            top = max(own, key=lambda p: p["mean_return"], default=None)
+            cells.append(
+                "—"
+                if top is None
+                else _period(
+                    top["mean_return"],
+                    top["start_step"] / 1000,
+                    top["end_step"] / 1000,
+                    bold=best[target] == method,
+                )
+                + (f" (+{len(own) - 1} more)" if len(own) > 1 else "")
+            )
+        rows.append(f"| {name} | " + " | ".join(cells) + " |")
+    return rows
+
+
+def markdown(report: dict[str, Any]) -> str:
+    """Our table (the periods of highest score per method) and the seed's, same layout."""
+    targets = [t for t in TARGET_NAMES if t in report["targets"]]
+    header = "| method | " + " | ".join(TARGET_NAMES[t] for t in targets) + " |"
+    rule = "| --- " * (len(targets) + 1) + "|"
+    return "\n".join(
+        [
+            "Ours (score / start, end × 10³ steps):",
+            "",
+            header,
+            rule,
+            *_our_rows(report, targets),
+            "",
+            "The seed's (1M steps per target):",
+            "",
+            header,
+            rule,
+            *_seed_rows(targets),
+        ]
+    )
