@@ -41,6 +41,7 @@ from workers.core.knowledge import KnowledgeBase, KnowledgeEntry
 from workers.core.methods import METHODS
 from workers.core.metrics import dominance_periods
 from workers.core.run_info import run_metadata
+from workers.core.sac import Callback, ProgressEvent, TrainingEvent
 from workers.core.transfer import budget_for, run_transfer
 
 TARGETS = TASKS
@@ -49,17 +50,37 @@ SOURCE_FREE = ("sac", "sac-fbo")
 """Methods whose cells do not depend on the knowledge base."""
 
 
+def phase_printer(label: str) -> Callback:
+    """A callback printing ``progress: <label> <phase> done/total`` on stderr.
+
+    One line per phase and per tenth of it: a SimKnoT cell runs for half an hour.
+    """
+    shown: dict[str, int] = {}
+
+    def on_event(event: TrainingEvent) -> None:
+        if not isinstance(event, ProgressEvent) or event.total <= 0:
+            return
+        tenth = 10 * event.done // event.total
+        if shown.get(event.phase) != tenth:
+            shown[event.phase] = tenth
+            print(f"progress: {label} {event.phase} {event.done}/{event.total}", file=sys.stderr)
+
+    return on_event
+
+
 def run_cell(
-    task: TaskSpec, method: str, entries: list[KnowledgeEntry], budget: Any, seeds: list[int]
-) -> dict[str, Any]:
+    task: TaskSpec, method: str, entries: list[KnowledgeEntry], budget: Any, seeds: list[int],
+    label: str = "",
+) -> dict[str, Any]:  # fmt: skip
     """One (target, method): every seed's curve and what it transferred from."""
     started = time.perf_counter()
+    progress = phase_printer(label or method)
     if method == "apgt":
-        result = run_apgt(task, entries, budget, seeds)
+        result = run_apgt(task, entries, budget, seeds, callback=progress)
         trainer, chosen = result.trainer, result.chosen()
         extra: dict[str, Any] = {"skipped": result.skipped}
     else:
-        transfer = run_transfer(task, entries, method, budget, seeds)
+        transfer = run_transfer(task, entries, method, budget, seeds, callback=progress)
         trainer, chosen = transfer.trainer, transfer.chosen
         extra = {"phases": [vars(p) for p in transfer.phases]}
     trainer.close()
@@ -176,7 +197,7 @@ def main() -> None:
                 print(f"progress: {name} {method} ({len(seeds)} seeds)", file=sys.stderr)
                 path.parent.mkdir(parents=True, exist_ok=True)
                 cell = {"budget": budget_record, "kb": fingerprint, "seeds": seeds,
-                        **run_cell(task, method, entries, budget, seeds),
+                        **run_cell(task, method, entries, budget, seeds, f"{name} {method}"),
                         "run": run_metadata(kind="bench.table51.cell", target=name,
                                             method=method)}  # fmt: skip
                 path.write_text(json.dumps(cell))
