@@ -16,6 +16,9 @@ document (also ``OUT/table51.json``)::
 
     nice python -m bench.table51 --kb runs/fig56/work/kb --out runs/table51 --seeds 0,1,2,3,4
 
+Within a target, SimKnoT LSS reuses the (entry, seed) alignments SimKnoT MSS computed on the
+same data (:class:`SharedAlignments`; a cell records how many in ``reused_alignments``).
+
 ``--summary-only`` summarises the cells already written (a method without a cell is left out
 of its target) and runs nothing; ``--markdown`` also prints the table beside the seed's
 (:mod:`bench.table51_report`).
@@ -24,9 +27,11 @@ of its target) and runs nothing; ``--markdown`` also prints the table beside the
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -37,17 +42,75 @@ from bench.fig56 import TASKS
 from bench.table51_report import markdown
 from workers.core.apgt import run_apgt
 from workers.core.envs import TaskSpec, task_family
-from workers.core.knowledge import KnowledgeBase, KnowledgeEntry
+from workers.core.knowledge import KnowledgeBase, KnowledgeEntry, PreparedData
 from workers.core.methods import METHODS
 from workers.core.metrics import dominance_periods
+from workers.core.models.regression import Regressors
 from workers.core.run_info import run_metadata
 from workers.core.sac import Callback, ProgressEvent, TrainingEvent
 from workers.core.transfer import budget_for, run_transfer
+from workers.core.transfer.pairwise import PairResult, align_and_score
+from workers.core.transfer.simknot import Report, ScoringRequest
 
 TARGETS = TASKS
 """The six MuJoCo tasks, by Fig. 5.6's labels."""
 SOURCE_FREE = ("sac", "sac-fbo")
 """Methods whose cells do not depend on the knowledge base."""
+
+
+class SharedAlignments:
+    """An entry scorer that aligns each (entry, seed, target data) pair once per process.
+
+    SimKnoT MSS and LSS run the same sampling phase on the same seeds, so on one machine their
+    target data and models are equal to the last bit, and with a shortlist of 5 of 6 entries
+    they align 4 of the same 5 entries per seed. ReBA and Eq. 5.12 are deterministic for equal
+    inputs, so the second cell reuses the first one's results instead of recomputing them. The
+    key hashes everything a pair's result depends on (the target's arrays and models, the
+    entry, the seed, the ReBA settings, the number of actions), so a pair whose inputs differ
+    in any bit is aligned again.
+    """
+
+    def __init__(self, score_pair: Callable[..., PairResult] = align_and_score) -> None:
+        self.score_pair = score_pair
+        self.pairs: dict[str, PairResult] = {}
+        self.reused = 0
+
+    def __call__(
+        self, request: ScoringRequest, report: Report, stop: Callable[[], bool]
+    ) -> list[dict[str, PairResult]]:
+        """Per seed, entry id → its alignment and score (``EntryScorer``)."""
+        rows: list[dict[str, PairResult]] = [{} for _ in request.seeds]
+        n_pairs = len(request.seeds) * len(request.entries)
+        for e_index, entry in enumerate(request.entries):
+            source: tuple[PreparedData, Regressors] | None = None  # read once, if needed
+            for index, seed in enumerate(request.seeds):
+                report("aligning", e_index * len(request.seeds) + index, n_pairs)
+                key = self.key(request, index, entry.id)
+                if key in self.pairs:
+                    self.reused += 1
+                else:
+                    if source is None:
+                        neighbours = request.reba.needs_neighbours
+                        source = entry.prepared(neighbours=neighbours), entry.source_models()
+                    self.pairs[key] = self.score_pair(
+                        entry.id, *source, request.targets[index], request.target_models[index],
+                        request.reba, request.budget.similarity_actions, seed, stop,
+                    )  # fmt: skip
+                rows[index][entry.id] = self.pairs[key]
+        return rows
+
+    @staticmethod
+    def key(request: ScoringRequest, index: int, entry_id: str) -> str:
+        """What the pair's result depends on, hashed."""
+        target, models = request.targets[index], request.target_models[index]
+        digest = hashlib.sha256()
+        for array in (target.obs, target.actions, target.rewards, target.next_obs):
+            digest.update(np.ascontiguousarray(array).tobytes())
+        digest.update(models.nets.flat.detach().cpu().numpy().tobytes())
+        settings = [entry_id, request.seeds[index], request.reba.to_dict(),
+                    request.budget.similarity_actions]  # fmt: skip
+        digest.update(json.dumps(settings, sort_keys=True).encode())
+        return digest.hexdigest()
 
 
 def phase_printer(label: str) -> Callback:
@@ -70,9 +133,13 @@ def phase_printer(label: str) -> Callback:
 
 def run_cell(
     task: TaskSpec, method: str, entries: list[KnowledgeEntry], budget: Any, seeds: list[int],
-    label: str = "",
+    label: str = "", shared: SharedAlignments | None = None,
 ) -> dict[str, Any]:  # fmt: skip
-    """One (target, method): every seed's curve and what it transferred from."""
+    """One (target, method): every seed's curve and what it transferred from.
+
+    ``shared`` carries the pairs aligned by an earlier cell of the same target; the cell
+    records how many of its pairs it reused.
+    """
     started = time.perf_counter()
     progress = phase_printer(label or method)
     if method == "apgt":
@@ -80,9 +147,13 @@ def run_cell(
         trainer, chosen = result.trainer, result.chosen()
         extra: dict[str, Any] = {"skipped": result.skipped}
     else:
-        transfer = run_transfer(task, entries, method, budget, seeds, callback=progress)
+        reused_before = 0 if shared is None else shared.reused
+        transfer = run_transfer(
+            task, entries, method, budget, seeds, callback=progress, score_entries=shared
+        )
         trainer, chosen = transfer.trainer, transfer.chosen
-        extra = {"phases": [vars(p) for p in transfer.phases]}
+        reused = 0 if shared is None else shared.reused - reused_before
+        extra = {"phases": [vars(p) for p in transfer.phases], "reused_alignments": reused}
     trainer.close()
     names = {e.id: e.meta["task"]["env_id"] + "/" + e.meta["task"]["reward"] for e in entries}
     return {
@@ -188,6 +259,7 @@ def main() -> None:
         budget = budget_for(profile, task_family(task))
         budget_record = json.loads(json.dumps(budget.to_dict()))  # as a cell file holds it
         cells: dict[str, dict[str, Any]] = {}
+        shared = SharedAlignments()  # MSS and LSS align mostly the same pairs
         for method in args.methods.split(","):
             path = args.out / name / f"{method}.json"
             cell = cached_cell(path, method, fingerprint, budget_record, seeds)
@@ -197,7 +269,8 @@ def main() -> None:
                 print(f"progress: {name} {method} ({len(seeds)} seeds)", file=sys.stderr)
                 path.parent.mkdir(parents=True, exist_ok=True)
                 cell = {"budget": budget_record, "kb": fingerprint, "seeds": seeds,
-                        **run_cell(task, method, entries, budget, seeds, f"{name} {method}"),
+                        **run_cell(task, method, entries, budget, seeds, f"{name} {method}",
+                                   shared),
                         "run": run_metadata(kind="bench.table51.cell", target=name,
                                             method=method)}  # fmt: skip
                 path.write_text(json.dumps(cell))

@@ -4,10 +4,22 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
-from bench.table51 import cached_cell
+import numpy as np
+import pytest
+import torch
+
+from bench.table51 import SharedAlignments, cached_cell, run_cell
 from bench.table51_report import markdown
+from workers.core.envs import TaskSpec, task_family
+from workers.core.knowledge import KnowledgeBase
+from workers.core.models import ModelConfig
+from workers.core.reba.config import ReBAConfig
+from workers.core.sac import SACConfig, SACTrainer
+from workers.core.transfer import budget_for
+from workers.core.transfer.simknot import ScoringRequest
 
 SOURCES = ["Hopper-v5/default n=200000 return=310.355"]
 OTHER = ["Hopper-v5/default n=200000 return=1661.000"]
@@ -60,3 +72,61 @@ def test_the_markdown_table_shows_each_methods_best_period_and_the_seeds() -> No
     assert "| APGT | not run | not run |" in ours
     assert "| SimKnoT MSS | **2014.9 / 944, 945** | **9998.6 / 302, 303** |" in seeds
     assert "| SAC+FBO | 182.9 / 45, 46 | 373.6 / 16, 21 |" in seeds
+
+
+def _request(target_obs: list[np.ndarray], seeds: list[int]) -> ScoringRequest:
+    entries = [
+        SimpleNamespace(id=name, prepared=lambda neighbours: "data", source_models=lambda: "m")
+        for name in ("a", "b")
+    ]
+    targets = [
+        SimpleNamespace(obs=obs, actions=obs[:, :1], rewards=obs[:, 0], next_obs=obs)
+        for obs in target_obs
+    ]
+    models = [SimpleNamespace(nets=SimpleNamespace(flat=torch.ones(3))) for _ in seeds]
+    return ScoringRequest(
+        entries, [], targets, models, seeds, ReBAConfig(),  # type: ignore[arg-type]
+        SimpleNamespace(similarity_actions=10),  # type: ignore[arg-type]
+    )  # fmt: skip
+
+
+def test_shared_alignments_reuse_a_pair_only_when_its_inputs_are_the_same() -> None:
+    calls: list[tuple[str, int]] = []
+
+    def score_pair(entry_id: str, *args: Any) -> Any:
+        calls.append((entry_id, args[-2]))  # (entry, seed)
+        return SimpleNamespace(entry_id=entry_id, seed=args[-2])
+
+    shared = SharedAlignments(score_pair)
+    data = [np.arange(6, dtype=np.float32).reshape(3, 2), np.ones((3, 2), dtype=np.float32)]
+    first = shared(_request(data, [0, 1]), lambda *a: None, lambda: False)
+    assert sorted(calls) == [("a", 0), ("a", 1), ("b", 0), ("b", 1)] and shared.reused == 0
+    again = shared(_request([d.copy() for d in data], [0, 1]), lambda *a: None, lambda: False)
+    assert len(calls) == 4 and shared.reused == 4
+    assert all(again[i][e] is first[i][e] for i in (0, 1) for e in ("a", "b"))
+    changed = [data[0], data[1].copy()]
+    changed[1][2, 1] = np.nextafter(np.float32(1), np.float32(2))  # one bit of seed 1's data
+    shared(_request(changed, [0, 1]), lambda *a: None, lambda: False)
+    assert sorted(calls[4:]) == [("a", 1), ("b", 1)] and shared.reused == 6
+
+
+@pytest.mark.slow
+def test_lss_reusing_mss_alignments_learns_exactly_as_alone(tmp_path: Path) -> None:
+    kb = KnowledgeBase(tmp_path / "kb")
+    sources = [TaskSpec("InvertedPendulum-v5", reward="dense"), TaskSpec("Swimmer-v5")]
+    for i, task in enumerate(sources):
+        trainer = SACTrainer(task, [100 + i], SACConfig(eval_every=400, eval_episodes=1))
+        trainer.train(400)
+        kb.add(trainer.dataset(0), trainer.policy(0), task, trainer.env_info, 0.0,
+               ModelConfig(epochs=2))  # fmt: skip
+        trainer.close()
+    entries, target = kb.entries("continuous"), TaskSpec("InvertedDoublePendulum-v5")
+    budget, seeds = budget_for("smoke", task_family(target)), [0, 1]
+    shared = SharedAlignments()
+    mss = run_cell(target, "simknot", entries, budget, seeds, shared=shared)
+    lss = run_cell(target, "simknot-lss", entries, budget, seeds, shared=shared)
+    alone = run_cell(target, "simknot-lss", entries, budget, seeds)
+    assert mss["reused_alignments"] == 0 and lss["reused_alignments"] == 4
+    assert alone["reused_alignments"] == 0
+    assert lss["curves"] == alone["curves"] and lss["chosen"] == alone["chosen"]
+    assert lss["chosen"] != mss["chosen"]  # least and most similar: the check compares something
