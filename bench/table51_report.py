@@ -107,6 +107,8 @@ def _our_rows(report: dict[str, Any], targets: list[str]) -> list[str]:
 def markdown(report: dict[str, Any]) -> str:
     """Our table (the periods of highest score per method) and the seed's, same layout."""
     targets = [t for t in TARGET_NAMES if t in report["targets"]]
+    if not targets:
+        return "No cell has run yet."
     header = "| method | " + " | ".join(TARGET_NAMES[t] for t in targets) + " |"
     rule = "| --- " * (len(targets) + 1) + "|"
     return "\n".join(

@@ -72,6 +72,7 @@ def test_the_markdown_table_shows_each_methods_best_period_and_the_seeds() -> No
     assert "| APGT | not run | not run |" in ours
     assert "| SimKnoT MSS | **2014.9 / 944, 945** | **9998.6 / 302, 303** |" in seeds
     assert "| SAC+FBO | 182.9 / 45, 46 | 373.6 / 16, 21 |" in seeds
+    assert markdown({"targets": {}}) == "No cell has run yet."
 
 
 def _request(target_obs: list[np.ndarray], seeds: list[int]) -> ScoringRequest:
