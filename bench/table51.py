@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from scipy import stats
 
 from bench.fig56 import TASKS
 from bench.table51_report import markdown
@@ -44,7 +45,7 @@ from workers.core.apgt import run_apgt
 from workers.core.envs import TaskSpec, task_family
 from workers.core.knowledge import KnowledgeBase, KnowledgeEntry, PreparedData
 from workers.core.methods import METHODS
-from workers.core.metrics import dominance_periods
+from workers.core.metrics import dominance_periods, total_reward, total_reward_ratio
 from workers.core.models.regression import Regressors
 from workers.core.run_info import run_metadata
 from workers.core.sac import Callback, ProgressEvent, TrainingEvent
@@ -211,7 +212,32 @@ def summarise(cells: dict[str, dict[str, Any]]) -> dict[str, Any]:
         "std": {m: c.std(axis=0, ddof=1).tolist() for m, c in curves.items()},
         "significant_periods": [vars(p) for p in periods],
         "chosen": {m: c["chosen"] for m, c in cells.items()},
+        "scores": {m: scores(steps, c, curves.get("sac")) for m, c in curves.items()},
     }
+
+
+def scores(steps: list[int], curves: np.ndarray, sac: np.ndarray | None) -> dict[str, float | None]:
+    """Area under the curve and final return, mean and std over seeds.
+
+    Against SAC (``sac``, the same seeds): Eq. 6.1 of the mean areas and Welch's two-sided p
+    of the per-seed areas.
+    """
+    areas = np.array([total_reward(steps, row) for row in curves])
+    finals = curves[:, -1]
+    result: dict[str, float | None] = {
+        "area_mean": float(areas.mean()), "area_std": float(areas.std(ddof=1)),
+        "final_mean": float(finals.mean()), "final_std": float(finals.std(ddof=1)),
+        "eq61_vs_sac": None, "p_area_vs_sac": None,
+    }  # fmt: skip
+    if sac is not None and sac is not curves:
+        sac_areas = np.array([total_reward(steps, row) for row in sac])
+        span = max(float(steps[-1]) - float(steps[0]), 1.0)  # the scale of Eq. 6.1's rule
+        height = float(np.abs(np.concatenate([curves, sac])).max())
+        result["eq61_vs_sac"] = total_reward_ratio(
+            float(areas.mean()), float(sac_areas.mean()), span * max(height, 1e-12)
+        )
+        result["p_area_vs_sac"] = float(stats.ttest_ind(areas, sac_areas, equal_var=False).pvalue)
+    return result
 
 
 def figure(name: str, summary: dict[str, Any], path: Path) -> None:

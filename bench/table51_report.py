@@ -104,6 +104,26 @@ def _our_rows(report: dict[str, Any], targets: list[str]) -> list[str]:
     return rows
 
 
+def _score_rows(report: dict[str, Any], targets: list[str]) -> list[str]:
+    rows = []
+    for method, name in METHOD_NAMES.items():
+        cells = []
+        for target in targets:
+            score = report["targets"][target].get("scores", {}).get(method)
+            if score is None:
+                cells.append("not run")
+                continue
+            text = (
+                f"{score['area_mean'] / 1e6:.1f} ± {score['area_std'] / 1e6:.1f} "
+                f"({score['final_mean']:.0f} ± {score['final_std']:.0f})"
+            )
+            if score["eq61_vs_sac"] is not None:
+                text += f"; {score['eq61_vs_sac']:+.2f}, p {score['p_area_vs_sac']:.2f}"
+            cells.append(text)
+        rows.append(f"| {name} | " + " | ".join(cells) + " |")
+    return rows
+
+
 def markdown(report: dict[str, Any]) -> str:
     """Our table (the periods of highest score per method) and the seed's, same layout."""
     targets = [t for t in TARGET_NAMES if t in report["targets"]]
@@ -124,5 +144,12 @@ def markdown(report: dict[str, Any]) -> str:
             header,
             rule,
             *_seed_rows(targets),
+            "",
+            "Area under the curve × 10⁶ (final return), mean ± std over seeds; "
+            "Eq. 6.1 against SAC and Welch's p of the areas:",
+            "",
+            header,
+            rule,
+            *_score_rows(report, targets),
         ]
     )

@@ -63,6 +63,12 @@ def test_the_markdown_table_shows_each_methods_best_period_and_the_seeds() -> No
             {**period, "start_step": 15000.0, "end_step": 16000.0, "mean_return": 700.0},
         ],
     }
+    summary["scores"] = {
+        "sac": {"area_mean": 2.0e6, "area_std": 0.5e6, "final_mean": 90.4, "final_std": 3.2,
+                "eq61_vs_sac": None, "p_area_vs_sac": None},
+        "simknot": {"area_mean": 3.0e6, "area_std": 0.25e6, "final_mean": 120.0, "final_std": 7.0,
+                    "eq61_vs_sac": 0.5, "p_area_vs_sac": 0.012},
+    }  # fmt: skip
     alone = {"mean": {"sac": [0.0]}, "significant_periods": []}
     table = markdown({"targets": {"ip-dense": summary, "hopper": alone}})
     ours, seeds = table.split("The seed's")
@@ -73,6 +79,9 @@ def test_the_markdown_table_shows_each_methods_best_period_and_the_seeds() -> No
     assert "| SimKnoT MSS | **2014.9 / 944, 945** | **9998.6 / 302, 303** |" in seeds
     assert "| SAC+FBO | 182.9 / 45, 46 | 373.6 / 16, 21 |" in seeds
     assert markdown({"targets": {}}) == "No cell has run yet."
+    areas = table.split("Area under the curve")[1]
+    assert "| SimKnoT MSS | not run | 3.0 ± 0.2 (120 ± 7); +0.50, p 0.01 |" in areas
+    assert "| SAC | not run | 2.0 ± 0.5 (90 ± 3) |" in areas
 
 
 def _request(target_obs: list[np.ndarray], seeds: list[int]) -> ScoringRequest:
