@@ -33,11 +33,13 @@ from workers.core.run_info import run_metadata
 from workers.core.seeding import Stream, derive_seed
 
 
-def evaluation_returns(act: Any, env_id: str, seed: int, index: int, episodes: int) -> float:
+def evaluation_returns(
+    act: Any, task: TaskSpec | str, seed: int, index: int, episodes: int
+) -> float:
     """Mean return of ``act`` (obs -> env action) over ``episodes`` seeded episodes."""
     total = 0.0
     for e in range(episodes):
-        env = make_env(TaskSpec(env_id))
+        env = make_env(task if isinstance(task, TaskSpec) else TaskSpec(task))
         obs, _ = env.reset(seed=derive_seed(seed, Stream.EVALUATION, index, e))
         done = False
         while not done:

@@ -40,9 +40,10 @@ import torch
 from scipy import stats
 
 from bench.fig56 import TASKS
-from bench.table51_report import markdown
+from bench.ppo_reference import evaluation_returns
+from bench.table51_report import figure, markdown
 from workers.core.apgt import run_apgt
-from workers.core.envs import TaskSpec, task_family
+from workers.core.envs import TaskSpec, make_env, task_family
 from workers.core.knowledge import KnowledgeBase, KnowledgeEntry, PreparedData
 from workers.core.methods import METHODS
 from workers.core.metrics import dominance_periods, total_reward, total_reward_ratio
@@ -240,24 +241,15 @@ def scores(steps: list[int], curves: np.ndarray, sac: np.ndarray | None) -> dict
     return result
 
 
-def figure(name: str, summary: dict[str, Any], path: Path) -> None:
-    """The methods' mean ± std curves (Figs. 5.7–5.8's layout, one target)."""
-    import matplotlib
+def random_policy_return(task: TaskSpec, seeds: list[int], episodes: int) -> list[float]:
+    """A uniform-random policy's return on the seeds' evaluation episodes (mean, std).
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4))
-    steps = np.asarray(summary["steps"])
-    for method, mean in summary["mean"].items():
-        mean, std = np.asarray(mean), np.asarray(summary["std"][method])
-        ax.plot(steps, mean, label=method)
-        ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
-    ax.set(title=name, xlabel="env steps", ylabel="evaluation return")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    The trivial reference beside the table.
+    """
+    space = make_env(task).action_space
+    space.seed(0)
+    returns = [evaluation_returns(lambda _: space.sample(), task, s, 0, episodes) for s in seeds]
+    return [float(np.mean(returns)), float(np.std(returns, ddof=1))]
 
 
 def main() -> None:
@@ -304,10 +296,13 @@ def main() -> None:
         if not cells:
             continue
         summary = summarise(cells)
-        figure(name, summary, args.out / name / "curves.png")
+        summary["random_policy_return"] = random_policy_return(task, seeds, budget.eval_episodes)
+        summary["periods_end"] = [budget.sampling_steps,
+                                  budget.sampling_steps + budget.transfer_steps]  # fmt: skip
         report["targets"][name] = summary
     report["run"] = run_metadata(kind="bench.table51")
     args.out.mkdir(parents=True, exist_ok=True)
+    figure(report, args.out / "figs57_58.png")
     (args.out / "table51.json").write_text(json.dumps(report, indent=2))
     print(json.dumps(report, indent=2))
     if args.markdown:

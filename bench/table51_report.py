@@ -8,7 +8,13 @@ significantly on top. Bold: the target's period of highest score (the seed's rul
 
 from __future__ import annotations
 
+from collections import Counter
+from pathlib import Path
 from typing import Any
+
+import numpy as np
+
+from workers.core.metrics import smooth
 
 METHOD_NAMES = {
     "sac": "SAC",
@@ -49,6 +55,11 @@ SEED_TABLE_51: dict[str, dict[str, tuple[float, int, int]]] = {
     },
 }
 """The seed's Table 5.1 (1M steps per target): method → target → (score, start, end × 10³)."""
+
+
+def _number(value: float) -> str:
+    """A return: whole units from 100 up, one decimal below (Swimmer's returns are ~30)."""
+    return f"{value:.0f}" if abs(value) >= 100 else f"{value:.1f}"
 
 
 def _period(score: float, start: float, end: float, bold: bool) -> str:
@@ -115,12 +126,15 @@ def _score_rows(report: dict[str, Any], targets: list[str]) -> list[str]:
                 continue
             text = (
                 f"{score['area_mean'] / 1e6:.1f} ± {score['area_std'] / 1e6:.1f} "
-                f"({score['final_mean']:.0f} ± {score['final_std']:.0f})"
+                f"({_number(score['final_mean'])} ± {_number(score['final_std'])})"
             )
             if score["eq61_vs_sac"] is not None:
                 text += f"; {score['eq61_vs_sac']:+.2f}, p {score['p_area_vs_sac']:.2f}"
             cells.append(text)
         rows.append(f"| {name} | " + " | ".join(cells) + " |")
+    randoms = [report["targets"][t].get("random_policy_return") for t in targets]
+    cells = ["" if r is None else f"({_number(r[0])} ± {_number(r[1])})" for r in randoms]
+    rows.append("| a uniform-random policy | " + " | ".join(cells) + " |")
     return rows
 
 
@@ -153,3 +167,51 @@ def markdown(report: dict[str, Any]) -> str:
             *_score_rows(report, targets),
         ]
     )
+
+
+def _most_chosen(chosen: list[str | None]) -> str:
+    named = [c.split("/")[0].removesuffix("-v5") for c in chosen if c is not None]
+    return Counter(named).most_common(1)[0][0] if named else "none"
+
+
+def figure(report: dict[str, Any], path: Path) -> None:
+    """Figs. 5.7–5.8: each target's mean ± std curves of every method run, in one grid.
+
+    As the seed's: the mean over seeds smoothed with the centred window of 15 points (the std
+    band smoothed alike). Dotted line: the end of the sampling period; dashed: the end of the
+    transfer period. Grey line: a uniform-random policy. The title names the sources SimKnoT
+    MSS and LSS chose most often (over seeds).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    targets = [t for t in TARGET_NAMES if t in report["targets"]]
+    if not targets:
+        return
+    columns = min(3, len(targets))
+    rows = -(-len(targets) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(5 * columns, 3.6 * rows), squeeze=False)
+    for ax, target in zip(axes.flat, targets, strict=False):
+        summary = report["targets"][target]
+        steps = np.asarray(summary["steps"]) / 1000
+        for method, mean in summary["mean"].items():
+            mean, std = smooth(mean), smooth(summary["std"][method])
+            ax.plot(steps, mean, label=METHOD_NAMES.get(method, method))
+            ax.fill_between(steps, mean - std, mean + std, alpha=0.15)
+        for end, style in zip(summary.get("periods_end", []), (":", "--"), strict=False):
+            ax.axvline(end / 1000, color="black", linestyle=style, linewidth=0.8)
+        if summary.get("random_policy_return") is not None:
+            ax.axhline(summary["random_policy_return"][0], color="grey", linewidth=0.8)
+        chosen = summary.get("chosen", {})
+        picks = [f"{label} {_most_chosen(chosen[m])}" for m, label in
+                 (("simknot", "MSS"), ("simknot-lss", "LSS")) if m in chosen]  # fmt: skip
+        title = TARGET_NAMES[target] + (f" ({', '.join(picks)})" if picks else "")
+        ax.set(title=title, xlabel="env steps × 10³", ylabel="evaluation return")
+    for ax in list(axes.flat)[len(targets) :]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

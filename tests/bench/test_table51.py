@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from bench.table51 import SharedAlignments, cached_cell, run_cell
-from bench.table51_report import markdown
+from bench.table51_report import figure, markdown
 from workers.core.envs import TaskSpec, task_family
 from workers.core.knowledge import KnowledgeBase
 from workers.core.models import ModelConfig
@@ -69,6 +69,7 @@ def test_the_markdown_table_shows_each_methods_best_period_and_the_seeds() -> No
         "simknot": {"area_mean": 3.0e6, "area_std": 0.25e6, "final_mean": 120.0, "final_std": 7.0,
                     "eq61_vs_sac": 0.5, "p_area_vs_sac": 0.012},
     }  # fmt: skip
+    summary["random_policy_return"] = [-0.44, 4.6]
     alone = {"mean": {"sac": [0.0]}, "significant_periods": []}
     table = markdown({"targets": {"ip-dense": summary, "hopper": alone}})
     ours, seeds = table.split("The seed's")
@@ -80,8 +81,9 @@ def test_the_markdown_table_shows_each_methods_best_period_and_the_seeds() -> No
     assert "| SAC+FBO | 182.9 / 45, 46 | 373.6 / 16, 21 |" in seeds
     assert markdown({"targets": {}}) == "No cell has run yet."
     areas = table.split("Area under the curve")[1]
-    assert "| SimKnoT MSS | not run | 3.0 ± 0.2 (120 ± 7); +0.50, p 0.01 |" in areas
-    assert "| SAC | not run | 2.0 ± 0.5 (90 ± 3) |" in areas
+    assert "| SimKnoT MSS | not run | 3.0 ± 0.2 (120 ± 7.0); +0.50, p 0.01 |" in areas
+    assert "| SAC | not run | 2.0 ± 0.5 (90.4 ± 3.2) |" in areas
+    assert "| a uniform-random policy |  | (-0.4 ± 4.6) |" in areas
 
 
 def _request(target_obs: list[np.ndarray], seeds: list[int]) -> ScoringRequest:
@@ -140,3 +142,18 @@ def test_lss_reusing_mss_alignments_learns_exactly_as_alone(tmp_path: Path) -> N
     assert alone["reused_alignments"] == 0
     assert lss["curves"] == alone["curves"] and lss["chosen"] == alone["chosen"]
     assert lss["chosen"] != mss["chosen"]  # least and most similar: the check compares something
+
+
+def test_the_figure_draws_every_target_run(tmp_path: Path) -> None:
+    summary = {
+        "steps": [0, 1000, 2000],
+        "mean": {"sac": [0.0, 5.0, 9.0], "simknot": [1.0, 6.0, 9.5]},
+        "std": {"sac": [0.1, 1.0, 1.0], "simknot": [0.1, 0.5, 0.2]},
+        "chosen": {"simknot": ["Swimmer-v5/default", None]},
+        "periods_end": [500, 1000],
+        "random_policy_return": [-1.0, 0.5],
+    }
+    figure({"targets": {"ip-dense": summary, "swimmer": summary}}, tmp_path / "f.png")
+    assert (tmp_path / "f.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    figure({"targets": {}}, tmp_path / "none.png")
+    assert not (tmp_path / "none.png").exists()
