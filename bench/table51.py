@@ -32,6 +32,7 @@ import json
 import sys
 import time
 from collections.abc import Callable
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -266,6 +267,7 @@ def main() -> None:
     parser.add_argument("--markdown", action="store_true", help="print the table on stderr too")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    process_run = run_metadata(kind="bench.table51")  # the code as it is when the run starts
     seeds = [int(s) for s in args.seeds.split(",")]
     profile = json.loads(args.budget) if args.budget.lstrip().startswith("{") else args.budget
     entries = KnowledgeBase(args.kb).entries("continuous")
@@ -289,8 +291,8 @@ def main() -> None:
                 cell = {"budget": budget_record, "kb": fingerprint, "seeds": seeds,
                         **run_cell(task, method, entries, budget, seeds, f"{name} {method}",
                                    shared),
-                        "run": run_metadata(kind="bench.table51.cell", target=name,
-                                            method=method)}  # fmt: skip
+                        "run": {**process_run, "target": name, "method": method,
+                                "finished_at": datetime.now(UTC).isoformat()}}  # fmt: skip
                 path.write_text(json.dumps(cell))
             cells[method] = cell
         if not cells:
@@ -300,7 +302,7 @@ def main() -> None:
         summary["periods_end"] = [budget.sampling_steps,
                                   budget.sampling_steps + budget.transfer_steps]  # fmt: skip
         report["targets"][name] = summary
-    report["run"] = run_metadata(kind="bench.table51")
+    report["run"] = process_run
     args.out.mkdir(parents=True, exist_ok=True)
     figure(report, args.out / "figs57_58.png")
     (args.out / "table51.json").write_text(json.dumps(report, indent=2))
