@@ -17,7 +17,9 @@ document (also ``OUT/table51.json``)::
     nice python -m bench.table51 --kb runs/fig56/work/kb --out runs/table51 --seeds 0,1,2,3,4
 
 Within a target, SimKnoT LSS reuses the (entry, seed) alignments SimKnoT MSS computed on the
-same data (:class:`SharedAlignments`; a cell records how many in ``reused_alignments``).
+same data, and a cell stopped while aligning resumes from the pairs it had aligned: each pair
+is kept in ``--pairs`` (:class:`SharedAlignments`; a cell records how many it reused in
+``reused_alignments``).
 
 ``--summary-only`` summarises the cells already written (a method without a cell is left out
 of its target) and runs nothing; ``--markdown`` also prints the table beside the seed's
@@ -51,8 +53,9 @@ from workers.core.metrics import dominance_periods, total_reward, total_reward_r
 from workers.core.models.regression import Regressors
 from workers.core.run_info import run_metadata
 from workers.core.sac import Callback, ProgressEvent, TrainingEvent
+from workers.core.similarity.dynamics import SimilarityResult
 from workers.core.transfer import budget_for, run_transfer
-from workers.core.transfer.pairwise import PairResult, align_and_score
+from workers.core.transfer.pairwise import PairAlignment, PairResult, align_and_score
 from workers.core.transfer.simknot import Report, ScoringRequest
 
 TARGETS = TASKS
@@ -71,12 +74,43 @@ class SharedAlignments:
     key hashes everything a pair's result depends on (the target's arrays and models, the
     entry, the seed, the ReBA settings, the number of actions), so a pair whose inputs differ
     in any bit is aligned again.
+
+    With a ``directory`` every pair is also written there as it is aligned (its networks'
+    state_dicts, its Eq. 5.12 result and diagnostics, under its key), so a cell stopped in its
+    aligning phase (a SimKnoT cell aligns 25 pairs at about 2 minutes each) resumes from the
+    pairs it had: on the same machine the key, and so the result, is the same.
     """
 
-    def __init__(self, score_pair: Callable[..., PairResult] = align_and_score) -> None:
+    def __init__(
+        self,
+        score_pair: Callable[..., PairResult] = align_and_score,
+        directory: Path | None = None,
+    ) -> None:
         self.score_pair = score_pair
+        self.directory = directory
         self.pairs: dict[str, PairResult] = {}
         self.reused = 0
+
+    def _stored(self, key: str, entry_id: str) -> PairResult | None:
+        """The pair as written under ``key`` in ``directory`` (``None``: not there)."""
+        folder = None if self.directory is None else self.directory / key
+        if folder is None or not (folder / "pair.json").exists():
+            return None
+        record = json.loads((folder / "pair.json").read_text())
+        alignment = PairAlignment.load(folder)
+        alignment.diagnostics, alignment.seconds = record["diagnostics"], record["seconds"]
+        return PairResult(entry_id, SimilarityResult.from_dict(record["similarity"]), alignment)
+
+    def _store(self, key: str, pair: PairResult) -> None:
+        if self.directory is None:
+            return
+        folder = self.directory / key
+        pair.alignment.save(folder)
+        alignment = pair.alignment
+        record = {"entry_id": pair.entry_id, "similarity": pair.similarity.to_dict(),
+                  "diagnostics": alignment.diagnostics, "seconds": alignment.seconds}  # fmt: skip
+        text = json.dumps(record, default=lambda v: v.item())  # numpy scalars in diagnostics
+        (folder / "pair.json").write_text(text)  # last: marks the pair complete
 
     def __call__(
         self, request: ScoringRequest, report: Report, stop: Callable[[], bool]
@@ -89,6 +123,9 @@ class SharedAlignments:
             for index, seed in enumerate(request.seeds):
                 report("aligning", e_index * len(request.seeds) + index, n_pairs)
                 key = self.key(request, index, entry.id)
+                stored = None if key in self.pairs else self._stored(key, entry.id)
+                if stored is not None:
+                    self.pairs[key] = stored
                 if key in self.pairs:
                     self.reused += 1
                 else:
@@ -99,6 +136,8 @@ class SharedAlignments:
                         entry.id, *source, request.targets[index], request.target_models[index],
                         request.reba, request.budget.similarity_actions, seed, stop,
                     )  # fmt: skip
+                    if not stop():  # a stopped pair is not a result
+                        self._store(key, self.pairs[key])
                 rows[index][entry.id] = self.pairs[key]
         return rows
 
@@ -265,6 +304,12 @@ def main() -> None:
         "--summary-only", action="store_true", help="summarise the cells there are, run none"
     )
     parser.add_argument("--markdown", action="store_true", help="print the table on stderr too")
+    parser.add_argument(
+        "--pairs",
+        type=Path,
+        default=Path("runs/table51_pairs"),
+        help="where aligned pairs are kept for LSS and resumed cells (about 0.5 MB each)",
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     process_run = run_metadata(kind="bench.table51")  # the code as it is when the run starts
@@ -279,7 +324,7 @@ def main() -> None:
         budget = budget_for(profile, task_family(task))
         budget_record = json.loads(json.dumps(budget.to_dict()))  # as a cell file holds it
         cells: dict[str, dict[str, Any]] = {}
-        shared = SharedAlignments()  # MSS and LSS align mostly the same pairs
+        shared = SharedAlignments(directory=args.pairs / name)  # MSS, LSS and reruns
         for method in args.methods.split(","):
             path = args.out / name / f"{method}.json"
             cell = cached_cell(path, method, fingerprint, budget_record, seeds)

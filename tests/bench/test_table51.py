@@ -123,7 +123,7 @@ def test_shared_alignments_reuse_a_pair_only_when_its_inputs_are_the_same() -> N
 
 
 @pytest.mark.slow
-def test_lss_reusing_mss_alignments_learns_exactly_as_alone(tmp_path: Path) -> None:
+def test_lss_reusing_mss_alignments_from_memory_or_disk_learns_as_alone(tmp_path: Path) -> None:
     kb = KnowledgeBase(tmp_path / "kb")
     sources = [TaskSpec("InvertedPendulum-v5", reward="dense"), TaskSpec("Swimmer-v5")]
     for i, task in enumerate(sources):
@@ -134,13 +134,18 @@ def test_lss_reusing_mss_alignments_learns_exactly_as_alone(tmp_path: Path) -> N
         trainer.close()
     entries, target = kb.entries("continuous"), TaskSpec("InvertedDoublePendulum-v5")
     budget, seeds = budget_for("smoke", task_family(target)), [0, 1]
-    shared = SharedAlignments()
+    shared = SharedAlignments(directory=tmp_path / "pairs")
     mss = run_cell(target, "simknot", entries, budget, seeds, shared=shared)
     lss = run_cell(target, "simknot-lss", entries, budget, seeds, shared=shared)
+    # A later process (a resumed run) reads them back from the directory.
+    resumed = run_cell(target, "simknot-lss", entries, budget, seeds,
+                       shared=SharedAlignments(directory=tmp_path / "pairs"))  # fmt: skip
     alone = run_cell(target, "simknot-lss", entries, budget, seeds)
     assert mss["reused_alignments"] == 0 and lss["reused_alignments"] == 4
     assert alone["reused_alignments"] == 0
     assert lss["curves"] == alone["curves"] and lss["chosen"] == alone["chosen"]
+    assert resumed["reused_alignments"] == 4
+    assert resumed["curves"] == alone["curves"] and resumed["chosen"] == alone["chosen"]
     assert lss["chosen"] != mss["chosen"]  # least and most similar: the check compares something
 
 
