@@ -57,9 +57,10 @@ SEED_TABLE_51: dict[str, dict[str, tuple[float, int, int]]] = {
 """The seed's Table 5.1 (1M steps per target): method → target → (score, start, end × 10³)."""
 
 
-def _number(value: float) -> str:
-    """A return: whole units from 100 up, one decimal below (Swimmer's returns are ~30)."""
-    return f"{value:.0f}" if abs(value) >= 100 else f"{value:.1f}"
+def _spread(mean: float, std: float) -> str:
+    """``mean ± std`` of returns, in whole units from a mean of 100 up, else one decimal."""
+    digits = 0 if abs(mean) >= 100 else 1
+    return f"{mean:.{digits}f} ± {std:.{digits}f}"
 
 
 def _period(score: float, start: float, end: float, bold: bool) -> str:
@@ -126,14 +127,14 @@ def _score_rows(report: dict[str, Any], targets: list[str]) -> list[str]:
                 continue
             text = (
                 f"{score['area_mean'] / 1e6:.1f} ± {score['area_std'] / 1e6:.1f} "
-                f"({_number(score['final_mean'])} ± {_number(score['final_std'])})"
+                f"({_spread(score['final_mean'], score['final_std'])})"
             )
             if score["eq61_vs_sac"] is not None:
                 text += f"; {score['eq61_vs_sac']:+.2f}, p {score['p_area_vs_sac']:.2f}"
             cells.append(text)
         rows.append(f"| {name} | " + " | ".join(cells) + " |")
     randoms = [report["targets"][t].get("random_policy_return") for t in targets]
-    cells = ["" if r is None else f"({_number(r[0])} ± {_number(r[1])})" for r in randoms]
+    cells = ["" if r is None else f"({_spread(r[0], r[1])})" for r in randoms]
     rows.append("| a uniform-random policy | " + " | ".join(cells) + " |")
     return rows
 

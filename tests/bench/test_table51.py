@@ -81,7 +81,7 @@ def test_the_markdown_table_shows_each_methods_best_period_and_the_seeds() -> No
     assert "| SAC+FBO | 182.9 / 45, 46 | 373.6 / 16, 21 |" in seeds
     assert markdown({"targets": {}}) == "No cell has run yet."
     areas = table.split("Area under the curve")[1]
-    assert "| SimKnoT MSS | not run | 3.0 ± 0.2 (120 ± 7.0); +0.50, p 0.01 |" in areas
+    assert "| SimKnoT MSS | not run | 3.0 ± 0.2 (120 ± 7); +0.50, p 0.01 |" in areas
     assert "| SAC | not run | 2.0 ± 0.5 (90.4 ± 3.2) |" in areas
     assert "| a uniform-random policy |  | (-0.4 ± 4.6) |" in areas
 
