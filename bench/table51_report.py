@@ -25,6 +25,15 @@ METHOD_NAMES = {
 }
 """Our method names and the seed's."""
 
+METHOD_COLOURS = {
+    "sac": "tab:blue",
+    "sac-fbo": "tab:orange",
+    "apgt": "tab:green",
+    "simknot-lss": "tab:purple",
+    "simknot": "tab:red",
+}
+"""One colour per method in every panel."""
+
 TARGET_NAMES = {
     "halfcheetah": "H. Cheetah",
     "hopper": "Hopper",
@@ -199,8 +208,9 @@ def figure(report: dict[str, Any], path: Path) -> None:
         steps = np.asarray(summary["steps"]) / 1000
         for method, mean in summary["mean"].items():
             mean, std = smooth(mean), smooth(summary["std"][method])
-            ax.plot(steps, mean, label=METHOD_NAMES.get(method, method))
-            ax.fill_between(steps, mean - std, mean + std, alpha=0.15)
+            colour = METHOD_COLOURS.get(method)
+            ax.plot(steps, mean, color=colour, label=METHOD_NAMES.get(method, method))
+            ax.fill_between(steps, mean - std, mean + std, color=colour, alpha=0.15)
         for end, style in zip(summary.get("periods_end", []), (":", "--"), strict=False):
             ax.axvline(end / 1000, color="black", linestyle=style, linewidth=0.8)
         if summary.get("random_policy_return") is not None:
@@ -212,7 +222,10 @@ def figure(report: dict[str, Any], path: Path) -> None:
         ax.set(title=title, xlabel="env steps × 10³", ylabel="evaluation return")
     for ax in list(axes.flat)[len(targets) :]:
         ax.axis("off")
-    axes.flat[0].legend(fontsize=8)
-    fig.tight_layout()
+    handles = {}  # every method drawn anywhere, once: one legend for the grid
+    for ax in axes.flat:
+        handles.update(zip(*reversed(ax.get_legend_handles_labels()), strict=True))
+    fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=len(handles))
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
     fig.savefig(path, dpi=100)
     plt.close(fig)
