@@ -84,6 +84,7 @@ def main() -> None:
     parser.add_argument("--seeds", default="0,1,2,3,4")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    process_run = run_metadata(kind="bench.apgt_pendulum")  # the code at the start
     seeds = [int(s) for s in args.seeds.split(",")]
     # APGT has no sampling or transfer phase: only total_steps and the evaluation cadence count.
     phases = {"sampling_steps": 1, "transfer_steps": 0, "total_steps": args.steps}
@@ -114,7 +115,7 @@ def main() -> None:
         "selections_by_source": {names[k]: v for k, v in chosen.items()},
         "last_choice_per_seed": [names[c] if c else None for c in runs["apgt"].chosen()],
         "seconds": seconds,
-        "run": run_metadata(kind="bench.apgt_pendulum"),
+        "run": process_run,
     }
     print(json.dumps(report, indent=2))
 

@@ -132,6 +132,7 @@ def main() -> None:
     parser.add_argument("--eval-episodes", type=int, default=10)
     args = parser.parse_args()
     torch.set_num_threads(1)
+    process_run = run_metadata(kind="bench.ppo_reference")  # the code at the start
     seeds = [int(s) for s in args.seeds.split(",")]
     config = replace(PPOConfig(), eval_every=args.eval_every, eval_episodes=args.eval_episodes)
     ours = run_ours(args.env, seeds, config, args.steps)
@@ -155,7 +156,7 @@ def main() -> None:
         "random_policy_return": [float(np.mean(trivial)), float(np.std(trivial, ddof=1))],
         "auc": verdict([s["auc"] for s in our_scores], [s["auc"] for s in sb3_scores]),
         "final": verdict([s["final"] for s in our_scores], [s["final"] for s in sb3_scores]),
-        "run": run_metadata(kind="bench.ppo_reference"),
+        "run": process_run,
     }
     print(json.dumps(report, indent=2))
 

@@ -110,7 +110,9 @@ class SharedAlignments:
         record = {"entry_id": pair.entry_id, "similarity": pair.similarity.to_dict(),
                   "diagnostics": alignment.diagnostics, "seconds": alignment.seconds}  # fmt: skip
         text = json.dumps(record, default=lambda v: v.item())  # numpy scalars in diagnostics
-        (folder / "pair.json").write_text(text)  # last: marks the pair complete
+        partial = folder / "pair.json.partial"
+        partial.write_text(text)
+        partial.replace(folder / "pair.json")  # last, and whole: marks the pair complete
 
     def __call__(
         self, request: ScoringRequest, report: Report, stop: Callable[[], bool]

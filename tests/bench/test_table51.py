@@ -147,6 +147,14 @@ def test_lss_reusing_mss_alignments_from_memory_or_disk_learns_as_alone(tmp_path
     assert resumed["reused_alignments"] == 4
     assert resumed["curves"] == alone["curves"] and resumed["chosen"] == alone["chosen"]
     assert lss["chosen"] != mss["chosen"]  # least and most similar: the check compares something
+    # A pair whose record was not written whole (a process killed while writing) is aligned again.
+    records = sorted((tmp_path / "pairs").glob("*/pair.json"))
+    assert len(records) == 4 and not list((tmp_path / "pairs").rglob("*.partial"))
+    records[0].rename(records[0].with_suffix(".json.partial"))
+    again = run_cell(target, "simknot-lss", entries, budget, seeds,
+                     shared=SharedAlignments(directory=tmp_path / "pairs"))  # fmt: skip
+    assert again["reused_alignments"] == 3 and again["curves"] == alone["curves"]
+    assert records[0].exists()
 
 
 def test_the_figure_draws_every_target_run(tmp_path: Path) -> None:
