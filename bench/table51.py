@@ -204,8 +204,35 @@ def run_cell(
         "steps": trainer.curve.steps,
         "curves": trainer.curve.mean_returns().T.tolist(),  # (seeds, points)
         "chosen": [None if c is None else names.get(c, c) for c in chosen],
+        # every training episode of every seed: (end step, return, length)
+        "episodes": [[list(e) for e in seed] for seed in trainer.episodes],
         "seconds": time.perf_counter() - started,
         **extra,
+    }
+
+
+def returns_within(episodes: list[list[list[float]]], start: int, end: int) -> dict[str, Any]:
+    """The returns of the training episodes that ran wholly inside steps ``(start, end]``.
+
+    In SimKnoT's transfer period those are the episodes the transferred policy
+    ``π_src(f⁻¹(g(s)))`` acted in from the first step to the last, so their returns say whether
+    the mapped policy carries the source's skill on the target (the evaluation curve cannot:
+    it scores the target's own actor). An episode is ``(end step, return, length)``; per seed the
+    mean return of its episodes (``None`` where a seed ran none wholly inside), then the mean
+    and std over the seeds that ran one.
+    """
+    per_seed: list[float | None] = []
+    counts: list[int] = []
+    for seed in episodes:
+        inside = [ret for step, ret, length in seed if step - length >= start and step <= end]
+        counts.append(len(inside))
+        per_seed.append(float(np.mean(inside)) if inside else None)
+    measured = np.array([r for r in per_seed if r is not None])
+    return {
+        "per_seed": per_seed,
+        "episodes": counts,
+        "mean": float(measured.mean()) if measured.size else None,
+        "std": float(measured.std(ddof=1)) if measured.size > 1 else None,
     }
 
 
@@ -244,8 +271,15 @@ def cached_cell(
     return None
 
 
-def summarise(cells: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    """Mean ± std per method and Table 5.1's significant top periods."""
+def summarise(
+    cells: dict[str, dict[str, Any]], transfer_period: tuple[int, int] | None = None
+) -> dict[str, Any]:
+    """Mean ± std per method and Table 5.1's significant top periods.
+
+    With ``transfer_period`` (its first and last step), also the returns of the training
+    episodes each method ran wholly inside it (:func:`returns_within`), for cells that recorded
+    their episodes.
+    """
     steps = next(iter(cells.values()))["steps"]
     curves = {m: np.asarray(c["curves"]) for m, c in cells.items()}
     periods = dominance_periods(steps, curves) if len(curves) > 1 else []
@@ -256,6 +290,11 @@ def summarise(cells: dict[str, dict[str, Any]]) -> dict[str, Any]:
         "significant_periods": [vars(p) for p in periods],
         "chosen": {m: c["chosen"] for m, c in cells.items()},
         "scores": {m: scores(steps, c, curves.get("sac")) for m, c in curves.items()},
+        "transfer_period_returns": {
+            m: returns_within(c["episodes"], *transfer_period)
+            for m, c in cells.items()
+            if transfer_period is not None and "episodes" in c
+        },
     }
 
 
@@ -344,10 +383,10 @@ def main() -> None:
             cells[method] = cell
         if not cells:
             continue
-        summary = summarise(cells)
+        periods_end = (budget.sampling_steps, budget.sampling_steps + budget.transfer_steps)
+        summary = summarise(cells, periods_end)
         summary["random_policy_return"] = random_policy_return(task, seeds, budget.eval_episodes)
-        summary["periods_end"] = [budget.sampling_steps,
-                                  budget.sampling_steps + budget.transfer_steps]  # fmt: skip
+        summary["periods_end"] = list(periods_end)
         report["targets"][name] = summary
     report["run"] = process_run
     args.out.mkdir(parents=True, exist_ok=True)

@@ -148,6 +148,25 @@ def _score_rows(report: dict[str, Any], targets: list[str]) -> list[str]:
     return rows
 
 
+def _transfer_period_rows(report: dict[str, Any], targets: list[str]) -> list[str]:
+    rows = []
+    for method, name in METHOD_NAMES.items():
+        found = [
+            report["targets"][t].get("transfer_period_returns", {}).get(method) for t in targets
+        ]
+        if all(f is None for f in found):
+            continue
+        cells = []
+        for f in found:
+            if f is None or f["mean"] is None:
+                cells.append("not recorded" if f is None else "no whole episode")
+                continue
+            std = 0.0 if f["std"] is None else f["std"]
+            cells.append(f"{_spread(f['mean'], std)} ({sum(f['episodes'])} episodes)")
+        rows.append(f"| {name} | " + " | ".join(cells) + " |")
+    return rows
+
+
 def markdown(report: dict[str, Any]) -> str:
     """Our table (the periods of highest score per method) and the seed's, same layout."""
     targets = [t for t in TARGET_NAMES if t in report["targets"]]
@@ -175,8 +194,26 @@ def markdown(report: dict[str, Any]) -> str:
             header,
             rule,
             *_score_rows(report, targets),
+            *_transfer_period_section(report, targets, header, rule),
         ]
     )
+
+
+def _transfer_period_section(
+    report: dict[str, Any], targets: list[str], header: str, rule: str
+) -> list[str]:
+    rows = _transfer_period_rows(report, targets)
+    if not rows:
+        return []
+    return [
+        "",
+        "Return of the training episodes run wholly inside the transfer period (SimKnoT: the "
+        "transferred policy acting), mean ± std over seeds of each seed's mean:",
+        "",
+        header,
+        rule,
+        *rows,
+    ]
 
 
 def _most_chosen(chosen: list[str | None]) -> str:

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from bench.table51 import SharedAlignments, cached_cell, run_cell
+from bench.table51 import SharedAlignments, cached_cell, returns_within, run_cell, summarise
 from bench.table51_report import figure, markdown
 from workers.core.envs import TaskSpec, task_family
 from workers.core.knowledge import KnowledgeBase
@@ -54,6 +54,36 @@ def test_a_missing_cell_is_run(tmp_path: Path) -> None:
     assert cached_cell(tmp_path / "absent.json", "sac", SOURCES, BUDGET, SEEDS) is None
 
 
+def test_transfer_period_returns_count_only_episodes_wholly_inside_it() -> None:
+    # (end step, return, length); the period is steps (100, 200]
+    seed0 = [[90, 1.0, 90], [120, 5.0, 30], [150, 7.0, 30], [180, 9.0, 30], [230, 50.0, 50]]
+    seed1 = [[150, 3.0, 60]]  # began at step 90: the sampling period's policy acted in it
+    seed2 = [[110, 4.0, 10], [200, 6.0, 90]]  # one ending exactly at the period's end counts
+    found = returns_within([seed0, seed1, seed2], 100, 200)
+    assert found["episodes"] == [2, 0, 2]  # seed 0's episode ending at 120 began at 90
+    assert found["per_seed"] == [8.0, None, 5.0]
+    assert found["mean"] == 6.5 and found["std"] == pytest.approx(np.std([8.0, 5.0], ddof=1))
+    assert returns_within([[]], 0, 10) == {"per_seed": [None], "episodes": [0], "mean": None,
+                                           "std": None}  # fmt: skip
+
+
+def test_the_summary_gives_the_transfer_period_returns_of_cells_that_recorded_episodes() -> None:
+    steps, curve = [0, 100, 200], [[0.0, 1.0, 2.0], [0.0, 1.0, 3.0]]
+    cells = {
+        "sac": {"steps": steps, "curves": curve, "chosen": [None, None]},  # an older cell
+        "simknot": {
+            "steps": steps,
+            "curves": curve,
+            "chosen": ["a", "b"],
+            "episodes": [[[150, 2.0, 40]], [[190, 4.0, 80]]],
+        },
+    }
+    summary = summarise(cells, (100, 200))
+    assert list(summary["transfer_period_returns"]) == ["simknot"]
+    assert summary["transfer_period_returns"]["simknot"]["mean"] == 3.0
+    assert summarise(cells)["transfer_period_returns"] == {}
+
+
 def test_the_markdown_table_shows_each_methods_best_period_and_the_seeds() -> None:
     period = {"method": "simknot", "start_step": 5000.0, "end_step": 9000.0, "points": 5}
     summary = {
@@ -84,6 +114,15 @@ def test_the_markdown_table_shows_each_methods_best_period_and_the_seeds() -> No
     assert "| SimKnoT MSS | not run | 3.0 ± 0.2 (120 ± 7); +0.50, p 0.01 |" in areas
     assert "| SAC | not run | 2.0 ± 0.5 (90.4 ± 3.2) |" in areas
     assert "| a uniform-random policy |  | (-0.4 ± 4.6) |" in areas
+    assert "transfer period" not in table  # no cell recorded its episodes
+    summary["transfer_period_returns"] = {
+        "simknot": {"per_seed": [250.0, 350.0], "episodes": [3, 4], "mean": 300.0, "std": 70.7},
+        "sac-fbo": {"per_seed": [None, None], "episodes": [0, 0], "mean": None, "std": None},
+    }
+    during = markdown({"targets": {"ip-dense": summary, "hopper": alone}}).split("transfer period")
+    assert "| SimKnoT MSS | not recorded | 300 ± 71 (7 episodes) |" in during[1]
+    assert "| SAC+FBO | not recorded | no whole episode |" in during[1]
+    assert "| SAC |" not in during[1]  # no cell of it recorded one
 
 
 def _request(target_obs: list[np.ndarray], seeds: list[int]) -> ScoringRequest:
@@ -147,6 +186,12 @@ def test_lss_reusing_mss_alignments_from_memory_or_disk_learns_as_alone(tmp_path
     assert resumed["reused_alignments"] == 4
     assert resumed["curves"] == alone["curves"] and resumed["chosen"] == alone["chosen"]
     assert lss["chosen"] != mss["chosen"]  # least and most similar: the check compares something
+    # Every seed's training episodes are kept: the transferred policy's returns can be read.
+    start = budget.sampling_steps
+    assert len(mss["episodes"]) == len(seeds)
+    assert all(sum(e[2] for e in seed) <= budget.total_steps for seed in mss["episodes"])
+    inside = returns_within(mss["episodes"], start, start + budget.transfer_steps)
+    assert all(n > 0 for n in inside["episodes"]) and inside["mean"] is not None
     # A pair whose record was not written whole (a process killed while writing) is aligned again.
     records = sorted((tmp_path / "pairs").glob("*/pair.json"))
     assert len(records) == 4 and not list((tmp_path / "pairs").rglob("*.partial"))

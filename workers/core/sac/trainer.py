@@ -80,9 +80,9 @@ class ActionScaler:
     """Maps the policy's [-1, 1] to the env's ``[low, high]`` and back."""
 
     def __init__(self, low: NDArray[np.floating], high: NDArray[np.floating]) -> None:
-        self.low = np.asarray(low, dtype=np.float32)
-        self.high = np.asarray(high, dtype=np.float32)
-        self.half_range = 0.5 * (self.high - self.low)
+        self.low: NDArray[np.float32] = np.asarray(low, dtype=np.float32)
+        self.high: NDArray[np.float32] = np.asarray(high, dtype=np.float32)
+        self.half_range: NDArray[np.float32] = (0.5 * (self.high - self.low)).astype(np.float32)
 
     def to_env(self, unit: NDArray[np.floating]) -> NDArray[np.float32]:
         """[-1, 1] to env units."""
