@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 from bench.fig56 import TASKS
 from workers.core.knowledge import KnowledgeBase
 from workers.core.run_info import run_metadata
+from workers.core.transfer.mapping import TransferredPolicy
 from workers.core.transfer.pairwise import PairAlignment
 
 
@@ -92,13 +93,8 @@ def twin_pairs(kb: KnowledgeBase, pairs: Path, label: str, rows: int) -> dict[st
             continue
         alignment = PairAlignment.load(folder)
         mapped_states = alignment.states.y_to_x(states)
-        mapped_acted = data.bounds.actions.denormalise(
-            alignment.actions.x_to_y(
-                data.bounds.actions.normalise(
-                    policy.act(data.bounds.obs.denormalise(mapped_states))
-                )
-            )
-        )
+        acting = TransferredPolicy(policy, alignment.states, alignment.actions, data.bounds,
+                                   data.bounds)  # fmt: skip
         found.append(
             {
                 "pair": folder.name,
@@ -106,7 +102,7 @@ def twin_pairs(kb: KnowledgeBase, pairs: Path, label: str, rows: int) -> dict[st
                 "margin": record["similarity"].get("margin"),
                 "states": identity_agreement(mapped_states, states),
                 "actions": identity_agreement(alignment.actions.x_to_y(unit_actions), unit_actions),
-                "policy_actions": identity_agreement(mapped_acted, acted),
+                "policy_actions": identity_agreement(acting(obs), acted),
             }
         )
     return {
