@@ -1,0 +1,65 @@
+"""``bench.twin_alignment`` on a tiny twin: a knowledge base of one entry, targets from its data."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from bench.twin_alignment import measure_twin, twin_cases
+from workers.core.envs import TaskSpec
+from workers.core.knowledge import KnowledgeBase
+from workers.core.models import ModelConfig
+from workers.core.reba.config import ReBAConfig
+from workers.core.sac import SACConfig, SACTrainer
+from workers.core.transfer import budget_for
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def kb_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    torch.set_num_threads(1)
+    path = tmp_path_factory.mktemp("kb")
+    trainer = SACTrainer(TaskSpec("InvertedPendulum-v5", reward="dense"), [1], SACConfig())
+    trainer.train(400)
+    KnowledgeBase(path).add(
+        trainer.dataset(0), trainer.policy(0), trainer.task, trainer.env_info, None,
+        ModelConfig(epochs=1),
+    )  # fmt: skip
+    trainer.close()
+    return path
+
+
+def test_targets_drawn_from_the_entry_are_its_own_rows(kb_path: Path) -> None:
+    entry, task, targets = twin_cases(kb_path, None, 150)
+    assert task.env_id == "InvertedPendulum-v5" and len(targets) == 3
+    source = entry.dataset()
+    for target in targets:
+        assert len(target) == 150
+        assert np.array_equal(target.bounds.obs.low, source.bounds.obs.low)
+        rows = {tuple(row) for row in source.obs}
+        assert all(tuple(row) in rows for row in target.obs)
+    assert not np.array_equal(targets[0].obs, targets[1].obs)  # one draw per seed
+
+
+def test_a_twin_is_measured_beside_its_references(kb_path: Path) -> None:
+    budget = budget_for("smoke", "InvertedPendulumEnv")
+    configs = {"informative": budget.reba_config(ReBAConfig.variant("informative"))}
+    report = measure_twin("ip", kb_path, None, configs, 150, 1, budget, seeds=[0])
+    (run,) = report["runs"]
+    assert run["variant"] == "informative" and run["seed"] == 0
+    assert {"collapse", "uniform", "identity"} <= set(run["reference_scores"])
+    assert run["margin"] == pytest.approx(run["score"] - run["reference_scores"]["collapse"])
+    assert set(run["states_vs_identity"]) == {"relative_sq_error", "mean_dim_correlation"}
+    assert len(run["transferred_returns"]) == 1
+    references = report["references"]
+    # The targets are the entry's own rows: their nearest source state is themselves.
+    assert references["nearest_source_states_seed0"]["relative_sq_error"] == 0.0
+    assert all(
+        len(references[k]) == 1 for k in ("source_policy", "random", "nearest_source_policy")
+    )
+    summary = report["summary"]["informative"]
+    assert summary["seeds"] == 1 and summary["score"] == [pytest.approx(run["score"]), 0.0]
