@@ -19,9 +19,12 @@ the best such map reaches is the ``nearest_source`` reference: every target stat
 nearest source state (Euclidean, the source's normalised units), with its distance to the
 identity and the return of the source policy acting on those states.
 
-``python -m bench.twin_alignment --twin halfcheetah=runs/twin/kb-halfcheetah,runs/twin/tgt-halfcheetah``
-(``--variants informative,grounded``; ``--candidates '{"g3": {"grounding_weight": 3}}'`` adds
-variants of ``grounded``).
+``python -m bench.twin_alignment --twin LABEL=KB_FOLDER,TARGET_RUN`` (repeatable; e.g.
+``halfcheetah=runs/twin/kb-halfcheetah,runs/twin/tgt-halfcheetah``, as ``docs/results.md``
+makes them; ``--variants informative,seed-literal``; ``--candidates '{"gp512":
+{"geometry_points": 512}}'`` adds variants of the default; ``--twin
+halfcheetah=runs/twin/kb-halfcheetah`` draws the targets from the entry's own data;
+``--shared-bounds rewards`` normalises the target's rewards with the source's bounds).
 """
 
 from __future__ import annotations
@@ -39,12 +42,14 @@ import torch
 from scipy.spatial import cKDTree
 
 from bench.fig56 import FAMILIES
+from bench.realistic_data import sampling_period
 from bench.twin_map import identity_agreement
 from workers.core.dataset import Dataset, DatasetBounds
 from workers.core.envs import TaskSpec
 from workers.core.envs.factory import make_env
-from workers.core.knowledge import KnowledgeBase, prepare
+from workers.core.knowledge import KnowledgeBase, prepare, train_source_models
 from workers.core.reba.config import ReBAConfig
+from workers.core.reba.pairing import pair_by_nearest_reward
 from workers.core.run_info import run_metadata
 from workers.core.transfer import align_and_score, budget_for
 from workers.core.transfer.mapping import TransferredPolicy
@@ -54,8 +59,6 @@ SELF_SEEDS = (0, 1, 2)
 VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "informative": ("informative", {}),
     "seed-literal": ("seed-literal", {}),
-    "grounded": ("informative", {"grounding_updates": 2000}),
-    "shared": ("informative", {"grounding_updates": 2000, "grounding": "shared_dynamics"}),
 }
 
 
@@ -105,11 +108,16 @@ def measure_twin(
     budget: Any,
     seeds: list[int] | None = None,
     shared_bounds: tuple[str, ...] = (),
+    source_rows: int = 0,
 ) -> dict[str, Any]:
     """Every variant on every target seed of one twin, and the references."""
     entry, task, targets = twin_cases(kb_path, run, rows)
     source, source_models, policy = entry.prepared(), entry.source_models(), entry.policy()
     source_data = entry.dataset()
+    if source_rows:
+        source_data = sampling_period(source_data, task, source_rows)
+        source = prepare(source_data)
+        source_models = train_source_models(source, budget.model_config(), 0)
     bounds = source_data.bounds
     rng = np.random.default_rng(0)
     source_actions = source_data.actions[rng.choice(len(source), min(5000, len(source)))]
@@ -141,6 +149,9 @@ def measure_twin(
             nearest_source(data.obs), data.obs
         )
         target = prepare(data)
+        references[f"reward_pairs_seed{seed}"] = reward_pair_states(
+            source_data.obs, data.obs, source.rewards, target.rewards
+        )
         target_models = train_target_models(target, budget.model_config(), seed)
         for name, config in configs.items():
             started = time.perf_counter()
@@ -162,7 +173,6 @@ def measure_twin(
                 "seed": seed,
                 **pair.similarity.to_dict(),
                 "diagnostics": pair.alignment.diagnostics,
-                "grounding": pair.alignment.summary()["grounding"],
                 "states_vs_identity": identity_agreement(mapped, data.obs),
                 "actions_vs_identity": identity_agreement(acted, source_actions),
                 "transferred_returns": episode_returns(task, transferred, episodes, 0),
@@ -172,6 +182,34 @@ def measure_twin(
             print(json.dumps({"twin": label, **brief(result)}), file=sys.stderr, flush=True)
     return {"entry": entry.id, "task": task.to_dict(), "rows": rows, "references": references,
             "runs": results, "summary": summarise(results)}  # fmt: skip
+
+
+def reward_pair_states(
+    source_obs: np.ndarray,
+    target_obs: np.ndarray,
+    source_rewards: np.ndarray,
+    target_rewards: np.ndarray,
+) -> dict[str, float]:
+    """How much Eq. 5.10's nearest-reward pairs say about which states correspond.
+
+    ``distance_ratio``: the mean distance between the raw states of matched pairs over that
+    of random pairs (each dimension scaled by the target's std): 1 when a pair shares its
+    reward and nothing else. ``identical``: the fraction of pairs whose two states are equal.
+    """
+    ix, iy = pair_by_nearest_reward(source_rewards, target_rewards)
+    scale = target_obs.std(axis=0) + 1e-9
+    rng = np.random.default_rng(0)
+    jx, jy = rng.integers(0, len(source_obs), len(ix)), rng.integers(0, len(target_obs), len(ix))
+
+    def mean_distance(a: np.ndarray, b: np.ndarray) -> float:
+        return float(np.linalg.norm((a - b) / scale, axis=1).mean())
+
+    return {
+        "distance_ratio": mean_distance(source_obs[ix], target_obs[iy])
+        / mean_distance(source_obs[jx], target_obs[jy]),
+        "identical": float(np.mean(np.all(source_obs[ix] == target_obs[iy], axis=1))),
+        "pairs": len(ix),
+    }
 
 
 def shared_bounds_of(
@@ -239,12 +277,19 @@ def main() -> None:
         help="label=KB_FOLDER,TARGET_RUN, or label=KB_FOLDER for targets drawn from the "
         "entry's own data (repeatable)",
     )
-    parser.add_argument("--variants", default="informative,grounded")
+    parser.add_argument("--variants", default="informative,seed-literal")
     parser.add_argument("--candidates", type=json.loads, default={})
     parser.add_argument("--rows", type=int, default=10_000)
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--budget", default="cpu")
     parser.add_argument("--seeds", default="", help="target seed indices (default: all)")
+    parser.add_argument(
+        "--source-rows",
+        type=int,
+        default=0,
+        help="align with the entry's first N transitions only, normalised and modelled on "
+        "their own (the source's own sampling period); default 0: all of them",
+    )
     parser.add_argument(
         "--shared-bounds",
         default="",
@@ -259,7 +304,6 @@ def main() -> None:
         label, paths = twin.split("=", 1)
         kb_text, _, run_text = paths.partition(",")
         kb_path, target_run = Path(kb_text), Path(run_text) if run_text else None
-        entry, task, _ = twin_cases(kb_path, target_run, 1)
         budget = budget_for(args.budget, FAMILIES.get(label, "other"))
         configs = {
             name: budget.reba_config(ReBAConfig.variant(VARIANTS[name][0], **VARIANTS[name][1]))
@@ -267,12 +311,12 @@ def main() -> None:
             if name
         }
         for name, changes in args.candidates.items():
-            merged = {**VARIANTS["grounded"][1], **changes}
-            configs[name] = budget.reba_config(ReBAConfig.variant("informative", **merged))
+            configs[name] = budget.reba_config(ReBAConfig.variant("informative", **changes))
         report["twins"][label] = measure_twin(
             label, kb_path, target_run, configs, args.rows, args.episodes, budget,
             [int(i) for i in args.seeds.split(",")] if args.seeds else None,
             tuple(n for n in args.shared_bounds.split(",") if n),
+            args.source_rows,
         )  # fmt: skip
         report["twins"][label]["budget"] = budget.to_dict()
     print(json.dumps(report, indent=1))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from bench.twin_alignment import measure_twin, twin_cases
+from bench.twin_alignment import measure_twin, reward_pair_states, twin_cases
 from workers.core.envs import TaskSpec
 from workers.core.knowledge import KnowledgeBase
 from workers.core.models import ModelConfig
@@ -31,6 +31,18 @@ def kb_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     )  # fmt: skip
     trainer.close()
     return path
+
+
+def test_reward_pairs_of_unrelated_states_are_as_far_apart_as_random_ones() -> None:
+    rng = np.random.default_rng(0)
+    source, target = rng.normal(size=(3000, 4)), rng.normal(size=(1000, 4))
+    rewards_x, rewards_y = rng.random(3000), rng.random(1000)
+    unrelated = reward_pair_states(source, target, rewards_x, rewards_y)
+    assert unrelated["distance_ratio"] == pytest.approx(1.0, abs=0.05)
+    assert unrelated["identical"] == 0.0
+    # Rewards that are a function of the state: matched pairs are near in that dimension.
+    related = reward_pair_states(source, target, source[:, 0], target[:, 0])
+    assert related["distance_ratio"] < unrelated["distance_ratio"] - 0.05
 
 
 def test_targets_drawn_from_the_entry_are_its_own_rows(kb_path: Path) -> None:

@@ -29,10 +29,10 @@ def derive_seed(seed: int, stream: Stream, *keys: int) -> int:
     return int(state[0]) | (int(state[1] & 0x7FFFFFFF) << 32)
 
 
-def torch_generator(seed: int, stream: Stream, *keys: int) -> torch.Generator:
-    """A CPU ``torch.Generator`` for ``stream`` of ``seed`` (further split by ``keys``)."""
+def torch_generator(seed: int, stream: Stream) -> torch.Generator:
+    """A CPU ``torch.Generator`` for ``stream`` of ``seed``."""
     generator = torch.Generator()
-    generator.manual_seed(derive_seed(seed, stream, *keys))
+    generator.manual_seed(derive_seed(seed, stream))
     return generator
 
 

@@ -86,20 +86,6 @@ class ReBAConfig:
     geometry_loss: bool = True
     """Use the geometry-preserving term (off: Table 5.2's "w/o GP")."""
 
-    grounding_updates: int = 0
-    """Updates of the dynamics grounding after ReBA (:mod:`workers.core.reba.grounding`: both
-    alignments fine-tuned on Eq. 5.14 plus the source models' consistency with the mapped
-    target transitions). 0: none, as the seed (``informative`` and ``seed-literal``)."""
-
-    grounding: str = "source_models"
-    """``"source_models"`` or ``"shared_dynamics"`` (experiment)."""
-
-    grounding_weight: float = 1.0
-    """μ, the weight of the grounding term beside Eq. 5.14."""
-
-    grounding_lr: float = 0.001
-    """Adam's learning rate while grounding."""
-
     device: str = "cpu"
     """Where the networks train and map (:mod:`workers.core.nn.device`): ``"cpu"``,
     ``"cuda"``, ``"cuda:N"`` or ``"auto"``. Not part of the method: a saved alignment loads
@@ -118,8 +104,6 @@ class ReBAConfig:
             raise ValueError(f"geometry must be 'all_pairs' or 'neighbours', not {self.geometry!r}")
         if self.init not in ("he", "torch"):
             raise ValueError(f"init must be 'he' or 'torch', not {self.init!r}")
-        if self.grounding_updates < 0 or self.grounding_weight < 0 or self.grounding_lr <= 0:
-            raise ValueError("grounding_updates and grounding_weight must be >= 0, grounding_lr > 0")
         if self.geometry_points < 2:
             raise ValueError("geometry_points must be at least 2")
         check_device_name(self.device)

@@ -23,8 +23,6 @@ from workers.core.reba.alignment import (
 )
 from workers.core.reba.config import ReBAConfig
 from workers.core.reba.diagnostics import mapping_diagnostics
-from workers.core.reba.grounding import GroundingHistory, ground_alignments
-from workers.core.reba.shared_dynamics import share_dynamics
 from workers.core.reba.pairing import pair_by_nearest_reward
 from workers.core.similarity.dynamics import SimilarityResult, dynamics_similarity
 from workers.core.similarity.references import reference_scores
@@ -43,8 +41,6 @@ class PairAlignment:
     diagnostics: dict[str, Any] = field(default_factory=dict)
     """How much the mappings keep: ``{"states": {...}, "actions": {...}, "collapsed": bool}``
     (:mod:`workers.core.reba.diagnostics`)."""
-    grounding: GroundingHistory | None = None
-    """The dynamics grounding's losses, when the config asked for it."""
 
     def save(self, directory: str | Path) -> Path:
         """Write ``states.{pt,json}`` and ``actions.{pt,json}``."""
@@ -78,7 +74,6 @@ class PairAlignment:
                 "final_losses": self.action_history.final(),
             },
             "diagnostics": self.diagnostics,
-            "grounding": None if self.grounding is None else self.grounding.to_dict(),
         }
 
 
@@ -105,22 +100,16 @@ def align(
     seed: int = 0,
     on_epoch: Callable[[str, int, dict[str, float]], None] | None = None,
     should_stop: StopCheck | None = None,
-    source_models: Regressors | None = None,
 ) -> PairAlignment:
     """ReBA for states and for actions (X = source, Y = target), on the same reward pairs.
 
     The pairs of Eq. 5.10 depend on the rewards only, which states and actions share
-    (§5.1.1), so they are matched once for both alignments. With
-    ``config.grounding_updates`` both are then grounded in ``source_models``
-    (:mod:`workers.core.reba.grounding`).
+    (§5.1.1), so they are matched once for both alignments.
 
     Raises:
-        ValueError: grounding was asked for without ``source_models``.
         StoppedError: ``should_stop`` said so (an unfinished alignment maps nothing: the
             actions are not aligned after stopped states, nor is anything measured).
     """
-    if config.grounding_updates and config.grounding == "source_models" and source_models is None:
-        raise ValueError("grounding the alignment needs the source's models")
     started = time.perf_counter()
     pairs = pair_by_nearest_reward(source.rewards, target.rewards)
     alignments = []
@@ -141,24 +130,10 @@ def align(
             raise StoppedError(f"aligning the {space} was stopped")
         alignments.append((alignment, history))
     (states, state_history), (actions, action_history) = alignments
-    grounding: Any = None
-    if config.grounding_updates and config.grounding == "shared_dynamics":
-        grounding = share_dynamics(
-            states, actions, source, target, pairs, config.grounding_updates,
-            config.grounding_weight, config.grounding_lr, seed, should_stop,
-        )  # fmt: skip
-    elif config.grounding_updates and source_models is not None:
-        grounding = ground_alignments(
-            states, actions, source, target, source_models, pairs, config.grounding_updates,
-            config.grounding_weight, config.grounding_lr, seed, should_stop,
-        )  # fmt: skip
-        if grounding.stopped:
-            raise StoppedError("grounding the alignment was stopped")
     diagnostics = alignment_diagnostics(states, actions, target)
     return PairAlignment(
-        states, actions, state_history, action_history, time.perf_counter() - started,
-        diagnostics, grounding,
-    )  # fmt: skip
+        states, actions, state_history, action_history, time.perf_counter() - started, diagnostics
+    )
 
 
 def train_target_models(
@@ -208,9 +183,7 @@ def align_and_score(
     Raises:
         StoppedError: ``should_stop`` said so, aligning or scoring.
     """
-    alignment = align(
-        source, target, config, seed, should_stop=should_stop, source_models=source_models
-    )
+    alignment = align(source, target, config, seed, should_stop=should_stop)
     score = dynamics_similarity(
         target, alignment.states, alignment.actions, source_models, target_models, n_actions,
         seed, should_stop,
