@@ -24,6 +24,8 @@ from typing import Any
 
 import httpx
 
+from workers.core.transfer.skill_check import SkillCheck, beats_all
+
 MUJOCO = [
     ("ip-dense", "InvertedPendulum-v5", "dense"),
     ("idp", "InvertedDoublePendulum-v5", "default"),
@@ -175,6 +177,20 @@ def _apgt_record(earlier: list[int], n_seeds: int, end: int) -> dict[str, Any]:
             "config": {"archive_episodes": 10}}  # fmt: skip
 
 
+def _skill_check(position: int, start: int, end: int, n_seeds: int) -> dict[str, Any]:
+    """``metrics.skill_check``: odd steps' policies beat both trivial ones, even only random."""
+    lift = 110.0 if position % 2 else 50.0
+    returns = [[-100.0 + lift + seed + k for k in range(4)] for seed in range(n_seeds)]
+    references = {
+        "random": [-100.0 + k for k in range(10)],
+        "constant": [-2.0 + k / 10 for k in range(10)],
+    }
+    verdicts = [beats_all(r, references) for r in returns]
+    check = SkillCheck((start, end), returns, references, [v for v, _ in verdicts],
+                       [p for _, p in verdicts])  # fmt: skip
+    return check.to_dict()
+
+
 def _step_metrics(
     position: int, end: int, ids: dict[str, list[int]], earlier: list[int]
 ) -> dict[str, Any]:
@@ -190,6 +206,9 @@ def _step_metrics(
             {"name": "fbo", "start_step": transfer, "end_step": transfer, "updates": 100},
             {"name": "training", "start_step": transfer, "end_step": end},
         ],
+        "skill_check": _skill_check(position, sampling, transfer, len(ids["transfer"]))
+        if earlier
+        else None,
         "transfer_run_ids": ids["transfer"],
         "baseline_run_ids": ids["baseline"],
         "forgetting": [

@@ -57,6 +57,7 @@ from workers.core.similarity.dynamics import SimilarityResult
 from workers.core.transfer import budget_for, run_transfer
 from workers.core.transfer.pairwise import PairAlignment, PairResult, align_and_score
 from workers.core.transfer.simknot import Report, ScoringRequest
+from workers.core.transfer.skill_check import returns_within as episodes_within
 
 TARGETS = TASKS
 """The six MuJoCo tasks, by Fig. 5.6's labels."""
@@ -224,7 +225,7 @@ def returns_within(episodes: list[list[list[float]]], start: int, end: int) -> d
     per_seed: list[float | None] = []
     counts: list[int] = []
     for seed in episodes:
-        inside = [ret for step, ret, length in seed if step - length >= start and step <= end]
+        inside = episodes_within(seed, start, end)
         counts.append(len(inside))
         per_seed.append(float(np.mean(inside)) if inside else None)
     measured = np.array([r for r in per_seed if r is not None])

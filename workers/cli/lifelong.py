@@ -203,6 +203,11 @@ def run(args: argparse.Namespace) -> int:
         }
         for s in summary["steps"]
     ]
+    for s in summary["steps"]:
+        warning = (s["metrics"].get("skill_check") or {}).get("warning")
+        if warning is not None:
+            task = f"task {s['position']} ({s['task']['name']})"
+            print(f"warning: {task}: {warning}", file=sys.stderr)
     total = summary["total_reward_ratio_sum"]
     print(json.dumps({"out": str(out), "total_reward_ratio_sum": total, "steps": steps}))
     return 0

@@ -47,6 +47,7 @@ def transfer_job(run: JobRun) -> dict[str, Any]:
             "total_reward": total_reward(curve.steps, means) if curve.steps else 0.0,
             "phases": [vars(p) for p in result.phases],
             "matrix_pair": outcome_of(result).to_dict(),
+            "skill_check": None if result.skill_check is None else result.skill_check.to_dict(),
         }
     finally:
         result.trainer.close()

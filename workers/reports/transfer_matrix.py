@@ -109,6 +109,8 @@ def transfer_matrix_markdown(matrix: dict[str, Any]) -> str:
                 cells.append("")
                 continue
             mark = " (collapsed)" if c["collapsed"] else ""
+            if c.get("seeds_beating_trivial") is not None:  # older matrices lack it
+                mark += f", {c['seeds_beating_trivial']} > trivial"
             cells.append(
                 f"{c['similarity']:.3f} ± {c['similarity_std']:.3f} / "
                 f"{_fmt(c['realised'])} ± {_fmt(c['realised_std'], '.2f')}{mark}"
@@ -122,6 +124,8 @@ def transfer_matrix_markdown(matrix: dict[str, Any]) -> str:
     lines.append(
         f"Mean ρ {_fmt(matrix['mean_spearman'])}, mean regret {_fmt(matrix['mean_regret'], '.3f')}"
         f", chosen = best for {matrix['chosen_is_best']} of {matrix['targets']} targets. "
-        "Cells: similarity (Eq. 5.12) ± std over seeds / realised Eq. 6.1 ± std."
+        "Cells: similarity (Eq. 5.12) ± std over seeds / realised Eq. 6.1 ± std; "
+        '"k > trivial": the seeds whose transferred policy beat a uniform-random and a '
+        "constant policy in the transfer period."
     )
     return "\n".join(lines) + "\n"

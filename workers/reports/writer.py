@@ -91,6 +91,9 @@ def _markdown(results: list[StepResult], summary: dict[str, Any], method: str) -
         baseline = r.metrics.get("baseline")
         if baseline is not None:
             lines.append(_baseline_line(baseline))
+        check = r.metrics.get("skill_check")
+        if check is not None:
+            lines.append(_skill_line(check))
         periods = r.metrics.get("significant_periods")
         if periods is not None:
             lines.append(
@@ -124,3 +127,17 @@ def _baseline_line(baseline: dict[str, Any]) -> str:
     elif baseline.get("seconds"):
         text += f", {baseline['seconds']:.0f} s"
     return f"Scratch baseline: {text}."
+
+
+def _skill_line(check: dict[str, Any]) -> str:
+    """The transferred policy against trivial ones in the transfer period (``skill_check``)."""
+    means = ", ".join("—" if m is None else f"{m:.4g}" for m in check["mean_returns"])
+    references = ", ".join(
+        f"{name} {r['mean']:.4g} ± {r['std']:.2g}" for name, r in check["references"].items()
+    )
+    text = (
+        f"Transferred policy in the transfer period: mean episode return {means} per seed; "
+        f"trivial policies {references}; {check['seeds_beating_trivial']} of "
+        f"{check['seeds_measured']} measured seeds beat both"
+    )
+    return text + (" (**no skill carried**)." if check["warning"] else ".")

@@ -186,6 +186,15 @@ def test_sequence_page_shows_steps_heatmap_realised_matrix_and_curves(
     expect(steps.nth(2)).to_contain_text("halfcheetah")
     expect(steps.nth(2)).to_contain_text("+0.100")
     expect(steps.nth(2).get_by_test_id("step-eq61")).to_have_text("+0.100")
+    # The transferred policy against trivial ones: step 0 transferred nothing; odd steps'
+    # policies beat both, even steps' only the random one (bench.dashboard_data).
+    skill = [steps.nth(i).get_by_test_id("step-skill") for i in range(3)]
+    expect(skill[0]).to_have_text("—")
+    expect(skill[1]).to_have_text("2/2 seeds > trivial")
+    expect(skill[1]).to_have_attribute("title", re.compile("random -95.50, constant -1.550"))
+    expect(skill[2]).to_contain_text("0/2 seeds > trivial")
+    expect(skill[2]).to_contain_text("no skill carried")
+    expect(skill[2]).to_have_attribute("title", re.compile("no better than a trivial policy"))
 
     api = site.user.get(f"/api/v1/similarity-matrices/{sequence_id}").json()
     heatmap = tab.get_by_test_id("similarity-heatmap")

@@ -60,6 +60,14 @@ def test_a_smoke_sequence_offline_writes_report_summary_and_figures(tmp_path: Pa
     assert all((out / "figures" / n).read_bytes()[:4] == b"\x89PNG" for n in names)
     report = (out / "report.md").read_text()
     assert "| 1 | idp | 0: ip-dense |" in report and "figures/similarity.png" in report
+    # Step 1 transferred: its policy's transfer-period episodes against a random policy's.
+    assert first["metrics"]["skill_check"] is None
+    check = second["metrics"]["skill_check"]
+    assert check is not None and len(check["returns"]) == 2  # seeds 0 and 1
+    assert "Transferred policy in the transfer period: mean episode return" in report
+    if check["warning"] is not None:
+        assert f"warning: task 1 (idp): {check['warning']}" in done.stderr
+        assert "(**no skill carried**)" in report
     assert (out / "kb" / "entries").is_dir() and json.loads((out / "run.json").read_text())["git"]
 
 

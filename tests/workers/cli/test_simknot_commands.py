@@ -407,9 +407,14 @@ def test_apgt_transfers_through_the_mappings_and_its_run_becomes_an_entry(
     simknot[simknot.index(str(kb))] = str(alone)
     simknot[-1] = str(tmp_path / "through-ppo")
     assert main(simknot) == 0
-    transferred = _last_json(capsys)
+    printed = capsys.readouterr()
+    transferred = json.loads(printed.out.strip().splitlines()[-1])
     assert transferred["transferred"] and transferred["chosen_entry"] == [only]
-    assert "transfer" in [p["name"] for p in transferred["phases"]]
+    period = next(p for p in transferred["phases"] if p["name"] == "transfer")
+    check = transferred["skill_check"]  # the policy through PPO's maps, beside trivial ones
+    assert check["period"] == [period["start_step"], period["end_step"]]
+    if check["warning"] is not None:
+        assert f"warning: {check['warning']}" in printed.err
 
 
 def test_mappings_are_for_apgt_only_and_a_bad_file_is_one_line(

@@ -75,6 +75,11 @@ def test_the_figure_and_table_are_written(tmp_path: Path) -> None:
     assert path.read_bytes()[:4] == b"\x89PNG"
     table = transfer_matrix_markdown(_matrix())
     assert "| ip-dense #3 | ip-dense #5 |" in table.splitlines()[0]
+    assert "> trivial" not in table.splitlines()[2]  # a matrix without skill checks
+    checked = _matrix()
+    checked["rows"][0]["cells"]["Hopper-v5"]["seeds_beating_trivial"] = 2
+    first_row = transfer_matrix_markdown(checked).splitlines()[2]
+    assert first_row.count("> trivial") == 1 and ", 2 > trivial" in first_row
 
 
 class MatrixClient:

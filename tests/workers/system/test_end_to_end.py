@@ -71,6 +71,18 @@ def test_a_smoke_sequence_runs_end_to_end(system: System) -> None:
                 assert details["seeds"] == 2
                 assert set(details["reference_scores"]) >= {"collapse", "uniform"}
                 assert set(details["diagnostics"]) == {"states", "actions"}
+        # What the transferred policy did in the transfer period, beside trivial policies.
+        assert steps[0]["metrics"]["skill_check"] is None  # nothing to transfer from
+        for step in steps[1:]:
+            check = step["metrics"]["skill_check"]
+            period = next(p for p in step["metrics"]["phases"] if p["name"] == "transfer")
+            assert check["period"] == [period["start_step"], period["end_step"]]
+            assert len(check["returns"]) == len(check["beats_trivial"]) == 2  # one per seed
+            assert [len(r["returns"]) for r in check["references"].values()] == [10, 10]
+            assert check["seeds_measured"] == sum(b is not None for b in check["beats_trivial"])
+            assert (check["warning"] is None) == (
+                check["seeds_measured"] == 0 or check["seeds_beating_trivial"] > 0
+            )
         record = entries["items"][1]["metadata"]  # step 1 transferred from entry 0
         assert record["transferred_from"] == entry_ids[0]
         assert set(record["alignment"]["diagnostics"]) == {"states", "actions"}

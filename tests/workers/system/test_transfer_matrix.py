@@ -92,6 +92,9 @@ def test_a_matrix_survives_a_killed_worker(system: System) -> None:
         for cell in row["cells"].values():
             assert 0.0 < cell["similarity"] <= 1.0 and len(cell["realised_per_seed"]) == 2
             assert all(g is None or math.isfinite(g) for g in cell["realised_per_seed"])
+            # each forced source's transferred policy, checked against trivial policies
+            assert all(math.isfinite(v) for v in cell["reference_returns"].values())
+            assert cell["seeds_beating_trivial"] in (0, 1, 2)
         assert row["chosen"] in row["cells"] and sorted(matrix["child_job_ids"]) == sorted(
             c["id"] for c in children
         )

@@ -148,6 +148,7 @@ def learn_continuous(
             "transferred": transfer.transferred,
             "guard": None if transfer.guard is None else vars(transfer.guard),
             "screening": _public_screening(transfer.screening, to_public),
+            "skill_check": None if transfer.skill_check is None else transfer.skill_check.to_dict(),
         }
         if scratch is not None:
             metrics.update(scratch_metrics(steps, curves, scratch.steps, scratch.curves,

@@ -51,6 +51,13 @@ class PairOutcome:
     """Each seed's margin over the collapse reference."""
     collapsed: list[bool] | None = None
     """Whether each seed's alignment collapsed."""
+    transferred_returns: list[float | None] | None = None
+    """Each seed's mean return of the transferred policy's own episodes in the transfer
+    period (``None`` where it ran none wholly inside; :mod:`.skill_check`)."""
+    beats_trivial: list[bool | None] | None = None
+    """Whether each seed's transferred policy beat the trivial policies (:mod:`.skill_check`)."""
+    reference_returns: dict[str, float] | None = None
+    """Each trivial policy's mean return on the target (``random``, ``constant``)."""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form."""
@@ -75,12 +82,18 @@ def outcome_of(result: TransferResult) -> PairOutcome:
     if not result.similarity:
         return PairOutcome(areas, scales, None)
     pairs = [next(iter(row.values())) for row in result.similarity]
+    check = result.skill_check
     return PairOutcome(
         areas,
         scales,
         [p.similarity.score for p in pairs],
         [p.similarity.margin for p in pairs],
         [bool(p.alignment.diagnostics.get("collapsed", False)) for p in pairs],
+        None if check is None else [float(np.mean(r)) if r else None for r in check.returns],
+        None if check is None else list(check.beats_trivial),
+        None
+        if check is None
+        else {name: float(np.mean(r)) for name, r in check.references.items()},
     )
 
 
@@ -144,6 +157,11 @@ def summarise_target(target: str, pairs: dict[str, PairOutcome]) -> dict[str, An
             "margin": _mean_std(pair.margins or [])[0],
             "collapsed": any(pair.collapsed or []),
             "total_reward": _mean_std(pair.total_rewards)[0],
+            "transferred_return": _mean_std(pair.transferred_returns or [])[0],
+            "reference_returns": pair.reference_returns,
+            "seeds_beating_trivial": None
+            if pair.beats_trivial is None
+            else sum(b is True for b in pair.beats_trivial),
         }
     chosen = max(sources, key=lambda s: cells[s]["similarity"]) if sources else None
     rated = [s for s in sources if cells[s]["realised"] is not None]

@@ -8,6 +8,7 @@ For each method the target SAC runs the same phases at the same steps:
    (``simknot-lss``) similar entry. ``sac`` and ``sac-fbo`` skip this.
 3. ``transfer``: ``I_TL`` steps acting with the chosen entry's policy through the mappings
    (Algorithm 2) while the target SAC learns; the baselines run plain SAC over those steps.
+   Its episodes are then tested against a uniform-random policy's (``skill_check``).
 4. ``fbo``: E fixed-buffer updates (``simknot``, ``simknot-lss``, ``sac-fbo``; not ``sac``).
 5. ``training``: plain SAC to ``total_steps``.
 
@@ -38,6 +39,7 @@ from workers.core.transfer.guard import GuardDecision, decide, null_score
 from workers.core.transfer.mapping import PerSeedBehaviour, TransferredPolicy
 from workers.core.transfer.pairwise import PairResult, align_and_score, train_target_models
 from workers.core.transfer.shortlist import Screening, screen
+from workers.core.transfer.skill_check import SkillCheck, check_transferred_skill
 
 Method = Literal["simknot", "simknot-lss", "sac", "sac-fbo"]
 METHODS: tuple[str, ...] = get_args(Method)
@@ -71,6 +73,9 @@ class TransferResult:
     """The guard's decision, when it was asked (``run_transfer(guard=True)``)."""
     screening: Screening | None = None
     """The shortlist, when the knowledge base had more entries than ``budget.shortlist``."""
+    skill_check: SkillCheck | None = None
+    """The transferred policy's transfer-period episodes against a random policy's (when a
+    policy was transferred and the period ran to its end; :mod:`.skill_check`)."""
 
     @property
     def transferred(self) -> bool:
@@ -98,6 +103,7 @@ class TransferResult:
             "stopped": self.stopped,
             "guard": None if self.guard is None else vars(self.guard),
             "screening": None if self.screening is None else self.screening.to_dict(),
+            "skill_check": None if self.skill_check is None else self.skill_check.to_dict(),
         }
 
 
@@ -208,6 +214,11 @@ def run_transfer(
         run.result.chosen = [None] * len(seeds)
     if behaviour is not None:
         run.phase("transfer", budget.transfer_steps, behaviour)
+        if not run.result.stopped:
+            period = run.result.phases[-1]
+            run.result.skill_check = check_transferred_skill(
+                task, trainer.episodes, (period.start_step, period.end_step), seeds[0]
+            )
     else:
         run.phase("training", budget.transfer_steps)
     if method == "sac-fbo" or (method != "sac" and behaviour is not None):

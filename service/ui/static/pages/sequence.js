@@ -138,6 +138,21 @@ function guardText(guard) {
     : `transfer (${fmt(guard.best_score)} > null ${fmt(guard.null_score)})`;
 }
 
+/** The transferred policy's transfer-period episodes against trivial policies' (random, constant). */
+function skillCell(check) {
+  if (!check) return h("td", { class: "small muted", testid: "step-skill" }, "—");
+  const references = Object.entries(check.references)
+    .map(([name, r]) => `${name} ${fmt(r.mean)}`).join(", ");
+  const means = check.mean_returns.map((m) => (m === null ? "—" : fmt(m))).join(", ");
+  const title = check.warning || `episode returns ${means}; ${references}`;
+  if (!check.seeds_measured) {
+    return h("td", { class: "small muted", testid: "step-skill", title }, "too few episodes");
+  }
+  const text = `${check.seeds_beating_trivial}/${check.seeds_measured} seeds > trivial`;
+  return h("td", { class: "small", testid: "step-skill", title },
+    text, check.warning ? h("span", { class: "badge bad" }, "no skill carried") : null);
+}
+
 function forgettingText(records) {
   if (!records || !records.length) return "—";
   const mean = records.reduce((sum, r) => sum + r.change, 0) / records.length;
@@ -165,6 +180,7 @@ function drawSteps(el, state, select) {
       h("td", {}, step.source_entry_id ? link(`/ui/knowledge-bases/${sequence.knowledge_base_id}`, entryLabel(state, step.source_entry_id))
         : h("span", { class: "muted" }, m.transferred === false ? "scratch" : "—")),
       h("td", { class: "small" }, guardText(m.guard)),
+      skillCell(m.skill_check),
       h("td", { class: "num", testid: "step-eq61" }, signed(step.total_reward_ratio)),
       h("td", { class: "num", title: `scratch: ${fmt(m.scratch_jumpstart)}` }, fmt(m.jumpstart)),
       h("td", { class: "num", title: (m.forgetting || []).map((r) =>
@@ -173,7 +189,7 @@ function drawSteps(el, state, select) {
       step.error ? h("td", { class: "wrap small" }, step.error) : null);
   });
   replace(el, table(["# ", "task", "status", "phases (env steps)", "source", "guard",
-    "Eq. 6.1 ", "jumpstart ", "forgetting ", "when"], rows),
+    "transferred policy", "Eq. 6.1 ", "jumpstart ", "forgetting ", "when"], rows),
     h("p", { class: "muted small" }, "Click a step for its learning curves. Phases: ",
       ["sampling", "transfer", "fbo", "training"].map((p) => [h("span", { class: `phasebar phase-${p}`,
         style: { width: "10px", display: "inline-block" } }), ` ${p} `])));

@@ -43,6 +43,7 @@ def test_a_row_ranks_similarity_against_realised_transfer() -> None:
     assert row["cells"]["a"]["margin"] == pytest.approx(0.35)
     assert row["spearman"] == pytest.approx(0.5)  # ranks (3, 2, 1) against (2, 3, 1)
     assert row["scratch_total_reward"] == 100.0
+    assert row["cells"]["a"]["seeds_beating_trivial"] is None  # not measured by these pairs
     perfect = summarise_target("u", {**pairs, "b": _pair([300.0, 300.0], [0.95, 0.95])})
     assert perfect["spearman"] == pytest.approx(1.0) and perfect["regret"] == 0.0
     matrix = summarise_matrix([row, perfect])
@@ -73,4 +74,19 @@ def test_the_matrix_runs_every_pair_at_the_smoke_budget(pendulum_kb: KnowledgeBa
     for cell in row["cells"].values():
         assert 0.0 < cell["similarity"] <= 1.0
         assert len(cell["realised_per_seed"]) == 2
+        # Every forced source's transferred policy is checked against a random policy.
+        assert set(cell["reference_returns"]) == {"random", "constant"}
+        assert cell["seeds_beating_trivial"] in (0, 1, 2)
     assert row["chosen"] in sources
+
+
+def test_a_cell_counts_the_seeds_whose_transferred_policy_beat_the_trivial_ones() -> None:
+    skilled = PairOutcome(
+        [200.0, 180.0], [1000.0] * 2, [0.9, 0.8], [0.1, 0.1], [False, False],
+        [950.0, None], [True, None], {"random": 12.0, "constant": 30.0},
+    )  # fmt: skip
+    record = PairOutcome.from_dict(skilled.to_dict())  # as a child job's result holds it
+    cell = summarise_target("t", {SCRATCH: _pair([100.0, 100.0], None), "a": record})
+    assert cell["cells"]["a"]["transferred_return"] == 950.0
+    assert cell["cells"]["a"]["reference_returns"] == {"random": 12.0, "constant": 30.0}
+    assert cell["cells"]["a"]["seeds_beating_trivial"] == 1

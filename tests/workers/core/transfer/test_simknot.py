@@ -36,6 +36,13 @@ def test_smoke_transfer_goes_through_every_phase_in_order(pendulum_kb: Knowledge
     aligning = [e.done for e in events if isinstance(e, ProgressEvent) and e.phase == "aligning"]
     assert aligning == [0, 1, 2, 3]  # 2 entries x 2 seeds, each source loaded once
     assert result.trainer.curve.steps[-1] == 1000
+    # The transferred policy's own episodes of the transfer period, against trivial policies.
+    check = result.skill_check
+    assert check is not None and check.period == (300, 500)
+    for seed_returns, episodes in zip(check.returns, result.trainer.episodes, strict=True):
+        inside = [r for step, r, n in episodes if step - n >= 300 and step <= 500]
+        assert seed_returns == inside
+    assert result.summary()["skill_check"] == check.to_dict()
 
 
 def test_lss_picks_the_least_similar_entry(pendulum_kb: KnowledgeBase) -> None:
@@ -58,6 +65,7 @@ def test_baselines_run_the_same_steps_without_transfer(
     assert [p.name for p in result.phases] == names
     assert result.phases[-1].end_step == 1000
     assert result.similarity == [] and result.chosen == [None]
+    assert result.skill_check is None  # nothing was transferred to check
 
 
 def test_the_scratch_baseline_equals_plain_sac(pendulum_kb: KnowledgeBase) -> None:
