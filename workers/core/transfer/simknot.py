@@ -8,7 +8,8 @@ For each method the target SAC runs the same phases at the same steps:
    (``simknot-lss``) similar entry. ``sac`` and ``sac-fbo`` skip this.
 3. ``transfer``: ``I_TL`` steps acting with the chosen entry's policy through the mappings
    (Algorithm 2) while the target SAC learns; the baselines run plain SAC over those steps.
-   Its episodes are then tested against a uniform-random policy's (``skill_check``).
+   Its episodes are then tested against a uniform-random and a constant policy's
+   (``skill_check``).
 4. ``fbo``: E fixed-buffer updates (``simknot``, ``simknot-lss``, ``sac-fbo``; not ``sac``).
 5. ``training``: plain SAC to ``total_steps``.
 
@@ -74,7 +75,7 @@ class TransferResult:
     screening: Screening | None = None
     """The shortlist, when the knowledge base had more entries than ``budget.shortlist``."""
     skill_check: SkillCheck | None = None
-    """The transferred policy's transfer-period episodes against a random policy's (when a
+    """The transferred policy's transfer-period episodes against trivial policies' (when a
     policy was transferred and the period ran to its end; :mod:`.skill_check`)."""
 
     @property
