@@ -51,7 +51,11 @@ def _matrix_result(labels: dict[str, int], targets: list[str]) -> dict[str, Any]
     rows = []
     for t, target in enumerate(targets):
         cells = {
-            label: {"similarity": 0.7 + 0.05 * ((t + j) % 3), "realised": 0.1 * ((t + 2 * j) % 3)}
+            label: {
+                "similarity": 0.7 + 0.05 * ((t + j) % 3),
+                "realised": 0.1 * ((t + 2 * j) % 3),
+                "seeds_beating_trivial": j % 2,
+            }
             for j, label in enumerate(labels)
         }
         chosen = max(cells, key=lambda c: cells[c]["similarity"])
@@ -210,6 +214,11 @@ def test_sequence_page_shows_steps_heatmap_realised_matrix_and_curves(
 
     expect(tab.get_by_test_id("transfer-realised")).to_be_visible()
     expect(tab.get_by_test_id("transfer-similarity").locator("tbody tr")).to_have_count(2)
+    skill = tab.get_by_test_id("matrix-skill")  # the odd ones of the 6 sources carried skill
+    expect(skill).to_have_count(2)
+    expect(skill.first).to_have_text("3 of 6 sources")
+    carried = re.compile(r"\(entry \d+\): 1 seed\(s\) > trivial")
+    expect(skill.first).to_have_attribute("title", carried)
 
     chart = tab.get_by_test_id("learning-curve")
     expect(chart).to_have_attribute("data-ready", "true")

@@ -18,6 +18,19 @@ export async function transferMatrixPanel(el, knowledgeBaseId) {
     transferMatrix(job.result)));
 }
 
+/**
+ * Per target, the sources whose transferred policy beat a uniform-random and a constant policy
+ * on at least one seed (the cells' skill checks); "—" for results from before the check.
+ */
+function skillCarried(row) {
+  const checked = Object.entries(row.cells).filter(([, c]) => c.seeds_beating_trivial != null);
+  if (!checked.length) return h("td", { class: "small muted", testid: "matrix-skill" }, "—");
+  const carried = checked.filter(([, c]) => c.seeds_beating_trivial > 0).map(([s]) => s);
+  const title = checked.map(([s, c]) => `${s}: ${c.seeds_beating_trivial} seed(s) > trivial`).join("\n");
+  return h("td", { class: "small", testid: "matrix-skill", title },
+    `${carried.length} of ${checked.length} sources`);
+}
+
 /** Both matrices of a transfer-matrix result and its per-target table. */
 export function transferMatrix(result) {
   const rows = result.rows || [];
@@ -38,9 +51,10 @@ export function transferMatrix(result) {
       h("div", {}, h("h2", {}, "Realised transfer (Eq. 6.1)"), heatmap({ testid: "transfer-realised",
         rows: targets, columns: sources, values: grid("realised"), chosen: best,
         format: (v) => signed(v, 2), corner: "target \\ source", caption: "outlined: the best realised source" }))),
-    table(["target", "chosen", "best", "Spearman ρ ", "regret "], rows.map((row) => h("tr", {},
+    table(["target", "chosen", "best", "Spearman ρ ", "regret ", "skill carried"], rows.map((row) => h("tr", {},
       h("td", {}, row.target), h("td", {}, row.chosen || "—"), h("td", {}, row.best || "—"),
-      h("td", { class: "num" }, fmt(row.spearman)), h("td", { class: "num" }, fmt(row.regret))))),
+      h("td", { class: "num" }, fmt(row.spearman)), h("td", { class: "num" }, fmt(row.regret)),
+      skillCarried(row)))),
     h("p", { class: "small" }, `mean ρ ${fmt(result.mean_spearman)} · mean regret ${fmt(result.mean_regret)} · `,
       `chosen = best for ${result.chosen_is_best ?? "?"} of ${result.targets ?? rows.length} targets`));
 }
