@@ -11,7 +11,8 @@ ways beside its trivial references:
   ``g⁻¹(f(·))`` against themselves; references: a collapsed map 1, shuffled rows 2;
 - **the transferred policy's return** on the target env (``TransferredPolicy``, Algorithm 2's
   behaviour during the transfer period, deterministic), beside the source policy itself (the
-  identity map) and a uniform-random policy, over ``--episodes`` episodes.
+  identity map), a uniform-random policy and a constant action (the action space's centre,
+  how a collapsed map acts), over ``--episodes`` episodes.
 
 A decoder trained on the source's data can only output states like the source's, and a
 source collected by a trained policy covers other states than a target's first steps. What
@@ -126,6 +127,10 @@ def measure_twin(
         "source_policy": episode_returns(task, policy.act, episodes, 0),
         "random": episode_returns(
             task, lambda o: rng.uniform(low, high, (len(o), len(low))), episodes, 0
+        ),
+        # The action a collapsed map makes, up to which one: the box's centre at every step.
+        "constant": episode_returns(
+            task, lambda o: np.repeat(((low + high) / 2)[None], len(o), axis=0), episodes, 0
         ),
     }
     tree = cKDTree(source.obs)

@@ -71,7 +71,8 @@ def test_a_twin_is_measured_beside_its_references(kb_path: Path) -> None:
     # The targets are the entry's own rows: their nearest source state is themselves.
     assert references["nearest_source_states_seed0"]["relative_sq_error"] == 0.0
     assert all(
-        len(references[k]) == 1 for k in ("source_policy", "random", "nearest_source_policy")
+        len(references[k]) == 1
+        for k in ("source_policy", "random", "constant", "nearest_source_policy")
     )
     summary = report["summary"]["informative"]
     assert summary["seeds"] == 1 and summary["score"] == [pytest.approx(run["score"]), 0.0]
