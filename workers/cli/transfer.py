@@ -166,8 +166,8 @@ def run(args: argparse.Namespace) -> int:
     if bar is not None:
         bar.close()
     summary = result.summary()
-    if result.skill_check is not None and result.skill_check.warning() is not None:
-        print(f"warning: {result.skill_check.warning()}", file=sys.stderr)
+    if (summary["skill_check"] or {}).get("warning") is not None:
+        print(f"warning: {summary['skill_check']['warning']}", file=sys.stderr)
     for seed, row in zip(args.seeds, result.similarity, strict=False):
         for entry_id, pair in row.items():
             pair.alignment.save(out / "alignments" / f"seed_{seed}" / entry_id)

@@ -70,21 +70,27 @@ REFERENCES: dict[str, Acting] = {"random": _uniform, "constant": _centre}
 
 
 def reference_returns(task: TaskSpec, acting: Acting, episodes: int, seed: int) -> list[float]:
-    """Undiscounted returns of a state-blind policy on ``task``, seeded episode by episode."""
+    """Undiscounted returns of a state-blind policy on ``task``, seeded episode by episode.
+
+    One env serves every episode: a seeded reset starts each afresh (MuJoCo compiles a model
+    once, not once per episode).
+    """
+    env = make_env(task)
+    act = acting(env.action_space)  # type: ignore[arg-type]
     returns = []
-    for episode in range(episodes):
-        env = make_env(task)
-        episode_seed = derive_seed(seed, Stream.EVALUATION, SKILL_CHECK_KEY, episode)
-        env.action_space.seed(episode_seed)
-        act = acting(env.action_space)  # type: ignore[arg-type]
-        env.reset(seed=episode_seed)
-        total, done = 0.0, False
-        while not done:
-            _, reward, terminated, truncated, _ = env.step(act())
-            total += float(reward)
-            done = bool(terminated or truncated)
+    try:
+        for episode in range(episodes):
+            episode_seed = derive_seed(seed, Stream.EVALUATION, SKILL_CHECK_KEY, episode)
+            env.action_space.seed(episode_seed)
+            env.reset(seed=episode_seed)
+            total, done = 0.0, False
+            while not done:
+                _, reward, terminated, truncated, _ = env.step(act())
+                total += float(reward)
+                done = bool(terminated or truncated)
+            returns.append(total)
+    finally:
         env.close()
-        returns.append(total)
     return returns
 
 
