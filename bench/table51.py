@@ -57,7 +57,7 @@ from workers.core.similarity.dynamics import SimilarityResult
 from workers.core.transfer import budget_for, run_transfer
 from workers.core.transfer.pairwise import PairAlignment, PairResult, align_and_score
 from workers.core.transfer.simknot import Report, ScoringRequest
-from workers.core.transfer.skill_check import returns_within as episodes_within
+from workers.core.transfer.skill_check import returns_within
 
 TARGETS = TASKS
 """The six MuJoCo tasks, by Fig. 5.6's labels."""
@@ -212,7 +212,9 @@ def run_cell(
     }
 
 
-def returns_within(episodes: list[list[list[float]]], start: int, end: int) -> dict[str, Any]:
+def period_returns_over_seeds(
+    episodes: list[list[list[float]]], start: int, end: int
+) -> dict[str, Any]:
     """The returns of the training episodes that ran wholly inside steps ``(start, end]``.
 
     In SimKnoT's transfer period those are the episodes the transferred policy
@@ -225,7 +227,7 @@ def returns_within(episodes: list[list[list[float]]], start: int, end: int) -> d
     per_seed: list[float | None] = []
     counts: list[int] = []
     for seed in episodes:
-        inside = episodes_within(seed, start, end)
+        inside = returns_within(seed, start, end)
         counts.append(len(inside))
         per_seed.append(float(np.mean(inside)) if inside else None)
     measured = np.array([r for r in per_seed if r is not None])
@@ -278,8 +280,8 @@ def summarise(
     """Mean ± std per method and Table 5.1's significant top periods.
 
     With ``transfer_period`` (its first and last step), also the returns of the training
-    episodes each method ran wholly inside it (:func:`returns_within`), for cells that recorded
-    their episodes.
+    episodes each method ran wholly inside it (:func:`period_returns_over_seeds`), for cells
+    that recorded their episodes.
     """
     steps = next(iter(cells.values()))["steps"]
     curves = {m: np.asarray(c["curves"]) for m, c in cells.items()}
@@ -292,7 +294,7 @@ def summarise(
         "chosen": {m: c["chosen"] for m, c in cells.items()},
         "scores": {m: scores(steps, c, curves.get("sac")) for m, c in curves.items()},
         "transfer_period_returns": {
-            m: returns_within(c["episodes"], *transfer_period)
+            m: period_returns_over_seeds(c["episodes"], *transfer_period)
             for m, c in cells.items()
             if transfer_period is not None and "episodes" in c
         },

@@ -11,7 +11,13 @@ import numpy as np
 import pytest
 import torch
 
-from bench.table51 import SharedAlignments, cached_cell, returns_within, run_cell, summarise
+from bench.table51 import (
+    SharedAlignments,
+    cached_cell,
+    period_returns_over_seeds,
+    run_cell,
+    summarise,
+)
 from bench.table51_report import figure, markdown
 from workers.core.envs import TaskSpec, task_family
 from workers.core.knowledge import KnowledgeBase
@@ -59,12 +65,13 @@ def test_transfer_period_returns_count_only_episodes_wholly_inside_it() -> None:
     seed0 = [[90, 1.0, 90], [120, 5.0, 30], [150, 7.0, 30], [180, 9.0, 30], [230, 50.0, 50]]
     seed1 = [[150, 3.0, 60]]  # began at step 90: the sampling period's policy acted in it
     seed2 = [[110, 4.0, 10], [200, 6.0, 90]]  # one ending exactly at the period's end counts
-    found = returns_within([seed0, seed1, seed2], 100, 200)
+    found = period_returns_over_seeds([seed0, seed1, seed2], 100, 200)
     assert found["episodes"] == [2, 0, 2]  # seed 0's episode ending at 120 began at 90
     assert found["per_seed"] == [8.0, None, 5.0]
     assert found["mean"] == 6.5 and found["std"] == pytest.approx(np.std([8.0, 5.0], ddof=1))
-    assert returns_within([[]], 0, 10) == {"per_seed": [None], "episodes": [0], "mean": None,
-                                           "std": None}  # fmt: skip
+    assert period_returns_over_seeds([[]], 0, 10) == {
+        "per_seed": [None], "episodes": [0], "mean": None, "std": None,
+    }  # fmt: skip
 
 
 def test_the_summary_gives_the_transfer_period_returns_of_cells_that_recorded_episodes() -> None:
@@ -190,7 +197,7 @@ def test_lss_reusing_mss_alignments_from_memory_or_disk_learns_as_alone(tmp_path
     start = budget.sampling_steps
     assert len(mss["episodes"]) == len(seeds)
     assert all(sum(e[2] for e in seed) <= budget.total_steps for seed in mss["episodes"])
-    inside = returns_within(mss["episodes"], start, start + budget.transfer_steps)
+    inside = period_returns_over_seeds(mss["episodes"], start, start + budget.transfer_steps)
     assert all(n > 0 for n in inside["episodes"]) and inside["mean"] is not None
     # A pair whose record was not written whole (a process killed while writing) is aligned again.
     records = sorted((tmp_path / "pairs").glob("*/pair.json"))
