@@ -238,6 +238,10 @@ def run_transfer_matrix(args: argparse.Namespace) -> int:
     (out / "matrix.json").write_text(json.dumps(matrix, indent=2))
     (out / "matrix.md").write_text(transfer_matrix_markdown(matrix))
     transfer_matrix_figure(matrix, out / "matrix.png", "realised transfer")
-    summary = {k: matrix[k] for k in ("mean_spearman", "mean_regret", "chosen_is_best", "targets")}
+    summary = {
+        k: matrix[k]
+        for k in ("mean_spearman", "mean_regret", "mean_random_choice_regret", "chosen_is_best",
+                  "random_choice_is_best", "targets")
+    }  # fmt: skip
     print(json.dumps({"out": str(out), **summary}))
     return 0

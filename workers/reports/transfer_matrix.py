@@ -83,7 +83,8 @@ def draw_transfer_matrix(matrix: dict[str, Any], title: str) -> Figure:
     category_ticks(panels[1], x=sources, y=[r["target"] for r in rows])
     figure.suptitle(
         f"{title}: mean ρ {_fmt(matrix['mean_spearman'])}, "
-        f"mean regret {_fmt(matrix['mean_regret'], '.2f')}  (box: chosen, *: best)"
+        f"mean regret {_fmt(matrix['mean_regret'], '.2f')} (a random choice's "
+        f"{_fmt(matrix.get('mean_random_choice_regret'), '.2f')})  (box: chosen, *: best)"
     )
     fit_x_ticks(figure, panels)
     return figure
@@ -98,7 +99,9 @@ def transfer_matrix_markdown(matrix: dict[str, Any]) -> str:
     """Per target: similarity ± std / realised Eq. 6.1 ± std per source, ρ, regret."""
     sources = matrix_sources(matrix)
     lines = [
-        "| target \\ source | " + " | ".join(sources) + " | ρ | chosen | best | regret |",
+        "| target \\ source | "
+        + " | ".join(sources)
+        + " | ρ | chosen | best | regret (a random choice's) |",
         "|" + " --- |" * (len(sources) + 5),
     ]
     for row in matrix["rows"]:
@@ -118,12 +121,15 @@ def transfer_matrix_markdown(matrix: dict[str, Any]) -> str:
         lines.append(
             f"| {row['target']} | " + " | ".join(cells)
             + f" | {_fmt(row['spearman'])} | {row['chosen']} | {row['best']} "
-            f"| {_fmt(row['regret'], '.2f')} |"
+            f"| {_fmt(row['regret'], '.2f')} ({_fmt(row.get('random_choice_regret'), '.2f')}) |"
         )  # fmt: skip
     lines.append("")
     lines.append(
-        f"Mean ρ {_fmt(matrix['mean_spearman'])}, mean regret {_fmt(matrix['mean_regret'], '.3f')}"
-        f", chosen = best for {matrix['chosen_is_best']} of {matrix['targets']} targets. "
+        f"Mean ρ {_fmt(matrix['mean_spearman'])} (a random ranking's: 0), mean regret "
+        f"{_fmt(matrix['mean_regret'], '.3f')} (a random choice's: "
+        f"{_fmt(matrix.get('mean_random_choice_regret'), '.3f')}), chosen = best for "
+        f"{matrix['chosen_is_best']} of {matrix['targets']} targets (a random choice: "
+        f"{_fmt(matrix.get('random_choice_is_best'), '.2f')}). "
         "Cells: similarity (Eq. 5.12) ± std over seeds / realised Eq. 6.1 ± std; "
         '"k > trivial": the seeds whose transferred policy beat a uniform-random and a '
         "constant policy in the transfer period."

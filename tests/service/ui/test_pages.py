@@ -62,9 +62,11 @@ def _matrix_result(labels: dict[str, int], targets: list[str]) -> dict[str, Any]
         best = max(cells, key=lambda c: cells[c]["realised"])
         rows.append(
             {"target": target, "cells": cells, "spearman": 0.5, "chosen": chosen, "best": best,
-             "regret": cells[best]["realised"] - cells[chosen]["realised"]}
+             "regret": cells[best]["realised"] - cells[chosen]["realised"],
+             "random_choice_regret": 0.125, "random_choice_is_best": 1 / len(cells)}
         )  # fmt: skip
     return {"rows": rows, "mean_spearman": 0.5, "mean_regret": 0.0, "chosen_is_best": 1,
+            "mean_random_choice_regret": 0.125, "random_choice_is_best": 2 / len(labels),
             "targets": len(rows), "entry_ids": labels}  # fmt: skip
 
 
@@ -214,6 +216,8 @@ def test_sequence_page_shows_steps_heatmap_realised_matrix_and_curves(
 
     expect(tab.get_by_test_id("transfer-realised")).to_be_visible()
     expect(tab.get_by_test_id("transfer-similarity").locator("tbody tr")).to_have_count(2)
+    expect(tab.get_by_test_id("matrix-regret").first).to_contain_text("(0.125)")
+    expect(tab.get_by_test_id("matrix-summary")).to_contain_text("a random choice's: 0.125")
     skill = tab.get_by_test_id("matrix-skill")  # the odd ones of the 6 sources carried skill
     expect(skill).to_have_count(2)
     expect(skill.first).to_have_text("3 of 6 sources")

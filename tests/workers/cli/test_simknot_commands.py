@@ -308,6 +308,12 @@ def test_experiment_transfer_matrix(runs: Path, tmp_path: Path, capsys) -> None:
     assert summary["targets"] == 1 and summary["mean_spearman"] is None  # two sources: no ρ
     matrix = json.loads((out / "matrix.json").read_text())
     (row,) = matrix["rows"]
+    # The regret beside its trivial reference, a source drawn at random from those rated.
+    rated = [c["realised"] for c in row["cells"].values() if c["realised"] is not None]
+    assert summary["mean_random_choice_regret"] == pytest.approx(
+        max(rated) - sum(rated) / len(rated)
+    )
+    assert summary["random_choice_is_best"] == pytest.approx(1 / len(rated))
     assert row["target"] == "InvertedPendulum-v5-dense"
     assert set(row["cells"]) == {"InvertedPendulum-v5-dense", "InvertedDoublePendulum-v5"}
     assert row["chosen"] in row["cells"]

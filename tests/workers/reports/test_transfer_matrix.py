@@ -38,8 +38,10 @@ def _matrix(seed: int = 0) -> dict[str, Any]:
         chosen = max(SOURCES, key=lambda s: cells[s]["similarity"])
         best = max(SOURCES, key=lambda s: cells[s]["realised"])
         rows.append({"target": target, "cells": cells, "chosen": chosen, "best": best,
-                     "spearman": 0.31, "regret": 0.12})  # fmt: skip
+                     "spearman": 0.31, "regret": 0.12, "random_choice_regret": 0.47,
+                     "random_choice_is_best": 1 / 6})  # fmt: skip
     return {"rows": rows, "mean_spearman": 0.31, "mean_regret": 0.12, "chosen_is_best": 1,
+            "mean_random_choice_regret": 0.47, "random_choice_is_best": 1.0,
             "targets": len(rows)}  # fmt: skip
 
 
@@ -76,6 +78,14 @@ def test_the_figure_and_table_are_written(tmp_path: Path) -> None:
     table = transfer_matrix_markdown(_matrix())
     assert "| ip-dense #3 | ip-dense #5 |" in table.splitlines()[0]
     assert "> trivial" not in table.splitlines()[2]  # a matrix without skill checks
+    # Each regret beside a random choice's, and the means beside their trivial references.
+    assert "regret (a random choice's)" in table.splitlines()[0]
+    assert table.splitlines()[2].endswith("| 0.12 (0.47) |")
+    assert "mean regret 0.120 (a random choice's: 0.470)" in table
+    assert "chosen = best for 1 of 6 targets (a random choice: 1.00)" in table
+    older = _matrix()  # a matrix written before the references: n/a, not an error
+    del older["mean_random_choice_regret"], older["rows"][0]["random_choice_regret"]
+    assert "| 0.12 (n/a) |" in transfer_matrix_markdown(older)
     checked = _matrix()
     checked["rows"][0]["cells"]["Hopper-v5"]["seeds_beating_trivial"] = 2
     first_row = transfer_matrix_markdown(checked).splitlines()[2]

@@ -169,6 +169,12 @@ def summarise_target(target: str, pairs: dict[str, PairOutcome]) -> dict[str, An
     regret = None
     if chosen is not None and best is not None and cells[chosen]["realised"] is not None:
         regret = float(cells[best]["realised"] - cells[chosen]["realised"])
+    # The trivial reference of a regret: a source drawn uniformly from the rated ones.
+    random_regret = (
+        float(np.mean([cells[best]["realised"] - cells[s]["realised"] for s in rated]))
+        if best is not None
+        else None
+    )
     return {
         "target": target,
         "cells": cells,
@@ -179,6 +185,8 @@ def summarise_target(target: str, pairs: dict[str, PairOutcome]) -> dict[str, An
         "chosen": chosen,
         "best": best,
         "regret": regret,
+        "random_choice_regret": random_regret,
+        "random_choice_is_best": 1.0 / len(rated) if rated else None,
     }
 
 
@@ -190,14 +198,24 @@ def _spearman(similarity: list[float], realised: list[float]) -> float | None:
 
 
 def summarise_matrix(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """The matrix: its rows and the mean ρ and regret over the targets that define them."""
+    """The matrix: its rows and the mean ρ and regret over the targets that define them.
+
+    Beside them, their trivial references: what a source drawn uniformly at random would
+    score (``mean_random_choice_regret``; ``random_choice_is_best``, the number of targets
+    on which it would be the best in expectation). A random ranking's ρ is 0 in expectation.
+    """
     rhos = [r["spearman"] for r in rows if r["spearman"] is not None]
     regrets = [r["regret"] for r in rows if r["regret"] is not None]
+    random_regrets = [
+        r["random_choice_regret"] for r in rows if r["random_choice_regret"] is not None
+    ]
     return {
         "rows": list(rows),
         "mean_spearman": float(np.mean(rhos)) if rhos else None,
         "mean_regret": float(np.mean(regrets)) if regrets else None,
+        "mean_random_choice_regret": float(np.mean(random_regrets)) if random_regrets else None,
         "chosen_is_best": sum(r["chosen"] == r["best"] for r in rows if r["best"] is not None),
+        "random_choice_is_best": float(sum(r["random_choice_is_best"] or 0.0 for r in rows)),
         "targets": len(rows),
     }
 

@@ -51,10 +51,16 @@ export function transferMatrix(result) {
       h("div", {}, h("h2", {}, "Realised transfer (Eq. 6.1)"), heatmap({ testid: "transfer-realised",
         rows: targets, columns: sources, values: grid("realised"), chosen: best,
         format: (v) => signed(v, 2), corner: "target \\ source", caption: "outlined: the best realised source" }))),
-    table(["target", "chosen", "best", "Spearman ρ ", "regret ", "skill carried"], rows.map((row) => h("tr", {},
-      h("td", {}, row.target), h("td", {}, row.chosen || "—"), h("td", {}, row.best || "—"),
-      h("td", { class: "num" }, fmt(row.spearman)), h("td", { class: "num" }, fmt(row.regret)),
-      skillCarried(row)))),
-    h("p", { class: "small" }, `mean ρ ${fmt(result.mean_spearman)} · mean regret ${fmt(result.mean_regret)} · `,
-      `chosen = best for ${result.chosen_is_best ?? "?"} of ${result.targets ?? rows.length} targets`));
+    table(["target", "chosen", "best", "Spearman ρ ", "regret (a random choice's)", "skill carried"],
+      rows.map((row) => h("tr", {},
+        h("td", {}, row.target), h("td", {}, row.chosen || "—"), h("td", {}, row.best || "—"),
+        h("td", { class: "num" }, fmt(row.spearman)),
+        h("td", { class: "num", testid: "matrix-regret" },
+          `${fmt(row.regret)} (${fmt(row.random_choice_regret)})`),
+        skillCarried(row)))),
+    h("p", { class: "small", testid: "matrix-summary" },
+      `mean ρ ${fmt(result.mean_spearman)} (a random ranking's: 0) · mean regret ${fmt(result.mean_regret)}`,
+      ` (a random choice's: ${fmt(result.mean_random_choice_regret)}) · `,
+      `chosen = best for ${result.chosen_is_best ?? "?"} of ${result.targets ?? rows.length} targets`,
+      ` (a random choice: ${fmt(result.random_choice_is_best)})`));
 }

@@ -44,12 +44,18 @@ def test_a_row_ranks_similarity_against_realised_transfer() -> None:
     assert row["spearman"] == pytest.approx(0.5)  # ranks (3, 2, 1) against (2, 3, 1)
     assert row["scratch_total_reward"] == 100.0
     assert row["cells"]["a"]["seeds_beating_trivial"] is None  # not measured by these pairs
+    # The trivial reference: a source drawn at random regrets (1.1 + 0 + 2.5) / 3 on average
+    # and is the best one time in three.
+    assert row["random_choice_regret"] == pytest.approx(1.2)
+    assert row["random_choice_is_best"] == pytest.approx(1 / 3)
     perfect = summarise_target("u", {**pairs, "b": _pair([300.0, 300.0], [0.95, 0.95])})
     assert perfect["spearman"] == pytest.approx(1.0) and perfect["regret"] == 0.0
     matrix = summarise_matrix([row, perfect])
     assert matrix["mean_spearman"] == pytest.approx(0.75)
     assert matrix["mean_regret"] == pytest.approx(0.55)
     assert matrix["chosen_is_best"] == 1 and matrix["targets"] == 2
+    assert matrix["mean_random_choice_regret"] == pytest.approx(1.2)
+    assert matrix["random_choice_is_best"] == pytest.approx(2 / 3)
 
 
 def test_two_sources_have_no_rank_correlation() -> None:
