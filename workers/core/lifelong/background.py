@@ -1,23 +1,28 @@
-"""A scratch baseline trained in a second process while the step's transfer run trains.
+"""Scratch baselines trained in a second process while the steps' transfer runs train.
 
-The baseline needs nothing from the transfer run (the same task and seeds, SAC from scratch),
-so on a machine with a spare core the two run side by side and a step costs the longer of the
-two trainings instead of their sum. The child (``workers.core.lifelong.baseline_process``, a
-fresh interpreter: ``workers.core.child_process``) runs exactly what
-:func:`workers.core.transfer.run_transfer` runs here for ``method="sac"``, with one torch
-thread, so its curves are the ones a baseline trained here would have.
+A baseline needs nothing from its step (the same task and seeds, SAC from scratch), nor from
+any other step, so on a machine with a spare core it trains beside the transfer runs and a
+step costs the longer of the two trainings instead of their sum. The child
+(``workers.core.lifelong.baseline_process``, a fresh interpreter: ``workers.core.child_process``)
+runs exactly what :func:`workers.core.transfer.run_transfer` runs here for ``method="sac"``,
+with one torch thread, so its curves are the ones a baseline trained here would have.
+
+A :class:`BaselineLane` is one such child given several baselines at once: it trains them
+one after another, in the order given, so a sequence can hand it every step's baseline at
+its start and the lane trains the next ones on whatever core the running step leaves free
+(e.g. the whole first step, whose baseline is its transfer run). A
+:class:`BaselineInBackground` is a lane of one baseline.
 
 Nothing is handed to another thread: the caller drains the child's replies
-(:meth:`BaselineInBackground.pump`) from its own loop, e.g. from the transfer run's callback,
-and the events reach the baseline's recorder there.
+(:meth:`LaneJob.pump`) from its own loop, e.g. from the transfer run's callback; each
+baseline's events wait in this process until its step pumps them to its recorder.
 """
 
 from __future__ import annotations
 
 import select
 import time
-from collections.abc import Callable
-from typing import Any
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -28,41 +33,91 @@ from workers.core.stopping import StoppedError
 from workers.core.transfer.budget import TransferBudget
 
 PUMP_EVERY_SECONDS = 0.5
-"""How often :meth:`BaselineInBackground.pump` really reads the pipe (it is called often)."""
+"""How often :meth:`LaneJob.pump` really reads the pipe (it is called often)."""
 CHILD_MODULE = "workers.core.lifelong.baseline_process"
 
+BaselineJob = tuple[TaskSpec, TransferBudget, tuple[int, ...]]
+"""What one baseline is trained from: task, budget, seeds."""
 
-class BaselineInBackground:
-    """SAC from scratch on ``seeds`` in a second process; its events pumped on request.
+
+class BaselineLane:
+    """SAC from scratch for each of ``jobs``, one after another in one child process.
 
     Use it as a context manager (or call :meth:`close`): the process never outlives it.
     """
 
-    def __init__(self, spec: TaskSpec, budget: TransferBudget, seeds: tuple[int, ...]) -> None:
+    def __init__(self, jobs: Sequence[BaselineJob]) -> None:
         self.child = ChildProcess(CHILD_MODULE)
-        self.child.send("train", (spec, budget, tuple(seeds)))
-        self._result: tuple[list[int], np.ndarray] | None = None
-        self._failure: str | None = None
-        self._stopped = False
-        self._last_pump = 0.0
+        for spec, budget, seeds in jobs:
+            self.child.send("train", (spec, budget, tuple(seeds)))
+        self.events: list[list[TrainingEvent]] = [[] for _ in jobs]
+        """Per job: events read from the pipe and not yet handed to a recorder."""
+        self.results: list[tuple[list[int], np.ndarray] | None] = [None] * len(jobs)
+        self.current = 0
+        """The job whose replies arrive now (the child trains them in order)."""
+        self.stopped = False
+        self.failure: str | None = None
+        self._last_read = 0.0
 
-    def __enter__(self) -> BaselineInBackground:
+    def __enter__(self) -> BaselineLane:
         return self
 
     def __exit__(self, *exc_info: object) -> None:
         self.close()
 
-    def pump(self, recorder: Callback, progress: bool = False, force: bool = False) -> None:
-        """Hand the events that arrived to ``recorder`` (``ProgressEvent`` only if ``progress``).
+    def job(self, index: int) -> LaneJob:
+        """The handle of job ``index`` (closing it leaves the lane running)."""
+        return LaneJob(self, index)
 
-        Reads the pipe at most every ``PUMP_EVERY_SECONDS`` unless ``force``.
-        """
+    def read(self, force: bool = False) -> None:
+        """Sort the replies that arrived by job (at most every ``PUMP_EVERY_SECONDS``)."""
         now = time.monotonic()
-        if not force and now - self._last_pump < PUMP_EVERY_SECONDS:
+        if not force and now - self._last_read < PUMP_EVERY_SECONDS:
             return
-        self._last_pump = now
+        self._last_read = now
         for kind, payload in self.child.replies():
-            self._receive(kind, payload, recorder, progress)
+            if kind == "event":
+                self.events[self.current].append(payload)
+            elif kind == "done":
+                self.results[self.current] = payload
+                self.current += 1
+            elif kind == "stopped":
+                self.stopped = True
+            else:
+                self.failure = str(payload)
+
+    def raise_if_ended(self) -> None:
+        """Raise if the process can send no more results."""
+        if self.failure is not None:
+            raise RuntimeError(f"the baseline's training failed:\n{self.failure}")
+        if self.stopped:
+            raise StoppedError("the baseline's process was stopped")
+        if self.child.ended or self.child.fd is None:
+            code = self.child.close()
+            raise RuntimeError(f"the baseline's process ended (exit code {code}) without a result")
+
+    def close(self) -> None:
+        """Stop the process (if it still runs) and wait for it to end (twice is harmless)."""
+        self.child.close()
+
+
+class LaneJob:
+    """One baseline of a lane: its events pumped, its result waited for."""
+
+    def __init__(self, lane: BaselineLane, index: int) -> None:
+        self.lane, self.index = lane, index
+
+    def pump(self, recorder: Callback, progress: bool = False, force: bool = False) -> None:
+        """Hand this baseline's events so far to ``recorder``.
+
+        ``ProgressEvent`` only if ``progress`` (else they are dropped). Reads the pipe at
+        most every ``PUMP_EVERY_SECONDS`` unless ``force``.
+        """
+        self.lane.read(force)
+        events, self.lane.events[self.index] = self.lane.events[self.index], []
+        for event in events:
+            if progress or not isinstance(event, ProgressEvent):
+                recorder(event)
 
     def wait(
         self, recorder: Callback, should_stop: Callable[[], bool] | None = None
@@ -73,38 +128,43 @@ class BaselineInBackground:
             StoppedError: ``should_stop`` said so, or the process stopped before the end.
             RuntimeError: the training failed in the process (its traceback is the message).
         """
-        while self._result is None:
+        lane = self.lane
+        while True:
+            self.pump(recorder, progress=True, force=True)
+            result = lane.results[self.index]
+            if result is not None:
+                return result
             if should_stop is not None and should_stop():
                 self.close()
                 raise StoppedError("the baseline was stopped")
-            self._raise_if_ended()
-            if self.child.fd is not None:
-                select.select([self.child.fd], [], [], PUMP_EVERY_SECONDS)
-            self.pump(recorder, progress=True, force=True)
-        return self._result
+            lane.raise_if_ended()
+            if lane.child.fd is not None:
+                select.select([lane.child.fd], [], [], PUMP_EVERY_SECONDS)
+
+    def close(self) -> None:
+        """This baseline is no longer needed (the lane goes on with the others)."""
+
+
+class BaselineInBackground(LaneJob):
+    """SAC from scratch on ``seeds`` in a second process of its own: a lane of one.
+
+    Use it as a context manager (or call :meth:`close`): the process never outlives it.
+    """
+
+    def __init__(self, spec: TaskSpec, budget: TransferBudget, seeds: tuple[int, ...]) -> None:
+        super().__init__(BaselineLane([(spec, budget, tuple(seeds))]), 0)
+
+    @property
+    def child(self) -> ChildProcess:
+        """The process."""
+        return self.lane.child
+
+    def __enter__(self) -> BaselineInBackground:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
 
     def close(self) -> None:
         """Stop the process (if it still runs) and wait for it to end (twice is harmless)."""
-        self.child.close()
-
-    def _receive(self, kind: str, payload: Any, recorder: Callback, progress: bool) -> None:
-        if kind == "event":
-            event: TrainingEvent = payload
-            if progress or not isinstance(event, ProgressEvent):
-                recorder(event)
-        elif kind == "done":
-            self._result = payload
-        elif kind == "stopped":
-            self._stopped = True
-        else:
-            self._failure = str(payload)
-
-    def _raise_if_ended(self) -> None:
-        """Raise if the process can no longer send the result."""
-        if self._failure is not None:
-            raise RuntimeError(f"the baseline's training failed:\n{self._failure}")
-        if self._stopped:
-            raise StoppedError("the baseline's process was stopped")
-        if self.child.ended or self.child.fd is None:
-            code = self.child.close()
-            raise RuntimeError(f"the baseline's process ended (exit code {code}) without a result")
+        self.lane.close()

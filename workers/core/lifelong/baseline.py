@@ -137,11 +137,14 @@ class StepBaseline:
     """Wall time spent on it in this step (0 when it was reused)."""
     origin: dict[str, Any] = field(default_factory=dict)
     """For ``reused``: where the stored baseline came from."""
+    ahead: bool = False
+    """For ``concurrent``: it trained in the sequence's baseline lane, from before the step
+    began (``workers.core.lifelong.ahead``)."""
 
     def record(self) -> dict[str, Any]:
         """What the step's metrics say about it."""
         return {"source": self.source, "key": self.key, "seconds": round(self.seconds, 3),
-                "origin": self.origin or None}  # fmt: skip
+                "origin": self.origin or None, "ahead": self.ahead}  # fmt: skip
 
 
 class BaselineStore(Protocol):

@@ -1,10 +1,10 @@
 """The child of a concurrent baseline (``python -m`` runs it; nothing imports it).
 
-:class:`workers.core.lifelong.background.BaselineInBackground` sends one ``train`` request,
-``(task spec, budget, seeds)``. The child trains SAC from scratch exactly as
-:func:`workers.core.transfer.run_transfer` does for ``method="sac"``, replying with every
-training event, then ``("done", (steps, curves))`` or ``("stopped", None)``
-(``workers.core.child_process``).
+:class:`workers.core.lifelong.background.BaselineLane` sends one ``train`` request per
+baseline, ``(task spec, budget, seeds)``, all at once. For each, in order, the child trains
+SAC from scratch exactly as :func:`workers.core.transfer.run_transfer` does for
+``method="sac"``, replying with every training event, then ``("done", (steps, curves))`` or
+``("stopped", None)`` (``workers.core.child_process``).
 """
 
 from __future__ import annotations
@@ -15,9 +15,13 @@ from typing import Any
 
 from workers.core.child_process import Replies, serve
 
-NICENESS = 5
+NICENESS = 19
 """The baseline is off the step's critical path (the transfer run also aligns, transfers and
-runs FBO), so it yields a busy core to the transfer run and its aligning children."""
+runs FBO), so it yields every busy core to the transfer run and its aligning children: at
+the lowest priority it trains on whatever core they leave free (sampling, the last round of
+alignments, the transfer period and the training after it), and barely slows them while
+they align. (At niceness 5 its scheduler weight, 335 against an aligning child's 1,024, gave
+it about a seventh of two cores beside two aligning children.)"""
 
 
 def train_scratch(

@@ -77,6 +77,10 @@ class LifelongSettings:
     reuse_baselines: bool = True
     """Reuse a stored baseline with the same task, seeds, budget and code version, and store
     the ones trained (when the ports have a ``baselines`` store)."""
+    sample_ahead: bool | None = None
+    """Train the next continuous step's sampling phase in a second process while this step
+    learns (``None``: when there is a spare core and the phase is long enough; see
+    ``workers.core.lifelong.ahead``). Nothing a step computes changes."""
 
     def runs_baseline(self, kind: StepKind) -> bool:
         """Whether a step of this kind trains a scratch baseline (``sac`` *is* one)."""

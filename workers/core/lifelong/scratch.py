@@ -14,7 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from workers.core.lifelong.background import BaselineInBackground
+from workers.core.lifelong.background import BaselineInBackground, LaneJob
 from workers.core.lifelong.baseline import (
     BaselineSourceName,
     StepBaseline,
@@ -49,6 +49,7 @@ class ScratchBaseline:
         settings: LifelongSettings,
         ports: StepPorts,
         has_entries: bool,
+        ahead: LaneJob | None = None,
     ) -> None:
         self.run = replace(transfer_run, role="baseline", method="sac")
         self.budget, self.settings, self.ports = budget, settings, ports
@@ -59,7 +60,9 @@ class ScratchBaseline:
         self.stored = None if store is None else store.find(self.key)
         self.source: BaselineSourceName = self._source(has_entries)
         self.recorder: Recorder | None = None
-        self.background: BaselineInBackground | None = None
+        self.background: LaneJob | None = None
+        self.ahead = ahead
+        """This baseline, already training in the sequence's lane (``lifelong.ahead``)."""
         self._started = time.perf_counter()
 
     def _source(self, has_entries: bool) -> BaselineSourceName:
@@ -89,7 +92,7 @@ class ScratchBaseline:
         run = replace(self.run, span=(self.transfer_share, 1.0))
         self.recorder = self.ports.sink.recorder(run)
         self._started = time.perf_counter()
-        self.background = BaselineInBackground(
+        self.background = self.ahead or BaselineInBackground(
             run.task.spec, self.budget, tuple(self.settings.seeds)
         )
         try:
@@ -118,8 +121,9 @@ class ScratchBaseline:
             self._started = time.perf_counter()
             steps, curves = self._train_here()
         baseline = StepBaseline(
-            steps, curves, self.source, self.key, time.perf_counter() - self._started
-        )
+            steps, curves, self.source, self.key, time.perf_counter() - self._started,
+            ahead=self.source == "concurrent" and self.ahead is not None,
+        )  # fmt: skip
         self._keep(baseline, "baseline")
         return baseline
 
@@ -158,9 +162,7 @@ class ScratchBaseline:
 class _Pumping:
     """A callback that passes the transfer run's events on and pumps the baseline's."""
 
-    def __init__(
-        self, transfer: Recorder, background: BaselineInBackground, baseline: Recorder
-    ) -> None:
+    def __init__(self, transfer: Recorder, background: LaneJob, baseline: Recorder) -> None:
         self.transfer, self.background, self.baseline = transfer, background, baseline
 
     def __call__(self, event: TrainingEvent) -> None:

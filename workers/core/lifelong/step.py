@@ -11,7 +11,9 @@ learns from scratch):
 3. consolidate seed 0's policy and data (or Q table) as a new entry;
 4. re-evaluate every entry's policy on its own task (forgetting, SPEC §1).
 
-Selection uses data only: task names never reach it. What differs between ``simknot
+While a step learns, the next continuous step's sampling phase may train in another process
+(``workers.core.lifelong.ahead``; the step then continues from it, computing what it would
+have computed). Selection uses data only: task names never reach it. What differs between ``simknot
 lifelong`` and the ``sequence`` job is behind the ports of ``workers.core.lifelong.ports``.
 """
 
@@ -28,7 +30,16 @@ from workers.core.envs import is_discrete_task, probe_task
 from workers.core.envs.factory import task_family
 from workers.core.knowledge import KnowledgeEntry
 from workers.core.knowledge.forgetting import check_forgetting
+from workers.core.lifelong.ahead import (
+    SAMPLING_METHODS,
+    SamplingAhead,
+    StepAhead,
+    plan_baseline_lane,
+    samples_ahead,
+)
 from workers.core.lifelong.apgt_step import learn_apgt
+from workers.core.lifelong.background import BaselineLane
+from workers.core.lifelong.baseline import spare_cores
 from workers.core.lifelong.measures import (
     area_under,
     lineage,
@@ -49,6 +60,7 @@ from workers.core.lifelong.ports import (
 )
 from workers.core.lifelong.scratch import ScratchBaseline
 from workers.core.nn.device import resolve_device
+from workers.core.sac.events import Callback, TrainingEvent
 from workers.core.stopping import StoppedError
 from workers.core.tabular.budget import tabular_budget_for
 from workers.core.tabular.qlearning import curve_of, learn_from_scratch
@@ -68,31 +80,88 @@ def run_lifelong(
     before it are. Steps the sink says are done (a redelivered job) are skipped.
     """
     results: list[StepResult] = []
-    for position, task in enumerate(tasks):
-        if _stopped(ports):
-            break
-        if ports.sink.done_before(position):
-            continue
-        ports.sink.started(position, task)
-        try:
-            result = lifelong_step(position, task, settings, ports)
-        except StoppedError:
-            break
-        results.append(result)
-        ports.sink.finished(result)
+    lane, lane_jobs = _baseline_lane(tasks, settings, ports)
+    sampled: SamplingAhead | None = None  # the next step's sampling phase, training
+    try:
+        for position, task in enumerate(tasks):
+            if _stopped(ports):
+                break
+            if ports.sink.done_before(position):
+                continue
+            ports.sink.started(position, task)
+            baseline = None if lane is None or position not in lane_jobs else lane.job(
+                lane_jobs[position]
+            )  # fmt: skip
+            mine = StepAhead(sampled, baseline, lane)
+            sampled = _sample_next(tasks, position + 1, settings, ports)
+            try:
+                result = lifelong_step(position, task, settings, ports, mine)
+            except StoppedError:
+                break
+            results.append(result)
+            ports.sink.finished(result)
+    finally:
+        if sampled is not None:
+            sampled.close()
+        if lane is not None:
+            lane.close()
     return results
 
 
+def _baseline_lane(
+    tasks: Sequence[LifelongTask], settings: LifelongSettings, ports: StepPorts
+) -> tuple[BaselineLane | None, dict[int, int]]:
+    """The lane that trains the sequence's baselines ahead (``None``: none to train)."""
+    jobs, positions = plan_baseline_lane(
+        tasks, settings, lambda: bool(ports.entries.entries("continuous")), ports.baselines,
+        ports.sink.done_before,
+    )  # fmt: skip
+    return (BaselineLane(jobs) if jobs else None), positions
+
+
+def _sample_next(
+    tasks: Sequence[LifelongTask], position: int, settings: LifelongSettings, ports: StepPorts
+) -> SamplingAhead | None:
+    """Start the sampling phase of step ``position`` when it has one worth training ahead."""
+    if position >= len(tasks) or settings.method not in SAMPLING_METHODS:
+        return None
+    spec = tasks[position].spec
+    try:
+        if is_discrete_task(spec):
+            return None
+        budget = budget_for(settings.budget, task_family(spec))
+    except Exception:
+        return None
+    if not samples_ahead(settings.sample_ahead, budget, spare_cores()):
+        return None
+    if ports.sink.done_before(position):
+        return None
+    return SamplingAhead(spec, budget, settings.seeds, budget.sac_config())
+
+
 def lifelong_step(
-    position: int, task: LifelongTask, settings: LifelongSettings, ports: StepPorts
+    position: int,
+    task: LifelongTask,
+    settings: LifelongSettings,
+    ports: StepPorts,
+    ahead: StepAhead | None = None,
 ) -> StepResult:
-    """One step (see the module docstring); raises ``StoppedError`` if it was stopped."""
+    """One step (see the module docstring); raises ``StoppedError`` if it was stopped.
+
+    ``ahead``: what ``run_lifelong`` started for this step before it (its sampling phase,
+    its baseline); the step continues from it, and closes it.
+    """
+    ahead = ahead or StepAhead()
     kind: StepKind = "discrete" if is_discrete_task(task.spec) else "continuous"
     entries = ports.entries.entries(kind)
-    learn = learn_discrete if kind == "discrete" else learn_continuous
-    if kind == "continuous" and settings.method == "apgt":
-        learn = learn_apgt
-    learned = learn(position, task, entries, settings, ports)
+    try:
+        if kind == "discrete" or settings.method == "apgt":
+            learn = learn_discrete if kind == "discrete" else learn_apgt
+            learned = learn(position, task, entries, settings, ports)
+        else:
+            learned = learn_continuous(position, task, entries, settings, ports, ahead)
+    finally:
+        ahead.close()  # taken by the transfer run and the baseline, or not needed
     try:
         ports.sink.measured(learned.result)
         ports.sink.entering(position, "consolidating")
@@ -116,8 +185,13 @@ def learn_continuous(
     entries: Mapping[str, KnowledgeEntry],
     settings: LifelongSettings,
     ports: StepPorts,
+    ahead: StepAhead | None = None,
 ) -> Learned:
-    """``settings.method`` against the continuous entries, and its SAC baseline."""
+    """``settings.method`` against the continuous entries, and its SAC baseline.
+
+    ``ahead``: what was started for the step before it (``workers.core.lifelong.ahead``).
+    """
+    ahead = ahead or StepAhead()
     budget = budget_for(settings.budget, task_family(task.spec))
     resolve_device(budget.device)  # before the baseline starts beside it
     transfer_run = TrainingRun(
@@ -125,10 +199,12 @@ def learn_continuous(
     )  # fmt: skip
     baseline = None
     if settings.runs_baseline("continuous"):
-        baseline = ScratchBaseline(transfer_run, budget, settings, ports, bool(entries))
+        baseline = ScratchBaseline(
+            transfer_run, budget, settings, ports, bool(entries), ahead.baseline
+        )
         transfer_run = replace(transfer_run, span=(0.0, baseline.transfer_share))
     try:
-        transfer = _transfer(transfer_run, entries, budget, settings, ports, baseline)
+        transfer = _transfer(transfer_run, entries, budget, settings, ports, baseline, ahead)
     except BaseException:
         if baseline is not None:
             baseline.close()
@@ -149,6 +225,7 @@ def learn_continuous(
             "guard": None if transfer.guard is None else vars(transfer.guard),
             "screening": _public_screening(transfer.screening, to_public),
             "skill_check": None if transfer.skill_check is None else transfer.skill_check.to_dict(),
+            "sampled_ahead": ahead.sampled is not None,
         }
         if scratch is not None:
             metrics.update(scratch_metrics(steps, curves, scratch.steps, scratch.curves,
@@ -179,19 +256,33 @@ def _transfer(
     settings: LifelongSettings,
     ports: StepPorts,
     baseline: ScratchBaseline | None,
+    ahead: StepAhead,
 ) -> TransferResult:
     """The step's transfer run (a concurrent baseline trains beside it)."""
     with contextlib.ExitStack() as stack:
         recorder = stack.enter_context(recording(ports, run))
-        callback = recorder if baseline is None else stack.enter_context(
+        callback: Callback = recorder if baseline is None else stack.enter_context(
             baseline.following(recorder)
         )  # fmt: skip
+        if ahead.lane is not None:
+            callback = _draining(callback, ahead.lane)
         return run_transfer(
             run.task.spec, list(entries.values()), settings.method, budget, settings.seeds,
             callback=callback, should_stop=ports.should_stop,
             score_entries=ports.entries.scorer(run, budget) if entries else None,
             guard=settings.guard,
+            sampled=None if ahead.sampled is None else ahead.sampled.take(ports.should_stop),
         )  # fmt: skip
+
+
+def _draining(callback: Callback, lane: BaselineLane) -> Callback:
+    """``callback``, reading the lane's replies on the way (it never waits on a full pipe)."""
+
+    def drain(event: TrainingEvent) -> None:
+        callback(event)
+        lane.read()
+
+    return drain
 
 
 def learn_discrete(

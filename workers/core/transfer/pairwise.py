@@ -9,8 +9,12 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
 
 from workers.core.knowledge.prepared import PreparedData
 from workers.core.models.regression import ModelConfig, Regressors, train_models
@@ -93,6 +97,60 @@ def alignment_diagnostics(
     }
 
 
+Space = Literal["states", "actions"]
+SPACES: tuple[Space, ...] = ("states", "actions")
+"""The two alignments of a pair, in the order :func:`align` trains them."""
+
+
+def _side(data: PreparedData, space: Space) -> AlignmentSide:
+    """One dataset's points, rewards and neighbours in ``space``."""
+    if space == "states":
+        return AlignmentSide(data.obs, data.rewards, data.state_neighbours)
+    return AlignmentSide(data.actions, data.rewards, data.action_neighbours)
+
+
+def align_space(
+    source: PreparedData,
+    target: PreparedData,
+    pairs: tuple[NDArray[np.int64], NDArray[np.int64]],
+    space: Space,
+    config: ReBAConfig,
+    seed: int = 0,
+    on_epoch: Callable[[int, dict[str, float]], None] | None = None,
+    should_stop: StopCheck | None = None,
+) -> tuple[SpaceAlignment, AlignmentHistory]:
+    """ReBA in one space (X = source, Y = target) on the reward ``pairs`` of Eq. 5.10.
+
+    The two spaces' trainings share nothing but the pairs (each seeds its own networks and
+    batch order with ``seed``), so they can run in different processes and give what
+    :func:`align` gives.
+
+    Raises:
+        StoppedError: ``should_stop`` said so.
+    """
+    alignment, history = train_alignment(
+        _side(source, space), _side(target, space), pairs, config, seed, on_epoch, should_stop
+    )
+    if history.stopped:
+        raise StoppedError(f"aligning the {space} was stopped")
+    return alignment, history
+
+
+def pair_alignment(
+    states: tuple[SpaceAlignment, AlignmentHistory],
+    actions: tuple[SpaceAlignment, AlignmentHistory],
+    target: PreparedData,
+    seconds: float,
+) -> PairAlignment:
+    """Both spaces' alignments as one pair, with its diagnostics measured on ``target``."""
+    started = time.perf_counter()
+    diagnostics = alignment_diagnostics(states[0], actions[0], target)
+    return PairAlignment(
+        states[0], actions[0], states[1], actions[1],
+        seconds + time.perf_counter() - started, diagnostics,
+    )  # fmt: skip
+
+
 def align(
     source: PreparedData,
     target: PreparedData,
@@ -112,28 +170,11 @@ def align(
     """
     started = time.perf_counter()
     pairs = pair_by_nearest_reward(source.rewards, target.rewards)
-    alignments = []
-    for space in ("states", "actions"):
-        if space == "states":
-            x = AlignmentSide(source.obs, source.rewards, source.state_neighbours)
-            y = AlignmentSide(target.obs, target.rewards, target.state_neighbours)
-        else:
-            x = AlignmentSide(source.actions, source.rewards, source.action_neighbours)
-            y = AlignmentSide(target.actions, target.rewards, target.action_neighbours)
-
-        def report(epoch: int, losses: dict[str, float], name: str = space) -> None:
-            if on_epoch is not None:
-                on_epoch(name, epoch, losses)
-
-        alignment, history = train_alignment(x, y, pairs, config, seed, report, should_stop)
-        if history.stopped:
-            raise StoppedError(f"aligning the {space} was stopped")
-        alignments.append((alignment, history))
-    (states, state_history), (actions, action_history) = alignments
-    diagnostics = alignment_diagnostics(states, actions, target)
-    return PairAlignment(
-        states, actions, state_history, action_history, time.perf_counter() - started, diagnostics
-    )
+    halves = []
+    for space in SPACES:
+        report = None if on_epoch is None else partial(on_epoch, space)
+        halves.append(align_space(source, target, pairs, space, config, seed, report, should_stop))
+    return pair_alignment(halves[0], halves[1], target, time.perf_counter() - started)
 
 
 def train_target_models(
@@ -184,6 +225,28 @@ def align_and_score(
         StoppedError: ``should_stop`` said so, aligning or scoring.
     """
     alignment = align(source, target, config, seed, should_stop=should_stop)
+    return score_pair(
+        entry_id, alignment, source, source_models, target, target_models, n_actions, seed,
+        should_stop,
+    )  # fmt: skip
+
+
+def score_pair(
+    entry_id: str,
+    alignment: PairAlignment,
+    source: PreparedData,
+    source_models: Regressors,
+    target: PreparedData,
+    target_models: Regressors,
+    n_actions: int = 10,
+    seed: int = 0,
+    should_stop: StopCheck | None = None,
+) -> PairResult:
+    """Eq. 5.12 of an aligned pair, beside its reference scores (the end of a pair's work).
+
+    Raises:
+        StoppedError: ``should_stop`` said so.
+    """
     score = dynamics_similarity(
         target, alignment.states, alignment.actions, source_models, target_models, n_actions,
         seed, should_stop,

@@ -34,6 +34,7 @@ from workers.core.models.regression import ModelConfig, Regressors
 from workers.core.nn.device import describe_device, resolve_device
 from workers.core.reba.config import ReBAConfig
 from workers.core.sac import Callback, ProgressEvent, SACConfig, SACTrainer
+from workers.core.sac.events import TrainingEvent
 from workers.core.stopping import StopCheck, StoppedError
 from workers.core.transfer.budget import TransferBudget, budget_for
 from workers.core.transfer.guard import GuardDecision, decide, null_score
@@ -55,6 +56,20 @@ class Phase:
     end_step: int
     updates: int
     seconds: float
+
+
+@dataclass
+class SampledStart:
+    """A run's ``sampling`` phase, trained elsewhere (another process), to continue from.
+
+    ``trainer`` is where that phase left off (restored from its checkpoint, so the rest of
+    the run is the one it would have been had the phase run here); ``events`` are the phase's
+    training events, replayed to the run's callback in their order.
+    """
+
+    trainer: SACTrainer
+    phase: Phase
+    events: list[TrainingEvent]
 
 
 @dataclass
@@ -174,6 +189,7 @@ def run_transfer(
     should_stop: Callable[[], bool] | None = None,
     score_entries: EntryScorer | None = None,
     guard: bool = False,
+    sampled: SampledStart | None = None,
 ) -> TransferResult:
     """Learn ``task`` with ``method`` against the knowledge-base ``entries``.
 
@@ -191,18 +207,29 @@ def run_transfer(
             here, one after the other (``score_locally``). A service worker passes one that
             fans the pairs out to other workers.
         guard: Learn from scratch when no entry beats the null score (``transfer.guard``).
+        sampled: The ``sampling`` phase, already trained elsewhere on this task, budget,
+            seeds and SAC settings (a lifelong sequence samples its next task ahead:
+            ``workers.core.lifelong.ahead``); the run continues from it.
     """
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
     if not isinstance(budget, TransferBudget):
         budget = budget_for(budget, task_family(task))
     resolve_device(budget.device)  # a GPU asked for and absent fails now, not after sampling
-    trainer = SACTrainer(task, seeds, budget.sac_config(sac_config))
+    config = budget.sac_config(sac_config)
+    if sampled is None:
+        trainer = SACTrainer(task, seeds, config)
+    else:
+        _check_sampled(sampled, task, seeds, config, budget)
+        trainer = sampled.trainer
     run = _TransferRun(
         TransferResult(method, budget, trainer), budget.reba_config(reba_config),
         budget.model_config(), callback, should_stop or (lambda: False),
     )  # fmt: skip
-    run.phase("sampling", budget.sampling_steps)
+    if sampled is None:
+        run.phase("sampling", budget.sampling_steps)
+    else:
+        run.replay(sampled)
     behaviour = None
     if method in ("simknot", "simknot-lss") and entries and not run.result.stopped:
         try:
@@ -261,6 +288,13 @@ class _TransferRun:
                 updates, callback=self.callback, should_stop=self.stop
             ))  # fmt: skip
 
+    def replay(self, sampled: SampledStart) -> None:
+        """Record a phase trained elsewhere, and hand its events to the callback."""
+        if self.callback is not None:
+            for event in sampled.events:
+                self.callback(event)
+        self.result.phases.append(sampled.phase)
+
     def report(self, name: str, done: int, total: int) -> None:
         """Progress of a phase that is not training (aligning, similarity, guard)."""
         if self.callback is not None:
@@ -277,6 +311,24 @@ class _TransferRun:
             name, start_step, trainer.num_steps, trainer.num_updates - start_updates,
             time.perf_counter() - started,
         ))  # fmt: skip
+
+
+def _check_sampled(
+    sampled: SampledStart,
+    task: TaskSpec,
+    seeds: Sequence[int],
+    config: SACConfig,
+    budget: TransferBudget,
+) -> None:
+    """Refuse a sampling phase of another task, seeds, SAC settings or length."""
+    trainer = sampled.trainer
+    theirs = (trainer.task, trainer.seeds, trainer.config, trainer.num_steps)
+    ours = (task, [int(s) for s in seeds], config, budget.sampling_steps)
+    if theirs != ours or sampled.phase.name != "sampling":
+        raise ValueError(
+            "the sampled start is not this run's sampling phase: "
+            f"(task, seeds, SAC config, steps) {theirs} against {ours}"
+        )
 
 
 def _choose_sources(
