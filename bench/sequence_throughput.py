@@ -9,6 +9,11 @@ Eq. 5.12 score, margin and references. Where both runs have ``summary.json`` it 
 every seed's transfer and scratch curves. A run that was stopped early counts only the steps
 it stored; ``--steps K`` compares the first K of both.
 
+A sequence may be run in segments, a later run going on with an earlier one's knowledge base
+(``simknot lifelong --kb``): give the segments' folders in order (``--before A1 A2 --after B1
+B2``). A segment's steps are the entries its knowledge base (``run.json``'s ``kb``) gained
+after the segment started, and its times follow the previous segment's last stored step.
+
 It runs nothing itself: the runs take an hour or more (commands in ``docs/results.md``).
 
 ``python -m bench.sequence_throughput --before runs/seq-a-before --after runs/seq-a-after``
@@ -25,13 +30,27 @@ from typing import Any
 ALIGNMENT_NUMBERS = ("margin", "score_std", "reference_scores")
 
 
-def stored_steps(run: Path) -> list[dict[str, Any]]:
-    """The run's entries in step order, with the seconds from its start to each one."""
-    started = datetime.fromisoformat(json.loads((run / "run.json").read_text())["created_at"])
+def started_at(run: Path) -> datetime:
+    """When the run started (its ``run.json``)."""
+    return datetime.fromisoformat(json.loads((run / "run.json").read_text())["created_at"])
+
+
+def stored_steps(run: Path, until: datetime | None = None) -> list[dict[str, Any]]:
+    """The entries the run stored, in step order, with the seconds from its start to each.
+
+    Entries its knowledge base held before it started (a continued sequence), or gained at
+    or after ``until`` (a later segment's), are not its.
+    """
+    record = json.loads((run / "run.json").read_text())
+    started = datetime.fromisoformat(record["created_at"])
+    kb = Path(record["kb"]) if record.get("kb") else run / "kb"
     steps = []
-    for directory in sorted((run / "kb" / "entries").iterdir()):
+    for directory in sorted((kb / "entries").iterdir()):
         meta = json.loads((directory / "entry.json").read_text())
-        seconds = (datetime.fromisoformat(meta["created_at"]) - started).total_seconds()
+        created = datetime.fromisoformat(meta["created_at"])
+        seconds = (created - started).total_seconds()
+        if seconds < 0 or (until is not None and created >= until):
+            continue
         chosen = meta.get("transferred_from")
         steps.append({
             "task": meta.get("name"), "stored_after_s": round(seconds, 1),
@@ -54,9 +73,30 @@ def curves(run: Path) -> list[dict[str, Any]] | None:
     ]  # fmt: skip
 
 
-def compare(before: Path, after: Path, steps: int | None) -> dict[str, Any]:
-    """The comparison, as printed."""
-    old, new = stored_steps(before), stored_steps(after)
+def segments_steps(runs: list[Path]) -> list[dict[str, Any]]:
+    """The stored steps of a sequence run in segments, timed from the first one's start."""
+    steps: list[dict[str, Any]] = []
+    for index, run in enumerate(runs):
+        offset = steps[-1]["stored_after_s"] if steps else 0.0
+        until = started_at(runs[index + 1]) if index + 1 < len(runs) else None
+        steps += [
+            {**step, "stored_after_s": round(step["stored_after_s"] + offset, 1)}
+            for step in stored_steps(run, until)
+        ]
+    return steps
+
+
+def segments_curves(runs: list[Path]) -> list[dict[str, Any]] | None:
+    """Every segment's curves in order (``None`` if one has no ``summary.json``)."""
+    parts = [curves(run) for run in runs]
+    if any(part is None for part in parts):
+        return None
+    return [step for part in parts for step in part or []]
+
+
+def compare(before: list[Path], after: list[Path], steps: int | None) -> dict[str, Any]:
+    """The comparison, as printed (each side: one run folder, or its segments in order)."""
+    old, new = segments_steps(before), segments_steps(after)
     count = min(len(old), len(new)) if steps is None else steps
     if count > min(len(old), len(new)):
         raise SystemExit(f"only {min(len(old), len(new))} steps were stored by both runs")
@@ -71,12 +111,13 @@ def compare(before: Path, after: Path, steps: int | None) -> dict[str, Any]:
             "step_ratio": round(step_after / step_before, 3), "same": same,
         })  # fmt: skip
     report: dict[str, Any] = {
-        "before": str(before), "after": str(after), "steps": rows,
+        "before": [str(run) for run in before], "after": [str(run) for run in after],
+        "steps": rows,
         "wall_before_s": rows[-1]["before_s"], "wall_after_s": rows[-1]["after_s"],
         "ratio": round(rows[-1]["after_s"] / rows[-1]["before_s"], 3),
         "all_same": all(all(r["same"].values()) for r in rows),
     }  # fmt: skip
-    old_curves, new_curves = curves(before), curves(after)
+    old_curves, new_curves = segments_curves(before), segments_curves(after)
     if new_curves is not None:
         report["baseline_sources"] = [c["baseline"] for c in new_curves[:count]]
     if old_curves is not None and new_curves is not None:
@@ -90,8 +131,12 @@ def compare(before: Path, after: Path, steps: int | None) -> dict[str, Any]:
 def main() -> None:
     """Parse the arguments, compare, print the JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--before", type=Path, required=True, help="the earlier run folder")
-    parser.add_argument("--after", type=Path, required=True, help="the later run folder")
+    parser.add_argument(
+        "--before", type=Path, nargs="+", required=True, help="the earlier run (its segments)"
+    )
+    parser.add_argument(
+        "--after", type=Path, nargs="+", required=True, help="the later run (its segments)"
+    )
     parser.add_argument("--steps", type=int, default=None, help="compare the first K steps")
     args = parser.parse_args()
     print(json.dumps(compare(args.before, args.after, args.steps), indent=2))

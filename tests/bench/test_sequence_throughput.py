@@ -1,0 +1,46 @@
+"""Sequence throughput is read from run folders, a run continued in segments included."""
+
+from __future__ import annotations
+
+import json
+from datetime import datetime, timedelta
+from pathlib import Path
+
+from bench.sequence_throughput import compare
+
+START = datetime(2026, 12, 24, 1, 0, 0)
+
+
+def _run(folder: Path, kb: Path, started: datetime, entries: list[tuple[str, float]]) -> Path:
+    """A run folder whose knowledge base gained ``entries`` (name, seconds after its start)."""
+    folder.mkdir(parents=True)
+    record = {"created_at": started.isoformat(), "kb": str(kb)}
+    (folder / "run.json").write_text(json.dumps(record))
+    for name, seconds in entries:
+        entry = kb / "entries" / f"{len(list((kb / 'entries').glob('*'))):03d}-{name}"
+        entry.mkdir(parents=True)
+        meta = {"name": name, "created_at": (started + timedelta(seconds=seconds)).isoformat(),
+                "final_return": 1.0, "transferred_from": None, "alignment": None}  # fmt: skip
+        (entry / "entry.json").write_text(json.dumps(meta))
+    return folder
+
+
+def test_a_sequence_in_two_segments_is_timed_as_one_run(tmp_path: Path) -> None:
+    kb = tmp_path / "kb-before"
+    (kb / "entries").mkdir(parents=True)
+    first = _run(tmp_path / "b1", kb, START, [("a", 100.0), ("b", 300.0)])
+    later = START + timedelta(hours=2)  # the entries of the first segment predate this run
+    second = _run(tmp_path / "b2", kb, later, [("c", 200.0)])
+    after_kb = tmp_path / "kb-after"
+    (after_kb / "entries").mkdir(parents=True)
+    whole = _run(tmp_path / "a", after_kb, START, [("a", 60.0), ("b", 150.0), ("c", 250.0)])
+
+    report = compare([first, second], [whole], None)
+
+    assert [s["task"] for s in report["steps"]] == ["a", "b", "c"]
+    assert [s["before_s"] for s in report["steps"]] == [100.0, 300.0, 500.0]
+    assert [s["step_before_s"] for s in report["steps"]] == [100.0, 200.0, 200.0]
+    assert [s["step_after_s"] for s in report["steps"]] == [60.0, 90.0, 100.0]
+    assert report["wall_before_s"] == 500.0 and report["ratio"] == 0.5
+    assert report["all_same"] is True
+    assert "curves_same" not in report  # no summary.json: curves are not compared
