@@ -196,21 +196,21 @@ def plan_baseline_lane(
         return jobs, positions
     planned: set[str] = set()
     reusing = store is not None and settings.reuse_baselines
-    entries_before: bool | None = None  # asked when first needed
+    known: list[bool] = []  # has_entries(), once asked
+    continuous_before = False  # an earlier step of the sequence stores a continuous entry
     for position, task in enumerate(tasks):
-        try:
-            if is_discrete_task(task.spec):
-                continue
-            budget = budget_for(settings.budget, task_family(task.spec))
-        except Exception:
+        budget = continuous_budget(task.spec, settings)
+        if budget is None:
             continue
+        entries_before = continuous_before
+        continuous_before = True
         if not trains_concurrently(settings.concurrent_baseline, budget):
             continue
-        key = baseline_key(baseline_inputs(task.spec, settings.seeds, budget, code_version()))
-        if entries_before is None:
-            entries_before = has_entries()
+        if not entries_before:
+            known = known or [has_entries()]
+            entries_before = known[0]
         own_baseline = not entries_before and settings.method in SIMKNOT_METHODS
-        entries_before = True  # from here on, an earlier step has stored a continuous entry
+        key = baseline_key(baseline_inputs(task.spec, settings.seeds, budget, code_version()))
         seen = reusing and (key in planned or (store is not None and store.find(key) is not None))
         planned.add(key)
         if own_baseline or seen or done(position):
@@ -218,3 +218,17 @@ def plan_baseline_lane(
         positions[position] = len(jobs)
         jobs.append((task.spec, budget, tuple(settings.seeds)))
     return jobs, positions
+
+
+def continuous_budget(spec: TaskSpec, settings: LifelongSettings) -> TransferBudget | None:
+    """The transfer budget of a continuous task.
+
+    ``None`` for a discrete task, or one that cannot be built (its step reports that, in its
+    own phase).
+    """
+    try:
+        if is_discrete_task(spec):
+            return None
+        return budget_for(settings.budget, task_family(spec))
+    except Exception:
+        return None

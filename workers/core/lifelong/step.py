@@ -11,10 +11,11 @@ learns from scratch):
 3. consolidate seed 0's policy and data (or Q table) as a new entry;
 4. re-evaluate every entry's policy on its own task (forgetting, SPEC §1).
 
-While a step learns, the next continuous step's sampling phase may train in another process
-(``workers.core.lifelong.ahead``; the step then continues from it, computing what it would
-have computed). Selection uses data only: task names never reach it. What differs between ``simknot
-lifelong`` and the ``sequence`` job is behind the ports of ``workers.core.lifelong.ports``.
+While a step learns, the next continuous step's sampling phase may train in another process,
+and the sequence's baselines in a lane of their own (``workers.core.lifelong.ahead``); a step
+computes what it would have computed without them. Selection uses data only: task names never
+reach it. What differs between ``simknot lifelong`` and the ``sequence`` job is behind the
+ports of ``workers.core.lifelong.ports``.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from workers.core.lifelong.ahead import (
     SAMPLING_METHODS,
     SamplingAhead,
     StepAhead,
+    continuous_budget,
     plan_baseline_lane,
     samples_ahead,
 )
@@ -126,13 +128,8 @@ def _sample_next(
     if position >= len(tasks) or settings.method not in SAMPLING_METHODS:
         return None
     spec = tasks[position].spec
-    try:
-        if is_discrete_task(spec):
-            return None
-        budget = budget_for(settings.budget, task_family(spec))
-    except Exception:
-        return None
-    if not samples_ahead(settings.sample_ahead, budget, spare_cores()):
+    budget = continuous_budget(spec, settings)
+    if budget is None or not samples_ahead(settings.sample_ahead, budget, spare_cores()):
         return None
     if ports.sink.done_before(position):
         return None
