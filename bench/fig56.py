@@ -13,6 +13,11 @@ Each cell also holds the entry's **screening score** (``workers.core.transfer.sh
 ``shortlist``), so the summary reports how often the screening keeps the full scan's top-1
 source in a shortlist of ``k`` (issue #16), beside a random shortlist's ``k / 6``.
 
+Where a source's spaces have the target's sizes, the identity maps compete with ReBA's, as a
+SimKnoT step does with the budget's ``identity_candidate`` (``workers.core.transfer.candidates``):
+a cell holds the better score, its ``mapping`` and the learned map's ``learned_score``, and
+``--learned-only`` summarises the learned maps' scores alone (the seed's matrix).
+
 ``python bench/fig56.py --runs runs/fig56 --work runs/fig56/work --seeds 0,1,2``
 prints the 6 × 6 mean ± std matrix, each target's twin rank and margins, as JSON.
 """
@@ -36,6 +41,7 @@ from bench.realistic_data import sac_dataset
 from workers.core.envs import TaskSpec
 from workers.core.knowledge import KnowledgeBase, prepare
 from workers.core.transfer import align_and_score, budget_for
+from workers.core.transfer.candidates import prefer_best_map
 from workers.core.transfer.pairwise import train_target_models
 from workers.core.transfer.shortlist import screening_score
 
@@ -114,6 +120,8 @@ def score_cells(
                         source, entry.prepared(), entry.source_models(), prepared, models,
                         budget.reba_config(), budget.similarity_actions, seed,
                     )  # fmt: skip
+                    if budget.identity_candidate:
+                        pair = prefer_best_map(pair)
                     result = {
                         **pair.similarity.to_dict(),
                         "diagnostics": pair.alignment.diagnostics,
@@ -195,7 +203,15 @@ def prior_seeds(prior: dict[str, Any], target: str, source: str) -> list[dict[st
     ]  # fmt: skip
 
 
-def summary(cells: Path, seeds: list[int], prior: dict[str, Any] | None = None) -> dict[str, Any]:
+def cell_score(found: dict[str, Any], learned_only: bool) -> float:
+    """A cached cell's score: the winning map's, or the learned map's (``learned_only``)."""
+    learned = found.get("learned_score")
+    return float(learned if learned_only and learned is not None else found["score"])
+
+
+def summary(
+    cells: Path, seeds: list[int], prior: dict[str, Any] | None = None, learned_only: bool = False
+) -> dict[str, Any]:
     """Mean ± std per cell over the seeds found (and ``prior``'s), twin ranks and margins."""
     rows: dict[str, Any] = {}
     for target in TASKS:
@@ -210,13 +226,23 @@ def summary(cells: Path, seeds: list[int], prior: dict[str, Any] | None = None) 
                 found += prior_seeds(prior, target, source)
             if not found:
                 continue
-            scores = np.array([f["score"] for f in found])
+            scores = np.array([cell_score(f, learned_only) for f in found])
+            identity = [not learned_only and f.get("mapping", "reba") != "reba" for f in found]
+            collapse = [f.get("reference_scores", {}).get("collapse") for f in found]
+            margins = [
+                f["margin"] if c is None else score - c
+                for f, score, c in zip(found, scores, collapse, strict=True)
+            ]
             by_source[source] = {
                 "mean": float(scores.mean()),
                 "std": float(scores.std()),
                 "seeds": len(found),
-                "margin_over_collapse": float(np.mean([f["margin"] for f in found])),
-                "collapsed": sum(bool(f["diagnostics"]["collapsed"]) for f in found),
+                "margin_over_collapse": float(np.mean(margins)),
+                "collapsed": sum(
+                    bool(f["diagnostics"]["collapsed"]) and not i
+                    for f, i in zip(found, identity, strict=True)
+                ),
+                "identity_seeds": sum(identity),
             }
         if target not in by_source:
             continue
@@ -254,6 +280,8 @@ def markdown(report: dict[str, Any]) -> str:
             text = "" if c is None else f"{c['mean']:.3f} ± {c['std']:.3f}"
             if c is not None and c["collapsed"]:
                 text += " (c)"
+            if c is not None and c.get("identity_seeds"):
+                text += f" (id {c['identity_seeds']})"
             cells.append(f"**{text}**" if source == target and text else text)
         gap = row["twin_gap"]
         lines.append(
@@ -263,7 +291,8 @@ def markdown(report: dict[str, Any]) -> str:
     lines.append("")
     lines.append(
         f"Twin first for {report['twin_first']}/{report['targets']} targets, in the top 2 for "
-        f"{report['twin_top2']}/{report['targets']}; (c): some seed's alignment collapsed."
+        f"{report['twin_top2']}/{report['targets']}; (c): some seed's alignment collapsed; "
+        "(id n): an identity map's score for n seeds."
     )
     retention = report.get("shortlist_retention")
     if retention and retention["cases"]:
@@ -297,6 +326,9 @@ def main() -> None:
         "--prior", type=Path, help="a 2-seed summary JSON of other seeds to pool with these"
     )
     parser.add_argument("--summary-only", action="store_true")
+    parser.add_argument(
+        "--learned-only", action="store_true", help="summarise the learned maps' scores alone"
+    )
     parser.add_argument("--markdown", action="store_true", help="print a Markdown table too")
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -307,7 +339,7 @@ def main() -> None:
         entries = knowledge_base(args.runs, args.work)
         score_cells(entries, args.work, cells, seeds, args.budget, targets)
     prior = json.loads(args.prior.read_text()) if args.prior else None
-    report = summary(cells, seeds, prior)
+    report = summary(cells, seeds, prior, args.learned_only)
     print(json.dumps(report, indent=1))
     if args.markdown:
         print(markdown(report), file=sys.stderr)

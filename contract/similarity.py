@@ -8,7 +8,7 @@ from pydantic import Field
 
 from contract.common import FiniteFloat, Input
 
-ReferenceName = Literal["collapse", "uniform", "identity"]
+ReferenceName = Literal["collapse", "uniform", "identity", "identity_env"]
 Seeds = Annotated[int, Field(ge=1, le=1000, strict=True)]
 
 
@@ -39,8 +39,11 @@ class CellDetails(Input):
 
     ``reference_scores`` are Eq. 5.12 with the same models and hand-made maps (``collapse``:
     every target point to the source's mean; ``uniform``: random points off the data;
-    ``identity``: where the spaces match). ``margin`` is the score minus ``collapse``: a score
-    with no margin says nothing about the alignment.
+    ``identity`` and ``identity_env``, in normalised and in env units: where the spaces match).
+    ``margin`` is the score minus ``collapse``: a score with no margin says nothing about the
+    alignment. ``identity_seeds``: how many seeds' scores are an identity map's, which beat the
+    learned one (their learned alignments are in ``diagnostics`` but do not set ``collapsed``:
+    nothing acts through them).
     """
 
     seeds: Seeds
@@ -49,3 +52,4 @@ class CellDetails(Input):
     margin: FiniteFloat | None
     diagnostics: AlignmentDiagnostics | None
     collapsed: bool
+    identity_seeds: Annotated[int, Field(ge=0, le=1000, strict=True)] = 0

@@ -71,6 +71,10 @@ def _check_budget(value: Any) -> Any:
                     f"unknown budget.reba_variant {number!r}; use one of {', '.join(REBA_VARIANTS)}"
                 )
             continue
+        if key == "identity_candidate":
+            if not isinstance(number, bool):
+                raise ValueError("budget.identity_candidate must be true or false")
+            continue
         if key == "device":
             if not isinstance(number, str) or _DEVICE.fullmatch(number) is None:
                 raise ValueError(

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from bench.fig56 import TASKS, cell, markdown, shortlist_retention
+from bench.fig56 import TASKS, cell, markdown, shortlist_retention, summary
 
 
 def write_row(
@@ -52,3 +52,27 @@ def test_the_markdown_report_holds_the_retention_table(tmp_path: Path) -> None:
     assert "over 1 (target, seed) cases" in text
     assert "| per_seed | 0.00 | 0.00 | 1.00 | 1.00 | 1.00 |" in text
     assert "| random | 0.17 | 0.33 | 0.50 | 0.67 | 0.83 |" in text
+
+
+def test_the_summary_ranks_the_winning_maps_or_the_learned_ones(tmp_path: Path) -> None:
+    # Hopper against each source, one seed: the twin's identity (0.95) beat its learned map
+    # (0.80), which alone ranks below Walker2d's 0.90.
+    for source in TASKS:
+        learned = {"hopper": 0.80, "walker2d": 0.90}.get(source, 0.5)
+        values = {"score": learned, "margin": learned - 0.7,
+                  "reference_scores": {"collapse": 0.7},
+                  "diagnostics": {"collapsed": source == "hopper"}}  # fmt: skip
+        if source == "hopper":
+            values.update(score=0.95, margin=0.25, mapping="identity", learned_score=0.80)
+        cell(tmp_path, "hopper", source, 0).write_text(json.dumps(values))
+    both = summary(tmp_path, [0])["rows"]["hopper"]
+    assert both["twin_rank"] == 1 and both["twin_gap"] == pytest.approx(0.05)
+    twin = both["cells"]["hopper"]
+    assert twin["identity_seeds"] == 1 and twin["collapsed"] == 0  # not acted through
+    assert twin["margin_over_collapse"] == pytest.approx(0.25)
+    learned = summary(tmp_path, [0], learned_only=True)["rows"]["hopper"]
+    assert learned["twin_rank"] == 2 and learned["twin_gap"] == pytest.approx(-0.10)
+    assert learned["cells"]["hopper"]["identity_seeds"] == 0
+    assert learned["cells"]["hopper"]["collapsed"] == 1
+    assert learned["cells"]["hopper"]["margin_over_collapse"] == pytest.approx(0.10)
+    assert "(id 1)" in markdown(summary(tmp_path, [0]))

@@ -32,7 +32,7 @@ from workers.core.transfer.simknot import METHODS as SAC_METHODS
 
 def test_budget_fields_match_the_transfer_budget() -> None:
     fields = {f.name for f in dataclasses.fields(TransferBudget)}
-    assert fields - {"profile", "reba_variant", "device"} == BUDGET_FIELDS
+    assert fields - {"profile", "reba_variant", "identity_candidate", "device"} == BUDGET_FIELDS
     assert REBA_VARIANTS == VARIANTS
     assert DEVICE_NAMES == WORKER_DEVICE_NAMES
     assert tuple(PROFILES) == tuple(WORKER_PROFILES)

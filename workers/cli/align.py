@@ -46,6 +46,13 @@ def add_parsers(commands: Any) -> None:
         default=300,
         help="epochs of the reward/transition models (default 300)",
     )
+    similarity.add_argument(
+        "--learned-only",
+        action="store_true",
+        help="score the learned alignment only (default: where the spaces have the same "
+        "sizes the identity maps compete and the best score is reported, as a SimKnoT step "
+        "does; never with --reba-variant seed-literal)",
+    )
     similarity.set_defaults(handler=run_similarity)
 
 
@@ -182,11 +189,16 @@ def _aligned(source: Any, target: Any, config: Any, seed: int, progress: StderrP
         return align(source, target, config, seed, on_epoch=progress.alignment_epochs("aligning"))
 
 
-def _finish(out: Path, summary: dict[str, Any], diagnostics: dict[str, Any]) -> None:
-    """Write and print the summary, warning on stderr (and in it) if the alignment collapsed."""
+def _finish(
+    out: Path, summary: dict[str, Any], diagnostics: dict[str, Any], mapping: str = "reba"
+) -> None:
+    """Write and print the summary, warning on stderr (and in it) if the alignment collapsed.
+
+    No warning when the score is another map's (``mapping``): nothing rests on the alignment.
+    """
     from workers.core.reba.diagnostics import collapse_warning
 
-    warning = collapse_warning(diagnostics)
+    warning = collapse_warning(diagnostics) if mapping == "reba" else None
     if warning is not None:
         summary["warning"] = warning
         print(f"warning: {warning}", file=sys.stderr)
@@ -202,6 +214,7 @@ def run_similarity(args: argparse.Namespace) -> int:
     from workers.core.run_info import write_run_record
     from workers.core.similarity import dynamics_similarity
     from workers.core.similarity.references import reference_scores
+    from workers.core.transfer.candidates import best_map
     from workers.core.transfer.pairwise import alignment_diagnostics, train_target_models
 
     progress = StderrProgress()
@@ -220,6 +233,7 @@ def run_similarity(args: argparse.Namespace) -> int:
         models=models_config.to_dict(),
         actions=args.actions,
         bounds=bounds,
+        identity_candidate=not args.learned_only and args.reba_variant != "seed-literal",
     )
     source, target = _prepared(datasets, config, progress)
     alignment = given
@@ -250,6 +264,8 @@ def run_similarity(args: argparse.Namespace) -> int:
             source, target, source_models, target_models, args.actions, args.seed
         )
     result = replace(result, reference_scores=references)
+    if not args.learned_only and args.reba_variant != "seed-literal":
+        result = best_map(result)
     diagnostics = alignment_diagnostics(alignment.states, alignment.actions, target)
     summary = {
         "out": str(out),
@@ -258,7 +274,7 @@ def run_similarity(args: argparse.Namespace) -> int:
         "bounds": bounds,
         "device": describe_device(target_models.device),
     }
-    _finish(out, summary, diagnostics)
+    _finish(out, summary, diagnostics, result.mapping)
     return 0
 
 

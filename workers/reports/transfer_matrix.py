@@ -114,6 +114,8 @@ def transfer_matrix_markdown(matrix: dict[str, Any]) -> str:
             mark = " (collapsed)" if c["collapsed"] else ""
             if c.get("seeds_beating_trivial") is not None:  # older matrices lack it
                 mark += f", {c['seeds_beating_trivial']} > trivial"
+            if c.get("identity_seeds"):
+                mark += f", identity × {c['identity_seeds']}"
             cells.append(
                 f"{c['similarity']:.3f} ± {c['similarity_std']:.3f} / "
                 f"{_fmt(c['realised'])} ± {_fmt(c['realised_std'], '.2f')}{mark}"

@@ -235,6 +235,15 @@ def test_a_budget_carries_the_device(api: Any, ip_task: dict, device: str) -> No
     assert get_sequence(api, created["id"])["budget"] == budget
 
 
+@pytest.mark.parametrize("identity_candidate", [True, False])
+def test_a_budget_says_whether_the_identity_competes(
+    api: Any, ip_task: dict, identity_candidate: bool
+) -> None:
+    budget = {"profile": "cpu", "identity_candidate": identity_candidate}
+    created = submit(api, name="maps", tasks=[ip_task["id"]], budget=budget)
+    assert get_sequence(api, created["id"])["budget"] == budget
+
+
 def test_bad_sequences_are_422_and_change_nothing(api: Any, ip_task: dict, problem: Any) -> None:
     task_id = ip_task["id"]
     before = snapshot(api)
@@ -255,6 +264,8 @@ def test_bad_sequences_are_422_and_change_nothing(api: Any, ip_task: dict, probl
         ({"tasks": [task_id], "budget": {"device": "gpu"}}, "budget"),
         ({"tasks": [task_id], "budget": {"device": 0}}, "budget"),
         ({"tasks": [task_id], "budget": {"device": "cuda:999"}}, "budget"),
+        ({"tasks": [task_id], "budget": {"identity_candidate": 1}}, "budget"),
+        ({"tasks": [task_id], "budget": {"identity_candidate": "yes"}}, "budget"),
         ({"tasks": [task_id], "budget": {"discrete": {"episodes": 0}}}, "budget"),
         ({"tasks": [task_id], "budget": {"discrete": {"total_steps": 9}}}, "budget"),
         ({"tasks": [task_id], "budget": {"discrete": {"gamma": 1.5}}}, "budget"),
@@ -541,7 +552,8 @@ def test_a_step_records_similarity_details_in_its_matrix_row(
     )
     assert response.status_code == 200, response.text
     step = get_sequence(api, sequence_id)["steps"][1]
-    assert step["similarity_details"] == {key: details}
+    read = {**details, "identity_seeds": 0}  # posted without it (an older worker): none
+    assert step["similarity_details"] == {key: read}
     assert get_sequence(api, sequence_id)["steps"][0]["similarity_details"] == {}
     matrix = api.as_user("GET", f"{API}/similarity-matrices/{created['similarity_matrix_id']}")
-    assert matrix.json()["details"][1] == [details]
+    assert matrix.json()["details"][1] == [read]

@@ -332,7 +332,9 @@ def test_after_deleting_an_entry_the_steps_and_the_matrix_agree(
 # ---- details beside the scores ----------------------------------------------------------------
 
 
-def _details(collapsed: bool = False, margin: float | None = 0.08) -> dict[str, Any]:
+def _details(
+    collapsed: bool = False, margin: float | None = 0.08, identity_seeds: int = 0
+) -> dict[str, Any]:
     space = {
         "reconstruction_ratio": 1.05 if collapsed else 0.17,
         "mapped_spread": 0.0 if collapsed else 1.2,
@@ -346,6 +348,7 @@ def _details(collapsed: bool = False, margin: float | None = 0.08) -> dict[str, 
         "margin": margin,
         "diagnostics": {"states": space, "actions": {**space, "collapsed": False}},
         "collapsed": collapsed,
+        "identity_seeds": identity_seeds,
     }
 
 
@@ -353,7 +356,10 @@ def test_details_stand_beside_their_scores(
     api: Any, fake_worker: Any, running: dict[str, Any], matrix_id: int, entries: list[int]
 ) -> None:
     e1, e2 = entries
-    details = {str(e1): _details(), str(e2): _details(collapsed=True, margin=-0.001)}
+    details = {
+        str(e1): _details(identity_seeds=2),
+        str(e2): _details(collapsed=True, margin=-0.001),
+    }
     response = _put(fake_worker, running, 0, {e1: 0.83, e2: 0.749}, details)
     assert response.status_code == 200, response.text
     assert response.json()["similarity_details"] == details
@@ -379,6 +385,8 @@ def test_details_stand_beside_their_scores(
         ({"{e1}": {**_details(), "margin": "big"}}, "margin"),
         ({"{e1}": {**_details(), "reference_scores": {"oracle": 1.0}}}, "reference_scores"),
         ({"{e1}": {**_details(), "extra": 1}}, "extra"),
+        ({"{e1}": {**_details(), "identity_seeds": -1}}, "identity_seeds"),
+        ({"{e1}": {**_details(), "identity_seeds": True}}, "identity_seeds"),
         ({"{e1}": {k: v for k, v in _details().items() if k != "collapsed"}}, "collapsed"),
     ],
 )

@@ -256,6 +256,30 @@ def test_a_collapsed_alignment_is_warned_about(runs: Path, tmp_path: Path, capsy
     assert told[0].startswith("warning: the alignment of states")
 
 
+def test_similarity_between_same_sized_spaces_lets_the_identity_compete(
+    runs: Path, tmp_path: Path, capsys
+) -> None:
+    data = runs / "ip" / "seed_5" / "dataset.npz"  # a task against itself: the identity is right
+    argv = ["similarity", "--source", str(data), "--target", str(data), "--epochs", "1"]
+    argv += ["--model-epochs", "2"]
+    assert main([*argv, "--out", str(tmp_path / "both")]) == 0
+    both = _last_json(capsys)
+    assert both["mapping"] in ("identity", "identity_env")  # equal here: one dataset, one range
+    assert both["score"] == both["reference_scores"][both["mapping"]] > both["learned_score"]
+    assert "warning" not in both  # nothing acts through the learned map, collapsed or not
+    record = json.loads((tmp_path / "both" / "run.json").read_text())
+    assert record["identity_candidate"] is True
+
+    assert main([*argv, "--learned-only", "--out", str(tmp_path / "learned")]) == 0
+    learned = _last_json(capsys)
+    assert learned["mapping"] == "reba"
+    assert learned["score"] == learned["learned_score"] == both["learned_score"]  # same seed
+    record = json.loads((tmp_path / "learned" / "run.json").read_text())
+    assert record["identity_candidate"] is False
+    assert main([*argv, "--reba-variant", "seed-literal", "--out", str(tmp_path / "lit")]) == 0
+    assert _last_json(capsys)["mapping"] == "reba"  # the seed as written: learned maps only
+
+
 def test_similarity_reports_progress_for_every_phase(runs: Path, tmp_path: Path, capsys) -> None:
     source = runs / "idp" / "seed_5" / "dataset.npz"
     target = runs / "ip" / "seed_5" / "dataset.npz"

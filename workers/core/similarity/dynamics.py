@@ -52,7 +52,14 @@ class SimilarityResult:
     reference_scores: dict[str, float] = field(default_factory=dict)
     """Eq. 5.12 with the same models and hand-made maps in place of the alignment
     (:mod:`workers.core.similarity.references`): ``"collapse"``, ``"uniform"`` and, where the
-    spaces match, ``"identity"``."""
+    spaces match, ``"identity"`` and ``"identity_env"``."""
+    mapping: str = "reba"
+    """Which map ``score`` is of: ``"reba"`` (the learned alignment), or ``"identity"`` /
+    ``"identity_env"`` (where the spaces match and it scored higher:
+    :mod:`workers.core.transfer.candidates`)."""
+    learned_score: float | None = None
+    """The learned alignment's score when ``score`` is another map's (``None``: ``score``
+    is the learned one's)."""
 
     @property
     def margin(self) -> float | None:
@@ -69,6 +76,8 @@ class SimilarityResult:
             "n_actions": self.n_actions,
             "reference_scores": dict(self.reference_scores),
             "margin": self.margin,
+            "mapping": self.mapping,
+            "learned_score": self.score if self.learned_score is None else self.learned_score,
         }
 
     @classmethod
@@ -80,7 +89,17 @@ class SimilarityResult:
             int(values["n_rows"]),
             int(values["n_actions"]),
             {k: float(v) for k, v in values.get("reference_scores", {}).items()},
+            str(values.get("mapping", "reba")),
+            _learned_score(values),
         )
+
+
+def _learned_score(values: dict[str, Any]) -> float | None:
+    """``learned_score`` of a :meth:`SimilarityResult.to_dict`, ``None`` where it is ``score``."""
+    learned = values.get("learned_score")
+    if learned is None or values.get("mapping", "reba") == "reba":
+        return None
+    return float(learned)
 
 
 def dynamics_similarity(

@@ -8,8 +8,16 @@ A score means something only beside these, computed with the same target data an
   the reward models' distributions.
 * ``uniform``: states and actions drawn uniformly from the source's normalised box, off the
   data (a lower reference).
-* ``identity``: the target's own points (only where the spaces have the same sizes; the
-  upper reference for a twin).
+* ``identity``: the target's own points in normalised units (``x = y``; only where the spaces
+  have the same sizes): every variable to itself, the target's data range stretched onto the
+  source's (each side is normalised with its own dataset's bounds, and MuJoCo's state bounds
+  are the data's);
+* ``identity_env``: the target's own points in the environment's units
+  (``x = norm_X(denorm_Y(y))``; same condition): the map through which a source policy acts
+  on a twin exactly as on its own task.
+
+The two identities are also the candidate maps that compete with the learned alignment
+(:mod:`workers.core.transfer.candidates`).
 """
 
 from __future__ import annotations
@@ -17,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from workers.core.envs.bounds import Bounds
 from workers.core.knowledge.prepared import PreparedData
 from workers.core.models.regression import Regressors
 from workers.core.seeding import Stream, derive_seed
@@ -51,11 +60,46 @@ class UniformMap:
 
 
 class IdentityMap:
-    """Target points unchanged (same-sized spaces)."""
+    """Normalised target points unchanged (same-sized spaces), both ways.
+
+    Like every map here it maps normalised points, as a learned ``SpaceAlignment`` does, so
+    Algorithm 2 can act through it (:mod:`workers.core.transfer.candidates`).
+    """
 
     def y_to_x(self, y: NDArray[np.floating]) -> NDArray[np.float32]:
         """``y`` as float32."""
         return np.asarray(y, dtype=np.float32)
+
+    def x_to_y(self, x: NDArray[np.floating]) -> NDArray[np.float32]:
+        """``x`` as float32."""
+        return np.asarray(x, dtype=np.float32)
+
+    def to(self, device: str) -> IdentityMap:
+        """Itself: the identity holds no tensors."""
+        return self
+
+
+class EnvIdentityMap:
+    """Target points unchanged in environment units (same-sized spaces), both ways."""
+
+    def __init__(self, source: Bounds, target: Bounds) -> None:
+        if len(source.low) != len(target.low):
+            raise ValueError(
+                f"the identity maps spaces of one size, not {len(target.low)} to {len(source.low)}"
+            )
+        self.source, self.target = source, target
+
+    def y_to_x(self, y: NDArray[np.floating]) -> NDArray[np.float32]:
+        """Normalised target points to the same env-unit points, normalised as the source's."""
+        return self.source.normalise(self.target.denormalise(y))
+
+    def x_to_y(self, x: NDArray[np.floating]) -> NDArray[np.float32]:
+        """Inverse of :meth:`y_to_x`."""
+        return self.target.normalise(self.source.denormalise(x))
+
+    def to(self, device: str) -> EnvIdentityMap:
+        """Itself: the identity holds no tensors."""
+        return self
 
 
 def reference_scores(
@@ -78,6 +122,10 @@ def reference_scores(
     }
     if (source.obs_dim, source.act_dim) == (target.obs_dim, target.act_dim):
         maps["identity"] = (IdentityMap(), IdentityMap())
+        maps["identity_env"] = (
+            EnvIdentityMap(source.bounds.obs, target.bounds.obs),
+            EnvIdentityMap(source.bounds.actions, target.bounds.actions),
+        )
     return {
         name: dynamics_similarity(
             target, states, actions, source_models, target_models, n_actions, seed, should_stop

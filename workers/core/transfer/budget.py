@@ -16,7 +16,10 @@ mappings at all, measured in docs/results.md.)
 1,000 steps in all; 1 ReBA epoch, 3 model epochs.
 
 Any field can be overridden (``{"profile": "cpu", "total_steps": 30000}``), and
-``reba_variant`` picks the ReBA variant (``"informative"``, the default, or ``"seed-literal"``).
+``reba_variant`` picks the ReBA variant (``"informative"``, the default, or ``"seed-literal"``),
+and ``identity_candidate`` whether the identity maps compete with the learned ones where the
+spaces match (:mod:`workers.core.transfer.candidates`; by default on, and off for
+``"seed-literal"``, which is then the seed as written).
 Every profile aligns at most ``shortlist`` = 5 entries per target (a larger knowledge base is
 screened first; ``0``: every entry), and ``device`` says where ReBA, the reward/transition
 models and Eq. 5.12 run (``"cpu"`` in every profile; ``"cuda"``, ``"cuda:N"`` or ``"auto"``:
@@ -75,6 +78,11 @@ class TransferBudget:
     reba_variant: str = "informative"
     """Which ReBA runs (``ReBAConfig.variant``): ``"informative"`` (the default) or
     ``"seed-literal"`` (the seed as written, for replication)."""
+    identity_candidate: bool = True
+    """Where a source's state and action spaces have the target's sizes, the identity maps (in
+    normalised and in env units) compete with ReBA's: the pair's similarity is the best of
+    their Eq. 5.12 scores and Algorithm 2 acts through the winner
+    (:mod:`workers.core.transfer.candidates`). Off: the learned maps only, as in the seed."""
     device: str = "cpu"
     """Where ReBA, the models and Eq. 5.12 run: ``"cpu"``, ``"cuda"``, ``"cuda:N"`` or
     ``"auto"`` (a GPU where the worker has one). The device each run used is recorded with
@@ -105,6 +113,8 @@ class TransferBudget:
             raise ValueError(
                 f"unknown reba_variant {self.reba_variant!r}; use one of {', '.join(VARIANTS)}"
             )
+        if not isinstance(self.identity_candidate, bool):
+            raise ValueError("identity_candidate must be true or false")
         check_device_name(self.device)
 
     def to_dict(self) -> dict[str, Any]:
@@ -207,6 +217,7 @@ def _defaults(profile: str, env_family: str) -> dict[str, Any]:
         **EFFORT[profile],
         "shortlist": 5,
         "reba_variant": "informative",
+        "identity_candidate": None,  # resolved in budget_for: off for "seed-literal"
         "device": "cpu",
     }
 
@@ -221,4 +232,6 @@ def budget_for(budget: str | dict[str, Any], env_family: str) -> TransferBudget:
     if unknown:
         raise ValueError(f"unknown budget fields: {', '.join(unknown)}")
     values.update(overrides)
+    if values["identity_candidate"] is None:
+        values["identity_candidate"] = values["reba_variant"] != "seed-literal"
     return TransferBudget(profile=profile, **values)

@@ -2,8 +2,10 @@
 
 Each seed aligns and scores on its own (its own sampling data); a cell reports the mean score
 beside the mean reference scores of the same seeds, the margin over the collapse reference,
-the spread over seeds, each space's mean diagnostics, and whether any seed's alignment
-collapsed. This is what the service stores per cell and shows with every score.
+the spread over seeds, each space's mean diagnostics, whether any seed's alignment collapsed
+(among the seeds whose score is the learned map's), and how many seeds' scores are the
+identity maps' (:mod:`workers.core.transfer.candidates`). This is what the service stores per cell
+and shows with every score.
 """
 
 from __future__ import annotations
@@ -50,6 +52,11 @@ def cell_details(pairs: Sequence[PairResult]) -> dict[str, Any]:
     }
     diagnostics: dict[str, Any] = {}
     measured = [p.alignment.diagnostics for p in pairs if p.alignment.diagnostics]
+    learned = [
+        p.alignment.diagnostics
+        for p in pairs
+        if p.alignment.diagnostics and p.similarity.mapping == "reba"
+    ]
     for space in ("states", "actions"):
         if measured:
             diagnostics[space] = {
@@ -64,7 +71,8 @@ def cell_details(pairs: Sequence[PairResult]) -> dict[str, Any]:
         if "collapse" in references
         else None,
         "diagnostics": diagnostics or None,
-        "collapsed": any(d.get("collapsed", False) for d in measured),
+        "collapsed": any(d.get("collapsed", False) for d in learned),
+        "identity_seeds": sum(p.similarity.mapping != "reba" for p in pairs),
     }
 
 

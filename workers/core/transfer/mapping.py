@@ -1,4 +1,4 @@
-"""Acting in the target with a source policy through the learned alignments (Algorithm 2).
+"""Acting in the target with a source policy through the alignments (Algorithm 2).
 
 ``a_src = π_src(f_S⁻¹(g_S(s)))`` and ``a_tgt = g_A⁻¹(f_A(a_src))``, with each space normalised
 by its own dataset's bounds on the way in and out.
@@ -7,13 +7,32 @@ by its own dataset's bounds on the way in and out.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from workers.core.dataset import DatasetBounds
 from workers.core.policies import Policy
-from workers.core.reba.alignment import SpaceAlignment
+
+
+class SpaceMap(Protocol):
+    """A map between the source's and the target's normalised points, both ways.
+
+    A learned ``SpaceAlignment``, or the identity (:mod:`workers.core.transfer.candidates`).
+    """
+
+    def y_to_x(self, y: NDArray[np.floating]) -> NDArray[np.float32]:
+        """Target points to source points."""
+        ...
+
+    def x_to_y(self, x: NDArray[np.floating]) -> NDArray[np.float32]:
+        """Source points to target points."""
+        ...
+
+    def to(self, device: str) -> SpaceMap:
+        """The map with its tensors (if any) on ``device``."""
+        ...
 
 
 class TransferredPolicy:
@@ -22,8 +41,8 @@ class TransferredPolicy:
     def __init__(
         self,
         policy: Policy,
-        state_alignment: SpaceAlignment,
-        action_alignment: SpaceAlignment,
+        state_alignment: SpaceMap,
+        action_alignment: SpaceMap,
         source_bounds: DatasetBounds,
         target_bounds: DatasetBounds,
     ) -> None:

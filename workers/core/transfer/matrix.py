@@ -50,7 +50,7 @@ class PairOutcome:
     margins: list[float | None] | None = None
     """Each seed's margin over the collapse reference."""
     collapsed: list[bool] | None = None
-    """Whether each seed's alignment collapsed."""
+    """Whether each seed's alignment collapsed (never where it acted through the identity)."""
     transferred_returns: list[float | None] | None = None
     """Each seed's mean return of the transferred policy's own episodes in the transfer
     period (``None`` where it ran none wholly inside; :mod:`.skill_check`)."""
@@ -58,6 +58,9 @@ class PairOutcome:
     """Whether each seed's transferred policy beat the trivial policies (:mod:`.skill_check`)."""
     reference_returns: dict[str, float] | None = None
     """Each trivial policy's mean return on the target (``random``, ``constant``)."""
+    mappings: list[str] | None = None
+    """Which map each seed's score is of and acted through: ``"reba"``, ``"identity"`` or
+    ``"identity_env"`` (:mod:`.candidates`)."""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form."""
@@ -88,12 +91,16 @@ def outcome_of(result: TransferResult) -> PairOutcome:
         scales,
         [p.similarity.score for p in pairs],
         [p.similarity.margin for p in pairs],
-        [bool(p.alignment.diagnostics.get("collapsed", False)) for p in pairs],
+        [
+            p.similarity.mapping == "reba" and bool(p.alignment.diagnostics.get("collapsed"))
+            for p in pairs
+        ],
         None if check is None else [float(np.mean(r)) if r else None for r in check.returns],
         None if check is None else list(check.beats_trivial),
         None
         if check is None
         else {name: float(np.mean(r)) for name, r in check.references.items()},
+        [p.similarity.mapping for p in pairs],
     )
 
 
@@ -162,6 +169,7 @@ def summarise_target(target: str, pairs: dict[str, PairOutcome]) -> dict[str, An
             "seeds_beating_trivial": None
             if pair.beats_trivial is None
             else sum(b is True for b in pair.beats_trivial),
+            "identity_seeds": sum(m != "reba" for m in pair.mappings or []),
         }
     chosen = max(sources, key=lambda s: cells[s]["similarity"]) if sources else None
     rated = [s for s in sources if cells[s]["realised"] is not None]

@@ -5,9 +5,12 @@ For each method the target SAC runs the same phases at the same steps:
 1. ``sampling``: SAC for ``I_preTL`` steps (data D).
 2. ``simknot`` / ``simknot-lss`` only: for each seed, align its D with every entry
    (``aligning``) and score them (``similarity``), then pick the most (``simknot``) or least
-   (``simknot-lss``) similar entry. ``sac`` and ``sac-fbo`` skip this.
-3. ``transfer``: ``I_TL`` steps acting with the chosen entry's policy through the mappings
-   (Algorithm 2) while the target SAC learns; the baselines run plain SAC over those steps.
+   (``simknot-lss``) similar entry. Where an entry's spaces have the target's sizes, an
+   identity map's score stands in for the learned one's when it is higher (the budget's
+   ``identity_candidate``: :mod:`.candidates`). ``sac`` and ``sac-fbo`` skip this.
+3. ``transfer``: ``I_TL`` steps acting with the chosen entry's policy through the maps it was
+   scored with (Algorithm 2) while the target SAC learns; the baselines run plain SAC over
+   those steps.
    Its episodes are then tested against a uniform-random and a constant policy's
    (``skill_check``).
 4. ``fbo``: E fixed-buffer updates (``simknot``, ``simknot-lss``, ``sac-fbo``; not ``sac``).
@@ -37,6 +40,7 @@ from workers.core.sac import Callback, ProgressEvent, SACConfig, SACTrainer
 from workers.core.sac.events import TrainingEvent
 from workers.core.stopping import StopCheck, StoppedError
 from workers.core.transfer.budget import TransferBudget, budget_for
+from workers.core.transfer.candidates import prefer_best_maps, transfer_maps
 from workers.core.transfer.guard import GuardDecision, decide, null_score
 from workers.core.transfer.mapping import PerSeedBehaviour, TransferredPolicy
 from workers.core.transfer.pairwise import PairResult, align_and_score, train_target_models
@@ -346,6 +350,8 @@ def _choose_sources(
     rows = scorer(request, run.report, run.stop)
     if run.stop():  # a scorer may end early on a stop and hand back what it had
         raise StoppedError("stopped while scoring the entries")
+    if run.budget.identity_candidate:
+        rows = prefer_best_maps(rows)
     result, n_seeds = run.result, len(request.seeds)
     if guard:
         run.report("guard", 0, n_seeds)
@@ -366,10 +372,11 @@ def _choose_sources(
             continue  # learn from scratch: no source is better than none
         chosen = choose_entry({k: r.similarity.score for k, r in row.items()}, result.method)
         result.chosen.append(chosen)
-        pair, source = row[chosen].alignment, by_id[chosen]
-        policies.append(TransferredPolicy(
-            source.policy(), pair.states, pair.actions, source.bounds(), target.bounds
-        ))  # fmt: skip
+        source = by_id[chosen]
+        states, actions = transfer_maps(row[chosen], source.bounds(), target.bounds)
+        policies.append(
+            TransferredPolicy(source.policy(), states, actions, source.bounds(), target.bounds)
+        )
     if policies:
         return PerSeedBehaviour(policies)
     result.chosen = [None] * n_seeds

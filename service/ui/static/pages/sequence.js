@@ -212,8 +212,9 @@ async function drawSimilarity(el, state) {
     const lines = [`${matrix.rows[i].label} × ${matrix.columns[j].label}: ${matrix.values[i][j]}`];
     if (detail) {
       lines.push(`± ${fmt(detail.score_std)} over ${detail.seeds} seeds`, `margin over collapse: ${signed(detail.margin)}`);
+      if (detail.identity_seeds) lines.push(`an identity map scored higher for ${detail.identity_seeds} of ${detail.seeds} seeds`);
       for (const [space, d] of Object.entries(detail.diagnostics || {})) {
-        if (d?.collapsed) lines.push(`${space}: alignment collapsed`);
+        if (d?.collapsed) lines.push(`${space}: alignment collapsed${detail.collapsed ? "" : " (not acted through)"}`);
       }
     }
     return lines.join("\n");

@@ -85,6 +85,8 @@ def test_result_fields(world: World) -> None:
         "n_actions": 4,
         "reference_scores": {},
         "margin": None,
+        "mapping": "reba",
+        "learned_score": result.score,
     }
     assert SimilarityResult.from_dict(result.to_dict()) == result
     with_references = dataclasses.replace(result, reference_scores={"collapse": 0.25})

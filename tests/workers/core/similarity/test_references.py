@@ -12,11 +12,13 @@ import numpy as np
 import pytest
 
 from tests.workers.core.similarity.synthetic import synthetic_task
+from workers.core.envs.bounds import Bounds
 from workers.core.knowledge import PreparedData, prepare, train_source_models
 from workers.core.models import ModelConfig, Regressors
 from workers.core.reba.config import ReBAConfig
 from workers.core.similarity.references import (
     ConstantMap,
+    EnvIdentityMap,
     IdentityMap,
     UniformMap,
     reference_scores,
@@ -49,15 +51,32 @@ def test_reference_maps() -> None:
     y = np.random.default_rng(0).random((7, 2))
     assert np.allclose(ConstantMap(np.array([0.1, 0.2, 0.3])).y_to_x(y), [[0.1, 0.2, 0.3]] * 7)
     assert np.array_equal(IdentityMap().y_to_x(y), y.astype(np.float32))
+    assert np.array_equal(IdentityMap().x_to_y(y), y.astype(np.float32))
     uniform = UniformMap(4, seed=0).y_to_x(y)
     assert uniform.shape == (7, 4) and uniform.min() >= 0.0 and uniform.max() <= 1.0
     assert np.array_equal(uniform, UniformMap(4, seed=0).y_to_x(y))  # seeded
 
 
+def test_the_identity_keeps_env_units_between_other_bounds() -> None:
+    source = Bounds(np.array([-2.0, 0.0]), np.array([2.0, 10.0]), ("data", "data"))
+    target = Bounds(np.array([-1.0, 5.0]), np.array([1.0, 6.0]), ("space", "data"))
+    identity = EnvIdentityMap(source, target)
+    env_points = np.array([[0.5, 5.5], [-1.0, 6.0]])
+    y = target.normalise(env_points)
+    x = identity.y_to_x(y)
+    assert np.allclose(source.denormalise(x), env_points, atol=1e-6)  # the same env points
+    assert not np.allclose(x, y)  # which normalised coordinates do not keep
+    assert np.allclose(identity.x_to_y(x), y, atol=1e-6)
+    assert identity.to("cuda") is identity
+    with pytest.raises(ValueError, match="one size"):
+        EnvIdentityMap(source, Bounds(np.zeros(3), np.ones(3), ("data",) * 3))
+
+
 def test_references_of_a_twin_are_ordered(twin: Twin) -> None:
     scores = reference_scores(twin.source, twin.target, twin.source_models, twin.target_models)
-    assert set(scores) == {"collapse", "uniform", "identity"}
+    assert set(scores) == {"collapse", "uniform", "identity", "identity_env"}
     assert scores["identity"] > scores["collapse"] + 0.05
+    assert scores["identity_env"] > scores["collapse"] + 0.05
     assert scores["identity"] > scores["uniform"] + 0.05
 
 

@@ -66,6 +66,20 @@ def test_the_budget_says_which_reba_variant_runs() -> None:
         budget_for({"profile": "cpu", "reba_variant": "best"}, "HopperEnv")
 
 
+def test_the_identity_competes_unless_the_seed_literal_variant_runs() -> None:
+    for profile in ("smoke", "cpu", "paper"):
+        assert budget_for(profile, "HopperEnv").identity_candidate is True
+    literal = budget_for({"profile": "cpu", "reba_variant": "seed-literal"}, "HopperEnv")
+    assert literal.identity_candidate is False  # the seed as written
+    assert literal.to_dict()["identity_candidate"] is False  # recorded with the run
+    both = {"profile": "cpu", "reba_variant": "seed-literal", "identity_candidate": True}
+    assert budget_for(both, "HopperEnv").identity_candidate is True
+    off = budget_for({"profile": "cpu", "identity_candidate": False}, "HopperEnv")
+    assert off.identity_candidate is False
+    with pytest.raises(ValueError, match="identity_candidate must be true or false"):
+        budget_for({"profile": "cpu", "identity_candidate": 1}, "HopperEnv")
+
+
 def test_every_profile_shortlists_five_entries_and_takes_overrides() -> None:
     for profile in ("smoke", "cpu", "paper"):
         assert budget_for(profile, "HopperEnv").shortlist == 5

@@ -84,6 +84,9 @@ def test_the_matrix_runs_every_pair_at_the_smoke_budget(pendulum_kb: KnowledgeBa
         assert set(cell["reference_returns"]) == {"random", "constant"}
         assert cell["seeds_beating_trivial"] in (0, 1, 2)
     assert row["chosen"] in sources
+    # IP against its own entry (same spaces) may act through the identity; IDP's cannot.
+    assert row["cells"]["e1"]["identity_seeds"] == 0
+    assert row["cells"]["e0"]["identity_seeds"] in (0, 1, 2)
 
 
 def test_a_cell_counts_the_seeds_whose_transferred_policy_beat_the_trivial_ones() -> None:
@@ -96,3 +99,15 @@ def test_a_cell_counts_the_seeds_whose_transferred_policy_beat_the_trivial_ones(
     assert cell["cells"]["a"]["transferred_return"] == 950.0
     assert cell["cells"]["a"]["reference_returns"] == {"random": 12.0, "constant": 30.0}
     assert cell["cells"]["a"]["seeds_beating_trivial"] == 1
+    assert cell["cells"]["a"]["identity_seeds"] == 0  # recorded before the identity competed
+
+
+def test_a_cell_counts_the_seeds_that_acted_through_the_identity() -> None:
+    pair = PairOutcome(
+        [200.0, 180.0], [1000.0] * 2, [0.9, 0.8], [0.1, 0.1], [False, True],
+        None, None, None, ["identity", "reba"],
+    )  # fmt: skip
+    record = PairOutcome.from_dict(pair.to_dict())
+    cell = summarise_target("t", {SCRATCH: _pair([100.0, 100.0], None), "a": record})
+    assert cell["cells"]["a"]["identity_seeds"] == 1
+    assert cell["cells"]["a"]["collapsed"] is True  # the learned map of the second seed
