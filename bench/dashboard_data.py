@@ -150,6 +150,8 @@ def write_sequence(
             "total_reward_ratio": round(0.05 * position, 4),
             "metrics": metrics,
         }  # fmt: skip
+        if method != "apgt" and written.entry_ids and position == n_steps - 1:
+            update["similarity_details"] = {str(written.entry_ids[0]): _identity_details(seeds)}
         path = f"/api/v1/worker/sequences/{created['id']}/steps/{position}"
         response = worker.patch(path, json=update)
         if response.status_code != 200:
@@ -161,6 +163,21 @@ def write_sequence(
     if finish:
         _post(worker, f"/api/v1/worker/jobs/{job_id}/succeed", {"result": {"steps": n_steps}})
     return written
+
+
+def _identity_details(seeds: tuple[int, ...]) -> dict[str, Any]:
+    """A cell whose every seed took an identity map over a collapsed learned state map."""
+    space = {"reconstruction_ratio": 0.2, "mapped_spread": 1.0, "code_cosine": 0.5,
+             "collapsed": False}  # fmt: skip
+    return {
+        "seeds": len(seeds), "score_std": 0.01,
+        "reference_scores": {"collapse": 0.6, "uniform": 0.3, "identity": 0.8,
+                             "identity_env": 0.7},
+        "margin": 0.2,
+        "diagnostics": {"states": {**space, "reconstruction_ratio": 1.0, "collapsed": True},
+                        "actions": space},
+        "collapsed": False, "identity_seeds": len(seeds),
+    }  # fmt: skip
 
 
 def _apgt_record(earlier: list[int], n_seeds: int, end: int) -> dict[str, Any]:

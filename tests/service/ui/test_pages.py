@@ -212,6 +212,14 @@ def test_sequence_page_shows_steps_heatmap_realised_matrix_and_curves(
     value = api["values"][5][0]
     cells = heatmap.locator("tbody tr").nth(5).locator("td")
     expect(cells.nth(0)).to_have_text(f"{value:.3f}")
+    # The last step's first cell took an identity map (bench.dashboard_data): its learned
+    # alignment's collapse is shown but nothing acted through it.
+    title = re.compile(r"an identity map scored higher for 2 of 2 seeds\nstates: alignment "
+                       r"collapsed \(not acted through\)")  # fmt: skip
+    expect(cells.nth(0)).to_have_attribute("title", title)
+    expect(heatmap.locator("tbody tr").nth(4).locator("td").nth(0)).not_to_have_attribute(
+        "title", re.compile("identity")
+    )
     expect(heatmap.locator("td.chosen")).to_have_count(5)  # steps 1–5 transferred
 
     expect(tab.get_by_test_id("transfer-realised")).to_be_visible()
