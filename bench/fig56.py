@@ -41,7 +41,7 @@ from bench.realistic_data import sac_dataset
 from workers.core.envs import TaskSpec
 from workers.core.knowledge import KnowledgeBase, prepare
 from workers.core.transfer import align_and_score, budget_for
-from workers.core.transfer.candidates import prefer_best_map
+from workers.core.transfer.candidates import CANDIDATES, prefer_best_map
 from workers.core.transfer.pairwise import train_target_models
 from workers.core.transfer.shortlist import screening_score
 
@@ -130,7 +130,8 @@ def score_cells(
                 started = time.perf_counter()
                 result["screening"] = screening_score(
                     entry.prepared(neighbours=False), entry.source_models(), prepared, models,
-                    budget.reba_config(), budget.similarity_actions, seed,
+                    budget.reba_config(), budget.similarity_actions, seed, None,
+                    budget.identity_candidate,
                 )  # fmt: skip
                 result["screening_seconds"] = time.perf_counter() - started
                 path.parent.mkdir(parents=True, exist_ok=True)
@@ -140,6 +141,21 @@ def score_cells(
                     f" (screening {result['screening']:.4f})",
                     file=sys.stderr,
                 )
+
+
+def screening_of(found: dict[str, Any]) -> float:
+    """A cached cell's screening score, with the identity maps' where its pair had them.
+
+    A cell computed with the identity candidates (it has ``mapping``) screens as a step does
+    (``shortlist.screening_score(identity_candidate=True)``): the best of the short ReBA's
+    score and the identity references, which are the same Eq. 5.12 numbers. Cells cached
+    before the screening included them hold the short ReBA's score alone.
+    """
+    if "mapping" not in found:
+        return float(found["screening"])
+    references = found.get("reference_scores", {})
+    identities = [references[n] for n in CANDIDATES if n in references]
+    return float(max([found["screening"], *identities]))
 
 
 def shortlist_retention(cells: Path, seeds: list[int]) -> dict[str, Any]:
@@ -165,12 +181,12 @@ def shortlist_retention(cells: Path, seeds: list[int]) -> dict[str, Any]:
         kept = {"per_seed": 0, "step": 0}
         for target, by_seed in found.items():
             mean_screening = {
-                s: float(np.mean([c[s]["screening"] for c in by_seed.values()])) for s in TASKS
+                s: float(np.mean([screening_of(c[s]) for c in by_seed.values()])) for s in TASKS
             }
             step_list = sorted(TASKS, key=lambda s: -mean_screening[s])[:k]
             for seed, row in by_seed.items():
                 best = max(TASKS, key=lambda s: row[s]["score"])
-                own = sorted(TASKS, key=lambda s: -row[s]["screening"])[:k]
+                own = sorted(TASKS, key=lambda s: -screening_of(row[s]))[:k]
                 kept["per_seed"] += best in own
                 kept["step"] += best in step_list
                 if k == 1 and best not in own:

@@ -76,3 +76,14 @@ def test_the_summary_ranks_the_winning_maps_or_the_learned_ones(tmp_path: Path) 
     assert learned["cells"]["hopper"]["collapsed"] == 1
     assert learned["cells"]["hopper"]["margin_over_collapse"] == pytest.approx(0.10)
     assert "(id 1)" in markdown(summary(tmp_path, [0]))
+
+
+def test_a_cell_of_the_identity_era_screens_with_its_identity_maps() -> None:
+    from bench.fig56 import screening_of
+
+    references = {"collapse": 0.7, "identity": 0.95, "identity_env": 0.9}
+    assert (
+        screening_of({"screening": 0.8, "mapping": "reba", "reference_scores": references}) == 0.95
+    )
+    assert screening_of({"screening": 0.8, "reference_scores": references}) == 0.8  # cached before
+    assert screening_of({"screening": 0.8, "mapping": "reba", "reference_scores": {}}) == 0.8

@@ -17,6 +17,11 @@ alignment's cost.
 
 Entries are ranked by the screening score averaged over the target seeds, so every seed aligns
 the same shortlist (the seeds of one step share its entries and its fan-out).
+
+With the budget's ``identity_candidate``, an entry whose spaces have the target's sizes is
+screened by the best of the short ReBA's score and the two identity maps' (exact, as they need
+no alignment: :mod:`workers.core.transfer.candidates`), so the full scan's choice of an identity
+is not lost to a short alignment's underestimate.
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ from workers.core.knowledge.subsample import reward_stratified_rows
 from workers.core.models.regression import Regressors
 from workers.core.reba.config import ReBAConfig
 from workers.core.similarity.dynamics import dynamics_similarity
+from workers.core.similarity.references import EnvIdentityMap, IdentityMap
 from workers.core.stopping import StopCheck
 from workers.core.transfer.pairwise import align
 
@@ -90,8 +96,12 @@ def screening_score(
     n_actions: int,
     seed: int,
     should_stop: StopCheck | None = None,
+    identity_candidate: bool = False,
 ) -> float:
     """Eq. 5.12 of ``target`` against ``source`` after a short ReBA.
+
+    With ``identity_candidate``, the best of that and the identity maps' Eq. 5.12 where the
+    spaces have the same sizes (the scores a full pair gets as its ``identity`` references).
 
     Raises:
         StoppedError: ``should_stop`` said so, aligning or scoring.
@@ -100,10 +110,19 @@ def screening_score(
     if config.needs_neighbours:  # the seed-literal geometry reads Eq. 5.11's neighbours
         config = replace(config, geometry="all_pairs")
     pair = align(screening_source(source), target, config, seed, should_stop=should_stop)
-    return dynamics_similarity(
-        target, pair.states, pair.actions, source_models, target_models, n_actions, seed,
-        should_stop,
-    ).score  # fmt: skip
+    maps: list[tuple[Any, Any]] = [(pair.states, pair.actions)]
+    if identity_candidate and (source.obs_dim, source.act_dim) == (target.obs_dim, target.act_dim):
+        maps.append((IdentityMap(), IdentityMap()))
+        maps.append((
+            EnvIdentityMap(source.bounds.obs, target.bounds.obs),
+            EnvIdentityMap(source.bounds.actions, target.bounds.actions),
+        ))  # fmt: skip
+    return max(
+        dynamics_similarity(
+            target, states, actions, source_models, target_models, n_actions, seed, should_stop
+        ).score
+        for states, actions in maps
+    )
 
 
 def screen(
@@ -117,12 +136,14 @@ def screen(
     least_similar: bool = False,
     should_stop: StopCheck | None = None,
     on_progress: Callable[[int, int], None] | None = None,
+    identity_candidate: bool = False,
 ) -> Screening:
     """Score every entry against every target seed and keep the ``k`` best on average.
 
     ``least_similar`` keeps the ``k`` lowest instead (``simknot-lss`` transfers from the
     least similar entry, so its shortlist is the other end of the ranking). ``on_progress``
-    is told (entries screened, entries in all) after each.
+    is told (entries screened, entries in all) after each; ``identity_candidate`` is
+    :func:`screening_score`'s.
 
     Raises:
         StoppedError: ``should_stop`` said so while scoring.
@@ -132,7 +153,15 @@ def screen(
         source, models = entry.prepared(neighbours=False), entry.source_models()  # unread
         per_seed = [
             screening_score(
-                source, models, target, target_model, reba, n_actions, seed, should_stop
+                source,
+                models,
+                target,
+                target_model,
+                reba,
+                n_actions,
+                seed,
+                should_stop,
+                identity_candidate,
             )
             for target, target_model, seed in zip(targets, target_models, seeds, strict=True)
         ]

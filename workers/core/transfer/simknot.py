@@ -392,7 +392,7 @@ def _shortlisted(run: _TransferRun, request: ScoringRequest) -> ScoringRequest:
     screening = screen(
         request.entries, request.targets, request.target_models, request.seeds, k, run.reba,
         run.budget.similarity_actions, run.result.method == "simknot-lss", run.stop,
-        lambda done, total: run.report("screening", done, total),
+        lambda done, total: run.report("screening", done, total), run.budget.identity_candidate,
     )  # fmt: skip
     run.result.screening = screening
     by_id = {entry.id: entry for entry in request.entries}

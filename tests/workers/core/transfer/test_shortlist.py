@@ -91,6 +91,21 @@ def test_the_screening_score_is_eq_5_12_after_a_short_reba(pendulum_kb: Knowledg
         )
 
 
+def test_the_screening_lets_the_identity_maps_compete(pendulum_kb: KnowledgeBase) -> None:
+    from workers.core.similarity.references import reference_scores
+
+    target, target_models = _target()  # InvertedPendulum (dense)
+    twin, other = pendulum_kb.entries()  # IP (4 / 1 variables), IDP (9 / 1)
+    for entry, same_sizes in ((twin, True), (other, False)):
+        source, models = entry.prepared(), entry.source_models()
+        learned = screening_score(source, models, target, target_models, REBA, 4, 0)
+        both = screening_score(source, models, target, target_models, REBA, 4, 0, None, True)
+        references = reference_scores(source, target, models, target_models, 4, 0)
+        identities = [references[n] for n in ("identity", "identity_env") if n in references]
+        assert bool(identities) == same_sizes
+        assert both == pytest.approx(max([learned, *identities]), abs=1e-6)
+
+
 def test_a_screening_alignment_reads_a_bounded_reward_stratified_source(
     pendulum_kb: KnowledgeBase, monkeypatch: pytest.MonkeyPatch
 ) -> None:
