@@ -151,11 +151,8 @@ def screening_of(found: dict[str, Any]) -> float:
     score and the identity references, which are the same Eq. 5.12 numbers. Cells cached
     before the screening included them hold the short ReBA's score alone.
     """
-    if "mapping" not in found:
-        return float(found["screening"])
-    references = found.get("reference_scores", {})
-    identities = [references[n] for n in CANDIDATES if n in references]
-    return float(max([found["screening"], *identities]))
+    candidates = [s for name, s in cell_maps({"score": 0.0, **found}).items() if name != "reba"]
+    return float(max([found["screening"], *candidates]))
 
 
 def shortlist_retention(cells: Path, seeds: list[int]) -> dict[str, Any]:
@@ -219,10 +216,32 @@ def prior_seeds(prior: dict[str, Any], target: str, source: str) -> list[dict[st
     ]  # fmt: skip
 
 
+def cell_maps(found: dict[str, Any]) -> dict[str, float]:
+    """The scores of a cached cell's maps that the current rule lets compete.
+
+    The learned map's always; a cell computed with the identity candidates (it has
+    ``mapping``) adds the ``CANDIDATES`` among its references, so cells cached under an
+    earlier candidate set are summarised by today's rule.
+    """
+    learned = found.get("learned_score")
+    maps = {"reba": float(found["score"] if learned is None else learned)}
+    if "mapping" in found:
+        references = found.get("reference_scores", {})
+        maps.update({n: float(references[n]) for n in CANDIDATES if n in references})
+    return maps
+
+
+def cell_mapping(found: dict[str, Any], learned_only: bool) -> str:
+    """The map a cached cell is scored with: the best-scoring one (the learned map's ties)."""
+    maps = cell_maps(found)
+    if learned_only:
+        return "reba"
+    return max(maps, key=lambda n: (maps[n], n == "reba"))
+
+
 def cell_score(found: dict[str, Any], learned_only: bool) -> float:
     """A cached cell's score: the winning map's, or the learned map's (``learned_only``)."""
-    learned = found.get("learned_score")
-    return float(learned if learned_only and learned is not None else found["score"])
+    return cell_maps(found)[cell_mapping(found, learned_only)]
 
 
 def summary(
@@ -243,7 +262,7 @@ def summary(
             if not found:
                 continue
             scores = np.array([cell_score(f, learned_only) for f in found])
-            identity = [not learned_only and f.get("mapping", "reba") != "reba" for f in found]
+            identity = [cell_mapping(f, learned_only) != "reba" for f in found]
             collapse = [f.get("reference_scores", {}).get("collapse") for f in found]
             margins = [
                 f["margin"] if c is None else score - c

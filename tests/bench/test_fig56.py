@@ -55,15 +55,17 @@ def test_the_markdown_report_holds_the_retention_table(tmp_path: Path) -> None:
 
 
 def test_the_summary_ranks_the_winning_maps_or_the_learned_ones(tmp_path: Path) -> None:
-    # Hopper against each source, one seed: the twin's identity (0.95) beat its learned map
-    # (0.80), which alone ranks below Walker2d's 0.90.
+    # Hopper against each source, one seed: the twin's env-unit identity (0.95) beat its
+    # learned map (0.80), which alone ranks below Walker2d's 0.90. The cell was cached under
+    # the earlier rule, whose normalised identity (0.97) no longer competes.
     for source in TASKS:
         learned = {"hopper": 0.80, "walker2d": 0.90}.get(source, 0.5)
         values = {"score": learned, "margin": learned - 0.7,
                   "reference_scores": {"collapse": 0.7},
                   "diagnostics": {"collapsed": source == "hopper"}}  # fmt: skip
         if source == "hopper":
-            values.update(score=0.95, margin=0.25, mapping="identity", learned_score=0.80)
+            values.update(score=0.97, margin=0.27, mapping="identity", learned_score=0.80)
+            values["reference_scores"] = {"collapse": 0.7, "identity": 0.97, "identity_env": 0.95}
         cell(tmp_path, "hopper", source, 0).write_text(json.dumps(values))
     both = summary(tmp_path, [0])["rows"]["hopper"]
     assert both["twin_rank"] == 1 and both["twin_gap"] == pytest.approx(0.05)
@@ -83,7 +85,7 @@ def test_a_cell_of_the_identity_era_screens_with_its_identity_maps() -> None:
 
     references = {"collapse": 0.7, "identity": 0.95, "identity_env": 0.9}
     assert (
-        screening_of({"screening": 0.8, "mapping": "reba", "reference_scores": references}) == 0.95
+        screening_of({"screening": 0.8, "mapping": "reba", "reference_scores": references}) == 0.9
     )
     assert screening_of({"screening": 0.8, "reference_scores": references}) == 0.8  # cached before
     assert screening_of({"screening": 0.8, "mapping": "reba", "reference_scores": {}}) == 0.8

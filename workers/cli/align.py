@@ -50,7 +50,8 @@ def add_parsers(commands: Any) -> None:
         "--learned-only",
         action="store_true",
         help="score the learned alignment only (default: where the spaces have the same "
-        "sizes the identity maps compete and the best score is reported, as a SimKnoT step "
+        "sizes the identity (in env units) competes and the better score is reported, as a "
+        "SimKnoT step "
         "does; never with --reba-variant seed-literal)",
     )
     similarity.set_defaults(handler=run_similarity)

@@ -264,8 +264,8 @@ def test_similarity_between_same_sized_spaces_lets_the_identity_compete(
     argv += ["--model-epochs", "2"]
     assert main([*argv, "--out", str(tmp_path / "both")]) == 0
     both = _last_json(capsys)
-    assert both["mapping"] in ("identity", "identity_env")  # equal here: one dataset, one range
-    assert both["score"] == both["reference_scores"][both["mapping"]] > both["learned_score"]
+    assert both["mapping"] == "identity_env"
+    assert both["score"] == both["reference_scores"]["identity_env"] > both["learned_score"]
     assert "warning" not in both  # nothing acts through the learned map, collapsed or not
     record = json.loads((tmp_path / "both" / "run.json").read_text())
     assert record["identity_candidate"] is True

@@ -16,7 +16,7 @@ A score means something only beside these, computed with the same target data an
   (``x = norm_X(denorm_Y(y))``; same condition): the map through which a source policy acts
   on a twin exactly as on its own task.
 
-The two identities are also the candidate maps that compete with the learned alignment
+``identity_env`` is also the candidate map that competes with the learned alignment
 (:mod:`workers.core.transfer.candidates`).
 """
 

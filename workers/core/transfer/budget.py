@@ -17,7 +17,7 @@ mappings at all, measured in docs/results.md.)
 
 Any field can be overridden (``{"profile": "cpu", "total_steps": 30000}``), and
 ``reba_variant`` picks the ReBA variant (``"informative"``, the default, or ``"seed-literal"``),
-and ``identity_candidate`` whether the identity maps compete with the learned ones where the
+and ``identity_candidate`` whether the identity competes with the learned maps where the
 spaces match (:mod:`workers.core.transfer.candidates`; by default on, and off for
 ``"seed-literal"``, which is then the seed as written).
 Every profile aligns at most ``shortlist`` = 5 entries per target (a larger knowledge base is
@@ -79,10 +79,10 @@ class TransferBudget:
     """Which ReBA runs (``ReBAConfig.variant``): ``"informative"`` (the default) or
     ``"seed-literal"`` (the seed as written, for replication)."""
     identity_candidate: bool = True
-    """Where a source's state and action spaces have the target's sizes, the identity maps (in
-    normalised and in env units) compete with ReBA's: the pair's similarity is the best of
-    their Eq. 5.12 scores and Algorithm 2 acts through the winner
-    (:mod:`workers.core.transfer.candidates`). Off: the learned maps only, as in the seed."""
+    """Where a source's state and action spaces have the target's sizes, the identity (in env
+    units) competes with ReBA's map: the pair's similarity is the better of their Eq. 5.12
+    scores and Algorithm 2 acts through the winner (:mod:`workers.core.transfer.candidates`).
+    Off: the learned maps only, as in the seed."""
     device: str = "cpu"
     """Where ReBA, the models and Eq. 5.12 run: ``"cpu"``, ``"cuda"``, ``"cuda:N"`` or
     ``"auto"`` (a GPU where the worker has one). The device each run used is recorded with

@@ -1,20 +1,19 @@
-"""The identities as candidate maps beside ReBA's, where the spaces match.
+"""The identity as a candidate map beside ReBA's, where the spaces match.
 
 Algorithm 1 acts through the learned alignment of the most similar source. Between two tasks
-whose state spaces and action spaces have the same sizes, two identities are maps too, and
-Eq. 5.12 already scores both with the same models and data as references
-(:mod:`workers.core.similarity.references`): ``identity`` (every normalised variable to itself,
-the target's data range stretched onto the source's) and ``identity_env`` (the same point in
-the environment's units). With the budget's ``identity_candidate`` (on by default, off for the
-seed-literal variant), a pair's similarity is the best of the three maps' scores, and
-Algorithm 2 acts through the map that won. The seed is silent (its maps are always learned);
-the measurements that decided it are in ``docs/simknot-core.md``: between two runs of one task
-ReBA's map carries none of the source's skill (a HalfCheetah source that runs at 1,187 acts at
-−256 through it), both identities carry most or all of it, and Eq. 5.12 ranks the
-normalised identity above the learned map on every locomotion twin measured.
+whose state spaces and action spaces have the same sizes, the identity in the environment's
+units (``x = norm_X(denorm_Y(y))``: the same point, each side normalised with its own bounds)
+is a map too, and Eq. 5.12 already scores it with the same models and data as the
+``identity_env`` reference (:mod:`workers.core.similarity.references`). With the budget's
+``identity_candidate`` (on by default, off for the seed-literal variant), a pair's similarity is
+the better of the two maps' scores, and Algorithm 2 acts through the map that won: through the
+identity, the source policy acts on its twin exactly as on its own task. The seed is silent
+(its maps are always learned); the measurements that decided it are in
+``docs/simknot-core.md``: between two runs of one task ReBA's map carries none of the source's
+skill (a HalfCheetah source that runs at 1,187 acts at −256 through it).
 
 Eq. 5.12 stays the only judge: where the spaces only happen to have the same sizes (Walker2d
-and HalfCheetah: 17 state and 6 action variables each), the identities compete like any map.
+and HalfCheetah: 17 state and 6 action variables each), the identity competes like any map.
 """
 
 from __future__ import annotations
@@ -27,8 +26,14 @@ from workers.core.similarity.references import EnvIdentityMap, IdentityMap
 from workers.core.transfer.mapping import SpaceMap
 from workers.core.transfer.pairwise import PairResult
 
-CANDIDATES = ("identity", "identity_env")
-"""The reference maps that may stand in for the learned one (``SimilarityResult.mapping``)."""
+CANDIDATES = ("identity_env",)
+"""The reference maps that may stand in for the learned one (``SimilarityResult.mapping``).
+
+The normalised ``identity`` competed too at first (``bd8a71a``); it was dropped because it can
+win Eq. 5.12 and carry no skill: on Fig. 5.6's HalfCheetah twin (a 200,000-step source at
+5,018) it took every seed and its transferred policy beat the trivial policies on none
+(``docs/results.md``), whereas the env-unit identity *is* the source policy. A result recorded
+with it still acts through it (:func:`transfer_maps`)."""
 
 
 def best_map(similarity: SimilarityResult) -> SimilarityResult:
@@ -69,7 +74,11 @@ def prefer_best_maps(rows: list[dict[str, PairResult]]) -> list[dict[str, PairRe
 def transfer_maps(
     pair: PairResult, source: DatasetBounds, target: DatasetBounds
 ) -> tuple[SpaceMap, SpaceMap]:
-    """The (states, actions) maps Algorithm 2 acts through: the ones ``pair`` was scored with."""
+    """The (states, actions) maps Algorithm 2 acts through: the ones ``pair`` was scored with.
+
+    ``"identity"`` (the normalised identity, a candidate of ``bd8a71a``'s rule) is still
+    understood, so a result recorded with it acts as it was scored.
+    """
     mapping = pair.similarity.mapping
     if mapping == "identity":
         return IdentityMap(), IdentityMap()

@@ -19,8 +19,8 @@ Entries are ranked by the screening score averaged over the target seeds, so eve
 the same shortlist (the seeds of one step share its entries and its fan-out).
 
 With the budget's ``identity_candidate``, an entry whose spaces have the target's sizes is
-screened by the best of the short ReBA's score and the two identity maps' (exact, as they need
-no alignment: :mod:`workers.core.transfer.candidates`), so the full scan's choice of an identity
+screened by the better of the short ReBA's score and the identity's (exact, as it needs no
+alignment: :mod:`workers.core.transfer.candidates`), so the full scan's choice of the identity
 is not lost to a short alignment's underestimate.
 """
 
@@ -36,7 +36,7 @@ from workers.core.knowledge.subsample import reward_stratified_rows
 from workers.core.models.regression import Regressors
 from workers.core.reba.config import ReBAConfig
 from workers.core.similarity.dynamics import dynamics_similarity
-from workers.core.similarity.references import EnvIdentityMap, IdentityMap
+from workers.core.similarity.references import EnvIdentityMap
 from workers.core.stopping import StopCheck
 from workers.core.transfer.pairwise import align
 
@@ -100,8 +100,9 @@ def screening_score(
 ) -> float:
     """Eq. 5.12 of ``target`` against ``source`` after a short ReBA.
 
-    With ``identity_candidate``, the best of that and the identity maps' Eq. 5.12 where the
-    spaces have the same sizes (the scores a full pair gets as its ``identity`` references).
+    With ``identity_candidate``, the better of that and the env-unit identity's Eq. 5.12 where
+    the spaces have the same sizes (the score a full pair gets as its ``identity_env``
+    reference).
 
     Raises:
         StoppedError: ``should_stop`` said so, aligning or scoring.
@@ -112,7 +113,6 @@ def screening_score(
     pair = align(screening_source(source), target, config, seed, should_stop=should_stop)
     maps: list[tuple[Any, Any]] = [(pair.states, pair.actions)]
     if identity_candidate and (source.obs_dim, source.act_dim) == (target.obs_dim, target.act_dim):
-        maps.append((IdentityMap(), IdentityMap()))
         maps.append((
             EnvIdentityMap(source.bounds.obs, target.bounds.obs),
             EnvIdentityMap(source.bounds.actions, target.bounds.actions),

@@ -5,8 +5,8 @@ For each method the target SAC runs the same phases at the same steps:
 1. ``sampling``: SAC for ``I_preTL`` steps (data D).
 2. ``simknot`` / ``simknot-lss`` only: for each seed, align its D with every entry
    (``aligning``) and score them (``similarity``), then pick the most (``simknot``) or least
-   (``simknot-lss``) similar entry. Where an entry's spaces have the target's sizes, an
-   identity map's score stands in for the learned one's when it is higher (the budget's
+   (``simknot-lss``) similar entry. Where an entry's spaces have the target's sizes, the
+   identity's score stands in for the learned map's when it is higher (the budget's
    ``identity_candidate``: :mod:`.candidates`). ``sac`` and ``sac-fbo`` skip this.
 3. ``transfer``: ``I_TL`` steps acting with the chosen entry's policy through the maps it was
    scored with (Algorithm 2) while the target SAC learns; the baselines run plain SAC over

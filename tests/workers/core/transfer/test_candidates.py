@@ -1,4 +1,4 @@
-"""The identities as candidate maps beside ReBA's: scoring, recording, and acting through them."""
+"""The identity as a candidate map beside ReBA's: scoring, recording, and acting through it."""
 
 import dataclasses
 
@@ -43,13 +43,13 @@ def _pair(score: float, identity: float | None, identity_env: float | None = Non
     return PairResult("e", _similarity(score, identity, identity_env), alignment)
 
 
-def test_the_best_scoring_map_wins() -> None:
-    better = best_map(_similarity(0.80, 0.90, 0.85))
-    assert (better.mapping, better.score, better.learned_score) == ("identity", 0.90, 0.80)
+def test_the_env_identity_wins_where_it_scores_higher() -> None:
+    better = best_map(_similarity(0.80, 0.95, 0.90))
+    assert (better.mapping, better.score, better.learned_score) == ("identity_env", 0.90, 0.80)
     assert better.mean_reward_gap == pytest.approx(0.10)
     assert better.margin == pytest.approx(0.90 - 0.7)  # over the same collapse reference
-    env = best_map(_similarity(0.80, 0.82, 0.88))
-    assert (env.mapping, env.score, env.learned_score) == ("identity_env", 0.88, 0.80)
+    stretched = _similarity(0.80, 0.95, 0.75)  # the normalised identity is no candidate
+    assert best_map(stretched) is stretched
     worse = _similarity(0.80, 0.75, 0.70)
     assert best_map(worse) is worse
     tied = _similarity(0.80, 0.80, 0.80)
@@ -62,7 +62,7 @@ def test_the_best_scoring_map_wins() -> None:
 def test_the_choice_is_recorded_and_read_back() -> None:
     better = best_map(_similarity(0.80, 0.90))
     values = better.to_dict()
-    assert values["mapping"] == "identity" and values["learned_score"] == 0.80
+    assert values["mapping"] == "identity_env" and values["learned_score"] == 0.80
     assert SimilarityResult.from_dict(values) == better
     learned = _similarity(0.80, 0.75)
     assert learned.to_dict()["learned_score"] == 0.80 and learned.to_dict()["mapping"] == "reba"
@@ -73,7 +73,7 @@ def test_the_choice_is_recorded_and_read_back() -> None:
 
 def test_a_cell_counts_identity_seeds_and_their_collapse_does_not_warn() -> None:
     pairs = [prefer_best_map(_pair(0.80, 0.90)), prefer_best_map(_pair(0.70, 0.60))]
-    assert [p.similarity.mapping for p in pairs] == ["identity", "reba"]
+    assert [p.similarity.mapping for p in pairs] == ["identity_env", "reba"]
     details = cell_details(pairs)
     assert details["identity_seeds"] == 1
     assert details["collapsed"] is True  # the second seed acts through its collapsed map
@@ -97,7 +97,8 @@ def test_algorithm_2_acts_through_the_map_that_won(pendulum_kb: KnowledgeBase) -
     assert isinstance(states, EnvIdentityMap) and isinstance(actions, EnvIdentityMap)
     acting = TransferredPolicy(entry.policy(), states, actions, source_bounds, target_bounds)
     assert np.allclose(acting(obs), entry.policy().act(obs), atol=1e-5)  # the source's own
-    rescaled = prefer_best_map(_pair(0.80, 0.90, 0.82))
+    rescaled = dataclasses.replace(env, similarity=dataclasses.replace(
+        env.similarity, mapping="identity"))  # fmt: skip  # recorded by bd8a71a's rule
     states, actions = transfer_maps(rescaled, source_bounds, target_bounds)
     assert isinstance(states, IdentityMap) and isinstance(actions, IdentityMap)
     acting = TransferredPolicy(entry.policy(), states, actions, source_bounds, target_bounds)
@@ -123,8 +124,7 @@ def test_a_transfer_run_scores_each_pair_with_the_better_map(pendulum_kb: Knowle
     ):
         assert row_learned[twin].similarity.mapping == "reba"
         plain = row_learned[twin].similarity
-        candidates = {"reba": plain.score, **{
-            n: plain.reference_scores[n] for n in ("identity", "identity_env")}}  # fmt: skip
+        candidates = {"reba": plain.score, "identity_env": plain.reference_scores["identity_env"]}
         expected = max(candidates, key=lambda n: (candidates[n], n == "reba"))
         assert row_both[twin].similarity.mapping == expected
         assert row_both[twin].similarity.score == candidates[expected]
@@ -132,6 +132,6 @@ def test_a_transfer_run_scores_each_pair_with_the_better_map(pendulum_kb: Knowle
         scores = {k: r.similarity.score for k, r in row_both.items()}
         assert chosen == max(scores, key=scores.__getitem__)
     summary = both.summary()["similarity"][0][twin]
-    assert summary["mapping"] in ("reba", "identity", "identity_env")
+    assert summary["mapping"] in ("reba", "identity_env")
     assert "learned_score" in summary
     assert both.budget.identity_candidate and not learned.budget.identity_candidate

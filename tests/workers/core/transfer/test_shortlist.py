@@ -101,7 +101,7 @@ def test_the_screening_lets_the_identity_maps_compete(pendulum_kb: KnowledgeBase
         learned = screening_score(source, models, target, target_models, REBA, 4, 0)
         both = screening_score(source, models, target, target_models, REBA, 4, 0, None, True)
         references = reference_scores(source, target, models, target_models, 4, 0)
-        identities = [references[n] for n in ("identity", "identity_env") if n in references]
+        identities = [references["identity_env"]] if "identity_env" in references else []
         assert bool(identities) == same_sizes
         assert both == pytest.approx(max([learned, *identities]), abs=1e-6)
 
