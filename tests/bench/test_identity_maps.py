@@ -6,30 +6,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 
 from bench.identity_maps import measure, out_of_range
-from workers.core.envs import TaskSpec
 from workers.core.envs.bounds import Bounds
-from workers.core.knowledge import KnowledgeBase
-from workers.core.models import ModelConfig
-from workers.core.sac import SACConfig, SACTrainer
 
 pytestmark = pytest.mark.slow
-
-
-@pytest.fixture(scope="module")
-def kb_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    torch.set_num_threads(1)
-    path = tmp_path_factory.mktemp("kb")
-    trainer = SACTrainer(TaskSpec("InvertedPendulum-v5", reward="dense"), [1], SACConfig())
-    trainer.train(400)
-    KnowledgeBase(path).add(
-        trainer.dataset(0), trainer.policy(0), trainer.task, trainer.env_info, None,
-        ModelConfig(epochs=1),
-    )  # fmt: skip
-    trainer.close()
-    return path
 
 
 def test_out_of_range_is_the_share_of_the_targets_range_outside_the_sources() -> None:

@@ -6,31 +6,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 
 from bench.twin_alignment import measure_twin, reward_pair_states, twin_cases
-from workers.core.envs import TaskSpec
-from workers.core.knowledge import KnowledgeBase
-from workers.core.models import ModelConfig
 from workers.core.reba.config import ReBAConfig
-from workers.core.sac import SACConfig, SACTrainer
 from workers.core.transfer import budget_for
 
 pytestmark = pytest.mark.slow
-
-
-@pytest.fixture(scope="module")
-def kb_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    torch.set_num_threads(1)
-    path = tmp_path_factory.mktemp("kb")
-    trainer = SACTrainer(TaskSpec("InvertedPendulum-v5", reward="dense"), [1], SACConfig())
-    trainer.train(400)
-    KnowledgeBase(path).add(
-        trainer.dataset(0), trainer.policy(0), trainer.task, trainer.env_info, None,
-        ModelConfig(epochs=1),
-    )  # fmt: skip
-    trainer.close()
-    return path
 
 
 def test_reward_pairs_of_unrelated_states_are_as_far_apart_as_random_ones() -> None:
