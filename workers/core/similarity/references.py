@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from workers.core.dataset import DatasetBounds
 from workers.core.envs.bounds import Bounds
 from workers.core.knowledge.prepared import PreparedData
 from workers.core.models.regression import Regressors
@@ -102,6 +103,31 @@ class EnvIdentityMap:
         return self
 
 
+def env_identity_maps(
+    source: DatasetBounds, target: DatasetBounds
+) -> tuple[EnvIdentityMap, EnvIdentityMap] | None:
+    """The env-unit identity of states and of actions (``None``: spaces of other sizes).
+
+    The references, the screening (both through :func:`data_identity_maps`) and Algorithm 2
+    all build it here.
+    """
+    if (len(source.obs.low), len(source.actions.low)) != (
+        len(target.obs.low),
+        len(target.actions.low),
+    ):
+        return None
+    return EnvIdentityMap(source.obs, target.obs), EnvIdentityMap(source.actions, target.actions)
+
+
+def data_identity_maps(
+    source: PreparedData, target: PreparedData
+) -> tuple[EnvIdentityMap, EnvIdentityMap] | None:
+    """:func:`env_identity_maps` between two datasets whose points have the same sizes."""
+    if (source.obs_dim, source.act_dim) != (target.obs_dim, target.act_dim):
+        return None
+    return env_identity_maps(source.bounds, target.bounds)
+
+
 def reference_scores(
     source: PreparedData,
     target: PreparedData,
@@ -120,12 +146,10 @@ def reference_scores(
         "collapse": (ConstantMap(source.obs.mean(axis=0)), ConstantMap(source.actions.mean(0))),
         "uniform": (UniformMap(source.obs_dim, seed), UniformMap(source.act_dim, seed + 1)),
     }
-    if (source.obs_dim, source.act_dim) == (target.obs_dim, target.act_dim):
+    env_identity = data_identity_maps(source, target)
+    if env_identity is not None:
         maps["identity"] = (IdentityMap(), IdentityMap())
-        maps["identity_env"] = (
-            EnvIdentityMap(source.bounds.obs, target.bounds.obs),
-            EnvIdentityMap(source.bounds.actions, target.bounds.actions),
-        )
+        maps["identity_env"] = env_identity
     return {
         name: dynamics_similarity(
             target, states, actions, source_models, target_models, n_actions, seed, should_stop

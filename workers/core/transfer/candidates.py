@@ -22,7 +22,7 @@ from dataclasses import replace
 
 from workers.core.dataset import DatasetBounds
 from workers.core.similarity.dynamics import SimilarityResult
-from workers.core.similarity.references import EnvIdentityMap, IdentityMap
+from workers.core.similarity.references import IdentityMap, env_identity_maps
 from workers.core.transfer.mapping import SpaceMap
 from workers.core.transfer.pairwise import PairResult
 
@@ -83,9 +83,10 @@ def transfer_maps(
     if mapping == "identity":
         return IdentityMap(), IdentityMap()
     if mapping == "identity_env":
-        return EnvIdentityMap(source.obs, target.obs), EnvIdentityMap(
-            source.actions, target.actions
-        )
+        env_identity = env_identity_maps(source, target)
+        if env_identity is None:
+            raise ValueError("an identity_env result between spaces of other sizes")
+        return env_identity
     if mapping != "reba":
         raise ValueError(f"unknown mapping {mapping!r}; use reba or one of {', '.join(CANDIDATES)}")
     return pair.alignment.states, pair.alignment.actions

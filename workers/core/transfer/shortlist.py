@@ -36,7 +36,7 @@ from workers.core.knowledge.subsample import reward_stratified_rows
 from workers.core.models.regression import Regressors
 from workers.core.reba.config import ReBAConfig
 from workers.core.similarity.dynamics import dynamics_similarity
-from workers.core.similarity.references import EnvIdentityMap
+from workers.core.similarity.references import data_identity_maps
 from workers.core.stopping import StopCheck
 from workers.core.transfer.pairwise import align
 
@@ -112,11 +112,9 @@ def screening_score(
         config = replace(config, geometry="all_pairs")
     pair = align(screening_source(source), target, config, seed, should_stop=should_stop)
     maps: list[tuple[Any, Any]] = [(pair.states, pair.actions)]
-    if identity_candidate and (source.obs_dim, source.act_dim) == (target.obs_dim, target.act_dim):
-        maps.append((
-            EnvIdentityMap(source.bounds.obs, target.bounds.obs),
-            EnvIdentityMap(source.bounds.actions, target.bounds.actions),
-        ))  # fmt: skip
+    env_identity = data_identity_maps(source, target)
+    if identity_candidate and env_identity is not None:
+        maps.append(env_identity)
     return max(
         dynamics_similarity(
             target, states, actions, source_models, target_models, n_actions, seed, should_stop
