@@ -44,6 +44,7 @@ from workers.core.lifelong.baseline import (
 )
 from workers.core.lifelong.ports import LifelongSettings, LifelongTask
 from workers.core.lifelong.scratch import SIMKNOT_METHODS
+from workers.core.lifelong.shared_sampling import PublishedSampling, SharedSamplings
 from workers.core.sac import SACConfig, SACTrainer
 from workers.core.sac.events import TrainingEvent
 from workers.core.stopping import StoppedError
@@ -91,16 +92,25 @@ def train_sampling_phase(
 class SamplingAhead:
     """One task's sampling phase, training in a child process until :meth:`take` it.
 
+    With ``share``, the child also publishes the phase there for the step's baseline in the
+    lane (``workers.core.lifelong.shared_sampling``).
+
     Use it as a context manager (or call :meth:`close`): the process and its checkpoint
     folder never outlive it.
     """
 
     def __init__(
-        self, spec: TaskSpec, budget: TransferBudget, seeds: Sequence[int], config: SACConfig
+        self,
+        spec: TaskSpec,
+        budget: TransferBudget,
+        seeds: Sequence[int],
+        config: SACConfig,
+        share: SharedSamplings | None = None,
     ) -> None:
         self.folder = Path(tempfile.mkdtemp(prefix="simknot-ahead-"))
         self.child = ChildProcess(CHILD_MODULE)
-        self.child.send("sample", (spec, budget, tuple(seeds), config, str(self.folder)))
+        shared = None if share is None else str(share.directory)
+        self.child.send("sample", (spec, budget, tuple(seeds), config, str(self.folder), shared))
 
     def __enter__(self) -> SamplingAhead:
         return self
@@ -149,8 +159,9 @@ class SamplingAhead:
 class StepAhead:
     """What a sequence started for one step before the step began (all optional)."""
 
-    sampled: SamplingAhead | None = None
-    """The step's sampling phase, training in a process of its own."""
+    sampled: SamplingAhead | PublishedSampling | None = None
+    """The step's sampling phase, training in a process of its own (or published by its
+    baseline's lane: ``workers.core.lifelong.shared_sampling``)."""
     baseline: LaneJob | None = None
     """The step's scratch baseline, in the sequence's baseline lane."""
     lane: BaselineLane | None = None

@@ -10,7 +10,9 @@ with one torch thread, so its curves are the ones a baseline trained here would 
 A :class:`BaselineLane` is one such child given several baselines at once: it trains them
 one after another, in the order given, so a sequence can hand it every step's baseline at
 its start and the lane trains the next ones on whatever core the running step leaves free
-(e.g. the whole first step, whose baseline is its transfer run). A
+(e.g. the whole first step, whose baseline is its transfer run). A lane given a ``share``
+folder starts each baseline from its step's sampling phase when the step's sampling ahead
+published it there first (``workers.core.lifelong.shared_sampling``). A
 :class:`BaselineInBackground` is a lane of one baseline.
 
 Nothing is handed to another thread: the caller drains the child's replies
@@ -23,6 +25,7 @@ from __future__ import annotations
 import select
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -44,15 +47,23 @@ class BaselineLane:
     """SAC from scratch for each of ``jobs``, one after another in one child process.
 
     Use it as a context manager (or call :meth:`close`): the process never outlives it.
+
+    Args:
+        jobs: The baselines, in the order they are trained.
+        share: Where the sequence publishes its steps' sampling phases (``None``: each
+            baseline trains its own).
     """
 
-    def __init__(self, jobs: Sequence[BaselineJob]) -> None:
+    def __init__(self, jobs: Sequence[BaselineJob], share: Path | None = None) -> None:
         self.child = ChildProcess(CHILD_MODULE)
+        shared = None if share is None else str(share)
         for spec, budget, seeds in jobs:
-            self.child.send("train", (spec, budget, tuple(seeds)))
+            self.child.send("train", (spec, budget, tuple(seeds), shared))
         self.events: list[list[TrainingEvent]] = [[] for _ in jobs]
         """Per job: events read from the pipe and not yet handed to a recorder."""
         self.results: list[tuple[list[int], np.ndarray] | None] = [None] * len(jobs)
+        self.sampling_shared = [False] * len(jobs)
+        """Per job: whether it continued from its step's published sampling phase."""
         self.current = 0
         """The job whose replies arrive now (the child trains them in order)."""
         self.stopped = False
@@ -78,6 +89,8 @@ class BaselineLane:
         for kind, payload in self.child.replies():
             if kind == "event":
                 self.events[self.current].append(payload)
+            elif kind == "sampling-shared":
+                self.sampling_shared[self.current] = True
             elif kind == "done":
                 self.results[self.current] = payload
                 self.current += 1
@@ -140,6 +153,11 @@ class LaneJob:
             lane.raise_if_ended()
             if lane.child.fd is not None:
                 select.select([lane.child.fd], [], [], PUMP_EVERY_SECONDS)
+
+    @property
+    def sampling_shared(self) -> bool:
+        """Whether it continued from its step's published sampling phase (so far)."""
+        return self.lane.sampling_shared[self.index]
 
     def close(self) -> None:
         """This baseline is no longer needed (the lane goes on with the others)."""

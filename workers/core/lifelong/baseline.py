@@ -46,6 +46,7 @@ from workers.core.sac.events import Callback
 from workers.core.stopping import StopCheck
 from workers.core.transfer import run_transfer
 from workers.core.transfer.budget import TransferBudget
+from workers.core.transfer.simknot import SampledStart
 
 BaselineSourceName = Literal["reused", "transfer-run", "concurrent", "trained"]
 
@@ -140,11 +141,15 @@ class StepBaseline:
     ahead: bool = False
     """For ``concurrent``: it trained in the sequence's baseline lane, from before the step
     began (``workers.core.lifelong.ahead``)."""
+    sampling_shared: bool = False
+    """For ``concurrent``: it continued from its step's sampling phase instead of training
+    that phase again (``workers.core.lifelong.shared_sampling``)."""
 
     def record(self) -> dict[str, Any]:
         """What the step's metrics say about it."""
         return {"source": self.source, "key": self.key, "seconds": round(self.seconds, 3),
-                "origin": self.origin or None, "ahead": self.ahead}  # fmt: skip
+                "origin": self.origin or None, "ahead": self.ahead,
+                "sampling_shared": self.sampling_shared}  # fmt: skip
 
 
 class BaselineStore(Protocol):
@@ -215,13 +220,15 @@ def train_from_scratch(
     seeds: Sequence[int],
     callback: Callback | None = None,
     should_stop: StopCheck | None = None,
+    sampled: SampledStart | None = None,
 ) -> tuple[list[int], np.ndarray] | None:
     """SAC from scratch on ``seeds``: ``(steps, curves)``, or ``None`` if it was stopped.
 
-    The one definition of a scratch baseline, here or in a second process.
+    The one definition of a scratch baseline, here or in a second process. ``sampled``: its
+    ``sampling`` phase, trained elsewhere (its step's: ``workers.core.lifelong.shared_sampling``).
     """
     scratch = run_transfer(spec, [], "sac", budget, seeds, callback=callback,
-                           should_stop=should_stop)  # fmt: skip
+                           should_stop=should_stop, sampled=sampled)  # fmt: skip
     try:
         if scratch.stopped:
             return None

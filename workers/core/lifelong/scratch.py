@@ -111,10 +111,12 @@ class ScratchBaseline:
             baseline = StepBaseline(steps, curves, "transfer-run", self.key, 0.0)
             self._keep(baseline, "transfer")
             return baseline
+        shared = False
         if self.source == "concurrent":
             assert self.background is not None and self.recorder is not None
             try:
                 steps, curves = self.background.wait(self.recorder, self.ports.should_stop)
+                shared = self.background.sampling_shared
             finally:
                 self.close()
         else:
@@ -122,7 +124,7 @@ class ScratchBaseline:
             steps, curves = self._train_here()
         baseline = StepBaseline(
             steps, curves, self.source, self.key, time.perf_counter() - self._started,
-            ahead=self.source == "concurrent" and self.ahead is not None,
+            ahead=self.source == "concurrent" and self.ahead is not None, sampling_shared=shared,
         )  # fmt: skip
         self._keep(baseline, "baseline")
         return baseline

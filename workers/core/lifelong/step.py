@@ -61,6 +61,11 @@ from workers.core.lifelong.ports import (
     public_ids,
 )
 from workers.core.lifelong.scratch import ScratchBaseline
+from workers.core.lifelong.shared_sampling import (
+    PublishedSampling,
+    SharedSamplings,
+    sampling_key,
+)
 from workers.core.nn.device import resolve_device
 from workers.core.sac.events import Callback, TrainingEvent
 from workers.core.stopping import StoppedError
@@ -82,8 +87,9 @@ def run_lifelong(
     before it are. Steps the sink says are done (a redelivered job) are skipped.
     """
     results: list[StepResult] = []
-    lane, lane_jobs = _baseline_lane(tasks, settings, ports)
-    sampled: SamplingAhead | None = None  # the next step's sampling phase, training
+    share = SharedSamplings.temporary()  # sampling phases for the lane's baselines
+    lane, lane_jobs = _baseline_lane(tasks, settings, ports, share)
+    sampled: SamplingAhead | PublishedSampling | None = None  # the next step's sampling phase
     try:
         for position, task in enumerate(tasks):
             if _stopped(ports):
@@ -95,7 +101,8 @@ def run_lifelong(
                 lane_jobs[position]
             )  # fmt: skip
             mine = StepAhead(sampled, baseline, lane)
-            sampled = _sample_next(tasks, position + 1, settings, ports)
+            publish = share if position + 1 in lane_jobs else None
+            sampled = _sample_next(tasks, position + 1, settings, ports, publish)
             try:
                 result = lifelong_step(position, task, settings, ports, mine)
             except StoppedError:
@@ -107,24 +114,35 @@ def run_lifelong(
             sampled.close()
         if lane is not None:
             lane.close()
+        share.remove()
     return results
 
 
 def _baseline_lane(
-    tasks: Sequence[LifelongTask], settings: LifelongSettings, ports: StepPorts
+    tasks: Sequence[LifelongTask],
+    settings: LifelongSettings,
+    ports: StepPorts,
+    share: SharedSamplings,
 ) -> tuple[BaselineLane | None, dict[int, int]]:
     """The lane that trains the sequence's baselines ahead (``None``: none to train)."""
     jobs, positions = plan_baseline_lane(
         tasks, settings, lambda: bool(ports.entries.entries("continuous")), ports.baselines,
         ports.sink.done_before,
     )  # fmt: skip
-    return (BaselineLane(jobs) if jobs else None), positions
+    return (BaselineLane(jobs, share.directory) if jobs else None), positions
 
 
 def _sample_next(
-    tasks: Sequence[LifelongTask], position: int, settings: LifelongSettings, ports: StepPorts
-) -> SamplingAhead | None:
-    """Start the sampling phase of step ``position`` when it has one worth training ahead."""
+    tasks: Sequence[LifelongTask],
+    position: int,
+    settings: LifelongSettings,
+    ports: StepPorts,
+    share: SharedSamplings | None = None,
+) -> SamplingAhead | PublishedSampling | None:
+    """Start the sampling phase of step ``position`` when it has one worth training ahead.
+
+    ``share``: where to publish it too, for the step's baseline in the lane.
+    """
     if position >= len(tasks) or settings.method not in SAMPLING_METHODS:
         return None
     spec = tasks[position].spec
@@ -133,7 +151,11 @@ def _sample_next(
         return None
     if ports.sink.done_before(position):
         return None
-    return SamplingAhead(spec, budget, settings.seeds, budget.sac_config())
+    if share is not None:
+        published = share.taken(sampling_key(spec, budget, settings.seeds))
+        if published is not None:  # the step's baseline in the lane trained it first
+            return published
+    return SamplingAhead(spec, budget, settings.seeds, budget.sac_config(), share)
 
 
 def lifelong_step(
@@ -223,6 +245,7 @@ def learn_continuous(
             "screening": _public_screening(transfer.screening, to_public),
             "skill_check": None if transfer.skill_check is None else transfer.skill_check.to_dict(),
             "sampled_ahead": ahead.sampled is not None,
+            "sampled_by_lane": isinstance(ahead.sampled, PublishedSampling),
         }
         if scratch is not None:
             metrics.update(scratch_metrics(steps, curves, scratch.steps, scratch.curves,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +47,12 @@ def test_a_sequence_sampled_and_baselined_ahead_computes_what_it_computes_withou
     nothing_ahead = dataclasses.replace(SMOKE, sample_ahead=False, concurrent_baseline=False)
     here = run_in_folder(TASKS, KnowledgeBase(tmp_path / "here"), nothing_ahead, baselines=None)
     everything = dataclasses.replace(SMOKE, sample_ahead=True, concurrent_baseline=True)
+    shares_before = _shared_sampling_folders()
     ahead = run_in_folder(TASKS, KnowledgeBase(tmp_path / "ahead"), everything, baselines=None)
+    assert _shared_sampling_folders() == shares_before  # the sequence removed its own
+    # Which side trained a shared phase depends on timing; the numbers do not (below).
+    assert all(isinstance(r.metrics["baseline"]["sampling_shared"], bool) for r in ahead)
+    assert [r.metrics["sampled_by_lane"] for r in here] == [False, False, False]
     assert [r.metrics["sampled_ahead"] for r in here] == [False, False, False]
     assert [r.metrics["sampled_ahead"] for r in ahead] == [False, True, True]
     assert [r.metrics["baseline"]["source"] for r in here] == ["transfer-run", "trained", "trained"]
@@ -65,6 +71,10 @@ def test_a_sequence_sampled_and_baselined_ahead_computes_what_it_computes_withou
         ]
         assert one.metrics["skill_check"] == other.metrics["skill_check"]
     assert ahead[1].similarity  # the steps sampled ahead did align against the entries
+
+
+def _shared_sampling_folders() -> set[str]:
+    return {p.name for p in Path(tempfile.gettempdir()).glob("simknot-shared-sampling-*")}
 
 
 def _by_position(row: dict[str, object]) -> dict[str, object]:
