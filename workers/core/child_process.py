@@ -51,7 +51,8 @@ class Replies:
 
     The parent reads only between its own pieces of work (a busy parent may not read for
     minutes), so frames the pipe cannot take yet wait in memory, and go out with the next
-    frame or at :meth:`flush`; only :meth:`flush` (the end of a request) blocks.
+    frame or at :meth:`flush`; only :meth:`flush` blocks, and :func:`serve` calls it only
+    when no request is queued (a child given several requests works through them all).
     """
 
     def __init__(self, fd: int) -> None:
@@ -94,14 +95,25 @@ def read_frames(buffer: bytearray) -> Iterator[tuple[str, Any]]:
         yield pickle.loads(body)
 
 
-def read_frame(stream: IO[bytes]) -> tuple[str, Any] | None:
-    """The next frame of a blocking stream (``None``: it ended)."""
-    header = stream.read(_HEADER_BYTES)
-    if len(header) < _HEADER_BYTES:
-        return None
-    body = stream.read(int.from_bytes(header, "big"))
-    kind, payload = pickle.loads(body)
-    return kind, payload
+class Requests:
+    """The child's end of the request pipe: the next request, if one is queued or once it is."""
+
+    def __init__(self, fd: int) -> None:
+        self.fd = fd
+        self.buffer = bytearray()
+        self.frames: list[tuple[str, Any]] = []
+        self.ended = False
+
+    def next(self, wait: bool) -> tuple[str, Any] | None:
+        """The next request; ``None`` when none is queued (``wait=False``) or the pipe ended."""
+        while not self.frames and not self.ended:
+            if not wait and not select.select([self.fd], [], [], 0)[0]:
+                break
+            chunk = os.read(self.fd, 1 << 16)
+            self.ended = not chunk
+            self.buffer += chunk
+            self.frames += read_frames(self.buffer)
+        return self.frames.pop(0) if self.frames else None
 
 
 def available_cpus() -> int:
@@ -195,13 +207,19 @@ def serve(handle: Callable[[str, Any, Replies, Callable[[], bool]], None]) -> No
     import torch
 
     torch.set_num_threads(1)  # as every worker process (small nets: overhead-bound)
+    requests = Requests(sys.stdin.fileno())
     try:
         while not should_stop():
-            request = read_frame(sys.stdin.buffer)
+            # A queued request starts at once: the replies still pending go out with its own
+            # (a lane of baselines never idles until a busy parent reads the last one's).
+            request = requests.next(wait=False)
             if request is None:
-                return
+                replies.flush()
+                request = requests.next(wait=True)
+                if request is None:
+                    return
             handle(request[0], request[1], replies, should_stop)
-            replies.flush()
+        replies.flush()
     except BrokenPipeError:
         pass  # the parent closed the reply pipe: nobody waits for the result
     except BaseException:  # reported to the parent, which raises it

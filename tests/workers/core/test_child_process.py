@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import os
 import threading
+import time
+from pathlib import Path
 
 import numpy as np
+import pytest
 
-from workers.core.child_process import Replies, frame, read_frames
+from workers.core.child_process import ChildProcess, Replies, frame, read_frames
 
 
 def test_frames_come_back_whole_and_in_order_however_the_bytes_are_cut() -> None:
@@ -42,3 +45,43 @@ def test_a_child_sends_more_than_the_pipe_holds_without_blocking_then_flushes() 
     os.close(read_fd)
     frames = list(read_frames(received))
     assert [p[0] for _, p in frames] == list(range(500)) and not replies.pending
+
+
+FLOODING_CHILD = """
+from pathlib import Path
+from workers.core.child_process import serve
+
+def handle(kind, payload, replies, should_stop):
+    folder, index = payload
+    (Path(folder) / f"started-{index}").touch()
+    for _ in range(300):  # ~1.2 MB of replies: far more than the pipe holds
+        replies.send("event", b"x" * 4096)
+    replies.send("done", index)
+
+if __name__ == "__main__":
+    serve(handle)
+"""
+
+
+def test_a_child_starts_its_next_queued_request_before_the_parent_reads_the_last_replies(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A lane of baselines: the parent may be busy for minutes when one baseline ends."""
+    (tmp_path / "flooding_child.py").write_text(FLOODING_CHILD)
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path))
+    child = ChildProcess("flooding_child")
+    try:
+        child.send("work", (str(tmp_path), 0))
+        child.send("work", (str(tmp_path), 1))
+        deadline = time.monotonic() + 60
+        while not (tmp_path / "started-1").exists():  # nothing read yet
+            assert child.process.poll() is None and time.monotonic() < deadline
+            time.sleep(0.05)
+        done: list[int] = []
+        while len(done) < 2:
+            assert time.monotonic() < deadline
+            done += [payload for kind, payload in child.replies() if kind == "done"]
+            time.sleep(0.01)
+        assert done == [0, 1]
+    finally:
+        child.close()
