@@ -162,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
     from workers.core.knowledge import KnowledgeBase
     from workers.core.lifelong import LifelongSettings, run_lifelong_in_folder
     from workers.core.run_info import write_run_record
-    from workers.reports.writer import write_report
+    from workers.reports.writer import write_report, write_summary
 
     torch.set_num_threads(1)
     sequence = read_sequence_file(args)
@@ -186,7 +186,15 @@ def run(args: argparse.Namespace) -> int:
         options.discrete_similarity, options.concurrent_baseline, options.reuse_baselines,
     )  # fmt: skip
     baselines = _baseline_store(args.baselines, options.reuse_baselines)
-    with _progress_bar(len(tasks)) as (on_event, on_step):
+    finished: list[Any] = []
+    with _progress_bar(len(tasks)) as (on_event, tick):
+
+        def on_step(result: Any) -> None:
+            """Keep ``summary.json`` current: a run stopped later keeps its finished steps."""
+            finished.append(result)
+            write_summary(finished, out, header, complete=False)
+            tick(result)
+
         try:
             results = run_lifelong_in_folder(
                 tasks, KnowledgeBase(kb_dir), settings, on_event, on_step,

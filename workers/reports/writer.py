@@ -20,14 +20,29 @@ def _fmt(value: Any, digits: int = 3) -> str:
     return str(value)
 
 
+def write_summary(
+    results: list[StepResult], out: Path, header: dict[str, Any], complete: bool
+) -> dict[str, Any]:
+    """Write ``summary.json`` for the steps in ``results``; the summary.
+
+    ``complete``: whether the sequence ended (``False``: the steps finished so far, written
+    after each one, so a run stopped or killed later keeps them). Written to a temporary
+    name and renamed: a reader never sees half a file.
+    """
+    summary = {**header, **sequence_summary(results), "complete": complete}
+    partial = out / "summary.json.partial"
+    partial.write_text(json.dumps(summary, indent=2))
+    partial.replace(out / "summary.json")
+    return summary
+
+
 def write_report(
     results: list[StepResult], out: Path, method: str, header: dict[str, Any]
 ) -> dict[str, Any]:
     """Write everything into ``out``; the summary."""
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
-    summary = {**header, **sequence_summary(results)}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    summary = write_summary(results, out, header, complete=True)
     names = {r.entry_id: f"{r.position}: {r.task.name}" for r in results if r.entry_id}
     columns = [r.entry_id for r in results[:-1] if r.entry_id]
     values = [[r.similarity.get(c) for c in columns] for r in results]

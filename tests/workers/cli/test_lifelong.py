@@ -6,6 +6,7 @@ import json
 import math
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -53,7 +54,7 @@ def test_a_smoke_sequence_offline_writes_report_summary_and_figures(tmp_path: Pa
         assert all(math.isfinite(metrics[k]) for k in ("total_reward", "scratch_total_reward"))
         assert isinstance(metrics["significant_periods"], list)
         assert len(step["forgetting"]) == step["position"] + 1
-    assert math.isfinite(summary["total_reward_ratio_sum"])
+    assert math.isfinite(summary["total_reward_ratio_sum"]) and summary["complete"] is True
     assert (summary["guard_asked"], summary["guard_fired"]) == (0, 0)  # not asked for
     names = sorted(p.name for p in (out / "figures").iterdir())
     assert names == ["curves-0.png", "curves-1.png", "ratios.png", "similarity.png"]
@@ -69,6 +70,34 @@ def test_a_smoke_sequence_offline_writes_report_summary_and_figures(tmp_path: Pa
         assert f"warning: task 1 (idp): {check['warning']}" in done.stderr
         assert "(**no skill carried**)" in report
     assert (out / "kb" / "entries").is_dir() and json.loads((out / "run.json").read_text())["git"]
+
+
+def test_a_run_killed_part_way_keeps_the_steps_it_finished(tmp_path: Path) -> None:
+    sequence = tmp_path / "three.yaml"
+    sequence.write_text(
+        "name: three\nbudget: smoke\nseeds: [0]\nbaseline: false\ntasks:\n"
+        "  - {name: ip-dense, env_id: InvertedPendulum-v5, reward: dense}\n"
+        "  - {name: idp, env_id: InvertedDoublePendulum-v5}\n"
+        "  - {name: ip-again, env_id: InvertedPendulum-v5, reward: dense}\n"
+    )
+    out = tmp_path / "run"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "workers.cli.main", "lifelong", "--sequence", str(sequence),
+         "--out", str(out)],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 300
+        while not (out / "summary.json").exists() and process.poll() is None:
+            assert time.monotonic() < deadline, "no step finished in time"
+            time.sleep(0.2)
+    finally:
+        process.kill()
+        process.wait()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is False and summary["name"] == "three"
+    assert [s["task"]["name"] for s in summary["steps"]] == ["ip-dense"]
+    assert summary["steps"][0]["curve"] and not (out / "report.md").exists()
 
 
 def test_a_bad_sequence_file_is_one_line_and_exit_2(tmp_path: Path) -> None:
