@@ -14,6 +14,12 @@ A sequence may be run in segments, a later run going on with an earlier one's kn
 B2``). A segment's steps are the entries its knowledge base (``run.json``'s ``kb``) gained
 after the segment started, and its times follow the previous segment's last stored step.
 
+The before side may also be an earlier report of this script (``--before-report``): its
+per-step times are taken as they were measured, and the numbers are not compared (that report
+says whether they were the same then). ``--cpu`` reads what ``bench/cpu_sampler.sh`` logged
+while the after run ran and adds the busy and idle core-seconds of each step and of the whole
+run: where the cores went idle.
+
 It runs nothing itself: the runs take an hour or more (commands in ``docs/results.md``).
 
 ``python -m bench.sequence_throughput --before runs/seq-a-before --after runs/seq-a-after``
@@ -23,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -94,15 +101,62 @@ def segments_curves(runs: list[Path]) -> list[dict[str, Any]] | None:
     return [step for part in parts for step in part or []]
 
 
-def compare(before: list[Path], after: list[Path], steps: int | None) -> dict[str, Any]:
-    """The comparison, as printed (each side: one run folder, or its segments in order)."""
-    old, new = segments_steps(before), segments_steps(after)
+def reported_steps(report: Path) -> list[dict[str, Any]]:
+    """The before side of an earlier report, as :func:`segments_steps` gives a run's."""
+    rows = json.loads(report.read_text())["steps"]
+    return [{"task": row["task"], "stored_after_s": row["before_s"]} for row in rows]
+
+
+def cpu_use(samples: Path, started: datetime, ends: list[float]) -> dict[str, Any]:
+    """Busy and idle core-seconds of each step and of the whole run, from the sampler's log.
+
+    Args:
+        samples: Lines ``<epoch seconds> <busy jiffies> <idle jiffies>`` (all CPUs, cumulative).
+        started: When the run started.
+        ends: Seconds from the start to each step's end.
+    """
+    rows = [tuple(float(v) for v in line.split()) for line in samples.read_text().splitlines()]
+    hz, origin = os.sysconf("SC_CLK_TCK"), started.timestamp()
+
+    def at(seconds: float) -> tuple[float, float]:
+        """The counters at the last sample taken by ``seconds`` after the start."""
+        before = [row for row in rows if row[0] <= origin + seconds] or rows[:1]
+        return before[-1][1], before[-1][2]
+
+    steps, previous = [], at(0.0)
+    for end in ends:
+        now = at(end)
+        steps.append({"busy_core_s": round((now[0] - previous[0]) / hz, 1),
+                      "idle_core_s": round((now[1] - previous[1]) / hz, 1)})  # fmt: skip
+        previous = now
+    busy = round(sum(step["busy_core_s"] for step in steps), 1)
+    idle = round(sum(step["idle_core_s"] for step in steps), 1)
+    return {"steps": steps, "busy_core_s": busy, "idle_core_s": idle}
+
+
+def compare(
+    before: list[Path],
+    after: list[Path],
+    steps: int | None,
+    before_report: Path | None = None,
+    cpu: Path | None = None,
+) -> dict[str, Any]:
+    """The comparison, as printed (each side: one run folder, or its segments in order).
+
+    ``before_report``: an earlier report whose before side is this one's (``before`` unused).
+    ``cpu``: the CPU sampler's log of the after run.
+    """
+    old = reported_steps(before_report) if before_report else segments_steps(before)
+    new = segments_steps(after)
     count = min(len(old), len(new)) if steps is None else steps
     if count > min(len(old), len(new)):
         raise SystemExit(f"only {min(len(old), len(new))} steps were stored by both runs")
-    rows = []
+    rows: list[dict[str, Any]] = []
     for o, n in zip(old[:count], new[:count], strict=True):
-        same = {key: o[key] == n[key] for key in ("task", "chosen", "final_return", "alignment")}
+        same: dict[str, bool | None] = {
+            key: (o[key] == n[key]) if key in o else None
+            for key in ("task", "chosen", "final_return", "alignment")
+        }
         step_before = o["stored_after_s"] - (rows[-1]["before_s"] if rows else 0.0)
         step_after = n["stored_after_s"] - (rows[-1]["after_s"] if rows else 0.0)
         rows.append({
@@ -110,14 +164,19 @@ def compare(before: list[Path], after: list[Path], steps: int | None) -> dict[st
             "step_before_s": round(step_before, 1), "step_after_s": round(step_after, 1),
             "step_ratio": round(step_after / step_before, 3), "same": same,
         })  # fmt: skip
+    compared = [value for r in rows for value in r["same"].values() if value is not None]
     report: dict[str, Any] = {
-        "before": [str(run) for run in before], "after": [str(run) for run in after],
+        "before": [str(before_report)] if before_report else [str(run) for run in before],
+        "after": [str(run) for run in after],
         "steps": rows,
         "wall_before_s": rows[-1]["before_s"], "wall_after_s": rows[-1]["after_s"],
         "ratio": round(rows[-1]["after_s"] / rows[-1]["before_s"], 3),
-        "all_same": all(all(r["same"].values()) for r in rows),
+        "all_same": None if before_report else all(compared),
     }  # fmt: skip
-    old_curves, new_curves = segments_curves(before), segments_curves(after)
+    if cpu is not None:
+        report["cpu"] = cpu_use(cpu, started_at(after[0]), [r["after_s"] for r in rows])
+    old_curves = None if before_report else segments_curves(before)
+    new_curves = segments_curves(after)
     if new_curves is not None:
         report["baseline_sources"] = [c["baseline"] for c in new_curves[:count]]
     if old_curves is not None and new_curves is not None:
@@ -131,15 +190,19 @@ def compare(before: list[Path], after: list[Path], steps: int | None) -> dict[st
 def main() -> None:
     """Parse the arguments, compare, print the JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--before", type=Path, nargs="+", required=True, help="the earlier run (its segments)"
+    sides = parser.add_mutually_exclusive_group(required=True)
+    sides.add_argument("--before", type=Path, nargs="+", help="the earlier run (its segments)")
+    sides.add_argument(
+        "--before-report", type=Path, help="an earlier report of this script: its before side"
     )
     parser.add_argument(
         "--after", type=Path, nargs="+", required=True, help="the later run (its segments)"
     )
     parser.add_argument("--steps", type=int, default=None, help="compare the first K steps")
+    parser.add_argument("--cpu", type=Path, default=None, help="bench/cpu_sampler.sh's log")
     args = parser.parse_args()
-    print(json.dumps(compare(args.before, args.after, args.steps), indent=2))
+    report = compare(args.before or [], args.after, args.steps, args.before_report, args.cpu)
+    print(json.dumps(report, indent=2))
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from datetime import datetime, timedelta
 from pathlib import Path
 
@@ -44,3 +45,29 @@ def test_a_sequence_in_two_segments_is_timed_as_one_run(tmp_path: Path) -> None:
     assert report["wall_before_s"] == 500.0 and report["ratio"] == 0.5
     assert report["all_same"] is True
     assert "curves_same" not in report  # no summary.json: curves are not compared
+
+
+def test_an_earlier_report_is_the_before_side_and_the_cpu_log_splits_by_step(
+    tmp_path: Path,
+) -> None:
+    earlier = {"steps": [{"task": "a", "before_s": 100.0}, {"task": "b", "before_s": 300.0}]}
+    (tmp_path / "earlier.json").write_text(json.dumps(earlier))
+    after_kb = tmp_path / "kb-after"
+    (after_kb / "entries").mkdir(parents=True)
+    run = _run(tmp_path / "a", after_kb, START, [("a", 40.0), ("b", 120.0)])
+    hz, origin = os.sysconf("SC_CLK_TCK"), START.timestamp()
+    # two cores: both busy for the first 40 s, one of them idle for the next 80 s
+    samples = [(origin, 0, 0), (origin + 40, 80 * hz, 0), (origin + 120, 160 * hz, 80 * hz)]
+    (tmp_path / "cpu.log").write_text("".join(f"{t} {b} {i}\n" for t, b, i in samples))
+
+    report = compare([], [run], None, tmp_path / "earlier.json", tmp_path / "cpu.log")
+
+    assert [s["step_before_s"] for s in report["steps"]] == [100.0, 200.0]
+    assert report["ratio"] == 0.4 and report["all_same"] is None
+    assert report["steps"][0]["same"] == {
+        "task": True, "chosen": None, "final_return": None, "alignment": None
+    }  # fmt: skip
+    assert report["cpu"]["steps"] == [
+        {"busy_core_s": 80.0, "idle_core_s": 0.0}, {"busy_core_s": 80.0, "idle_core_s": 80.0}
+    ]  # fmt: skip
+    assert report["cpu"]["idle_core_s"] == 80.0

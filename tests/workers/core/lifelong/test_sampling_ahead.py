@@ -42,14 +42,16 @@ def _one_thread() -> None:
 
 
 def test_a_sequence_sampled_and_baselined_ahead_computes_what_it_computes_without(
-    tmp_path: Path,
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    temporary = tmp_path / "tmp"  # this test's own, so other tests' folders never show here
+    temporary.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(temporary))
     nothing_ahead = dataclasses.replace(SMOKE, sample_ahead=False, concurrent_baseline=False)
     here = run_in_folder(TASKS, KnowledgeBase(tmp_path / "here"), nothing_ahead, baselines=None)
     everything = dataclasses.replace(SMOKE, sample_ahead=True, concurrent_baseline=True)
-    shares_before = _shared_sampling_folders()
     ahead = run_in_folder(TASKS, KnowledgeBase(tmp_path / "ahead"), everything, baselines=None)
-    assert _shared_sampling_folders() == shares_before  # the sequence removed its own
+    assert not list(temporary.iterdir())  # the sequence removed its shared phases and checkpoints
     # Which side trained a shared phase depends on timing; the numbers do not (below).
     assert all(isinstance(r.metrics["baseline"]["sampling_shared"], bool) for r in ahead)
     assert [r.metrics["sampled_by_lane"] for r in here] == [False, False, False]
@@ -71,10 +73,6 @@ def test_a_sequence_sampled_and_baselined_ahead_computes_what_it_computes_withou
         ]
         assert one.metrics["skill_check"] == other.metrics["skill_check"]
     assert ahead[1].similarity  # the steps sampled ahead did align against the entries
-
-
-def _shared_sampling_folders() -> set[str]:
-    return {p.name for p in Path(tempfile.gettempdir()).glob("simknot-shared-sampling-*")}
 
 
 def _by_position(row: dict[str, object]) -> dict[str, object]:
