@@ -89,11 +89,6 @@ class SharedSamplings:
         phase, events = pickle.loads((folder / RECORD).read_bytes())
         return SampledStart(SACTrainer.load_checkpoint(folder), phase, list(events))
 
-    def taken(self, key: str) -> PublishedSampling | None:
-        """The phase published under ``key`` as a step's sampling ahead (``None``: not yet)."""
-        sampled = self.take(key)
-        return None if sampled is None else PublishedSampling(sampled)
-
     def remove(self) -> None:
         """Delete the folder and every phase in it (twice is harmless)."""
         with contextlib.suppress(FileNotFoundError):

@@ -152,9 +152,9 @@ def _sample_next(
     if ports.sink.done_before(position):
         return None
     if share is not None:
-        published = share.taken(sampling_key(spec, budget, settings.seeds))
+        published = share.take(sampling_key(spec, budget, settings.seeds))
         if published is not None:  # the step's baseline in the lane trained it first
-            return published
+            return PublishedSampling(published)
     return SamplingAhead(spec, budget, settings.seeds, budget.sac_config(), share)
 
 

@@ -12,7 +12,11 @@ from workers.core.envs import TaskSpec
 from workers.core.lifelong.ahead import SamplingAhead, train_sampling_phase
 from workers.core.lifelong.background import BaselineLane
 from workers.core.lifelong.baseline import train_from_scratch
-from workers.core.lifelong.shared_sampling import SharedSamplings, sampling_key
+from workers.core.lifelong.shared_sampling import (
+    PublishedSampling,
+    SharedSamplings,
+    sampling_key,
+)
 from workers.core.sac.events import TrainingEvent
 from workers.core.transfer import budget_for
 
@@ -87,8 +91,9 @@ def test_the_lane_continues_from_the_steps_phase_and_publishes_its_own(tmp_path:
         assert job.sampling_shared is shared
         assert expected is not None and steps == expected[0]
         np.testing.assert_array_equal(curves, expected[1])
-    taken = empty.taken(key)  # the lane published the phase it trained, for the step
-    assert taken is not None
+    published = empty.take(key)  # the lane published the phase it trained, for the step
+    assert published is not None
+    taken = PublishedSampling(published)
     sampled = taken.take()
     assert sampled.trainer.num_steps == BUDGET.sampling_steps
     with pytest.raises(RuntimeError, match="taken already"):
