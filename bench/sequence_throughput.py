@@ -68,6 +68,25 @@ def stored_steps(run: Path, until: datetime | None = None) -> list[dict[str, Any
     return steps
 
 
+def same_alignment(old: dict[str, Any], new: dict[str, Any]) -> bool:
+    """Whether the after run stored every alignment number the before run stored, unchanged.
+
+    A reference score the after code computes and the before code did not (e.g. the identity
+    candidate, ``identity_env``) is not a changed number: ``added_references`` lists it.
+    """
+    old_refs, new_refs = old.get("reference_scores") or {}, new.get("reference_scores") or {}
+    return all(
+        old.get(k) == new.get(k) for k in ALIGNMENT_NUMBERS if k != "reference_scores"
+    ) and all(key in new_refs and new_refs[key] == value for key, value in old_refs.items())
+
+
+def added_references(old: dict[str, Any] | None, new: dict[str, Any]) -> list[str]:
+    """The reference scores only the after run stored (none where the before side is a report)."""
+    if not old:
+        return []
+    return sorted(set(new.get("reference_scores") or {}) - set(old.get("reference_scores") or {}))
+
+
 def curves(run: Path) -> list[dict[str, Any]] | None:
     """Each step's transfer and scratch curves, if the run wrote ``summary.json``."""
     path = run / "summary.json"
@@ -155,14 +174,18 @@ def compare(
     for o, n in zip(old[:count], new[:count], strict=True):
         same: dict[str, bool | None] = {
             key: (o[key] == n[key]) if key in o else None
-            for key in ("task", "chosen", "final_return", "alignment")
+            for key in ("task", "chosen", "final_return")
         }
+        same["alignment"] = (
+            same_alignment(o["alignment"], n["alignment"]) if o.get("alignment") else None
+        )
         step_before = o["stored_after_s"] - (rows[-1]["before_s"] if rows else 0.0)
         step_after = n["stored_after_s"] - (rows[-1]["after_s"] if rows else 0.0)
         rows.append({
             "task": n["task"], "before_s": o["stored_after_s"], "after_s": n["stored_after_s"],
             "step_before_s": round(step_before, 1), "step_after_s": round(step_after, 1),
             "step_ratio": round(step_after / step_before, 3), "same": same,
+            "added_references": added_references(o.get("alignment"), n["alignment"]),
         })  # fmt: skip
     compared = [value for r in rows for value in r["same"].values() if value is not None]
     report: dict[str, Any] = {

@@ -71,3 +71,30 @@ def test_an_earlier_report_is_the_before_side_and_the_cpu_log_splits_by_step(
         {"busy_core_s": 80.0, "idle_core_s": 0.0}, {"busy_core_s": 80.0, "idle_core_s": 80.0}
     ]  # fmt: skip
     assert report["cpu"]["idle_core_s"] == 80.0
+
+
+def _set_alignment(run: Path, step: int, alignment: dict[str, object]) -> None:
+    kb = Path(json.loads((run / "run.json").read_text())["kb"])
+    path = sorted((kb / "entries").iterdir())[step] / "entry.json"
+    path.write_text(json.dumps({**json.loads(path.read_text()), "alignment": alignment}))
+
+
+def test_a_reference_only_the_after_code_computes_is_listed_not_a_difference(
+    tmp_path: Path,
+) -> None:
+    before = _run(tmp_path / "b", tmp_path / "kb-b", START, [("a", 100.0), ("b", 200.0)])
+    after = _run(tmp_path / "a", tmp_path / "kb-a", START, [("a", 50.0), ("b", 100.0)])
+    stored = {"margin": 0.1, "score_std": 0.02, "reference_scores": {"collapse": 0.9}}
+    _set_alignment(before, 1, stored)
+    grown = {**stored, "reference_scores": {"collapse": 0.9, "identity_env": 0.05}}
+    _set_alignment(after, 1, grown)
+
+    report = compare([before], [after], None)
+    assert report["all_same"] is True
+    assert [s["added_references"] for s in report["steps"]] == [[], ["identity_env"]]
+
+    _set_alignment(after, 1, {**grown, "reference_scores": {"collapse": 0.8}})  # changed
+    changed = compare([before], [after], None)
+    assert changed["all_same"] is False and changed["steps"][1]["same"]["alignment"] is False
+    _set_alignment(after, 1, {**stored, "margin": 0.2})
+    assert compare([before], [after], None)["steps"][1]["same"]["alignment"] is False

@@ -94,6 +94,17 @@ class System:
         self.workers.append(worker)
         return worker
 
+    def wait_until_consuming(self, worker: subprocess.Popen[bytes], seconds: float = 120) -> None:
+        """Wait until ``worker`` consumes its queues (Celery logs ``<hostname> ready.``)."""
+        log = self.data_dir / f"worker-{self.workers.index(worker)}.log"
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            assert worker.poll() is None, self.logs()
+            if " ready." in log.read_text(errors="replace"):
+                return
+            time.sleep(0.2)
+        raise AssertionError(f"worker {worker.pid} not ready in {seconds:.0f} s\n{self.logs()}")
+
     def kill(self, worker: subprocess.Popen[bytes]) -> None:
         """SIGKILL a worker and its pool processes, as a crash would."""
         os.killpg(worker.pid, signal.SIGKILL)

@@ -159,8 +159,9 @@ def test_alignments_fan_out_to_other_workers(system: System) -> None:
     # loaded machine (the default 2 s grace is a lone worker's cost per step).
     system.kill(system.workers[0])
     system.env["SIMKNOT_FAN_OUT_GRACE_SECONDS"] = "30"
-    system.start_worker()
-    system.start_worker()
+    helpers = [system.start_worker(), system.start_worker()]
+    for worker in helpers:  # a worker still starting cannot take a child (the parent would)
+        system.wait_until_consuming(worker)
     with system.client() as client:
         created = _submit(client, SMOKE_TASKS, "smoke", baseline=False)
         done = wait_for(lambda: _finished(client, created["id"]), 300, every=1)
@@ -170,7 +171,8 @@ def test_alignments_fan_out_to_other_workers(system: System) -> None:
         aligns = [j for j in jobs["items"] if j["kind"] == "align"]
         assert len(aligns) == 1 + 2  # step 1 against 1 entry, step 2 against 2
         assert all(j["parent_id"] == parent["id"] and j["status"] == "succeeded" for j in aligns)
-        assert {j["worker"] for j in aligns} - {parent["worker"]}, "no other worker helped"
+        helped = {j["worker"] for j in aligns} - {parent["worker"]}
+        assert helped, ("no other worker helped", [j["worker"] for j in aligns], system.logs())
 
 
 def test_a_failing_step_fails_the_sequence_and_keeps_what_was_stored(system: System) -> None:
