@@ -7,8 +7,8 @@ second to every job start).
 kombu creates a queue's row on first use and guards that with a thread lock, which orders
 the threads of one process only. Two workers starting together on a fresh broker both read
 "no such queue", both insert it, and the loser's UNIQUE violation crashed it at start-up
-(``simknot worker`` twice, as the README's "add workers" says). The channel here lets the
-loser roll back and use the winner's row.
+(two ``simknot worker`` processes started at once on one data directory). The channel here
+lets the loser roll back and use the winner's row.
 """
 
 from __future__ import annotations
