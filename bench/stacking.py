@@ -11,8 +11,12 @@ steps on ``--env`` and reports:
 * for every stack that holds seed 0, whether seed 0's actor is bit-for-bit the actor of the
   reference stack's seed 0 (``--reference``, by default the first stack) after training.
 
+With ``--grouped``, every stack of a multiple of the reference's size trains once more as
+groups of that size (``SACTrainer``'s ``groups``: Adam's kernel gets each group's slices as
+tensors of their own), the way a step's transfer run and its baseline could share one trainer.
+
 Prints one JSON document. ``python -m bench.stacking [--env Hopper-v5] [--steps 2500]
-[--stacks 1,3,6]``
+[--stacks 1,3,6] [--grouped]``
 """
 
 from __future__ import annotations
@@ -30,10 +34,12 @@ from workers.core.sac.config import SACConfig
 from workers.core.sac.trainer import SACTrainer
 
 
-def train_stack(env_id: str, n_seeds: int, steps: int, learning_starts: int) -> dict[str, Any]:
-    """Train ``n_seeds`` stacked seeds for ``steps`` env steps: timing and the actors."""
+def train_stack(
+    env_id: str, n_seeds: int, steps: int, learning_starts: int, groups: int = 1
+) -> dict[str, Any]:
+    """Train ``n_seeds`` stacked seeds (in ``groups``) for ``steps`` env steps: time, actors."""
     config = SACConfig(learning_starts=learning_starts, eval_every=0)
-    trainer = SACTrainer(TaskSpec(env_id), list(range(n_seeds)), config)
+    trainer = SACTrainer(TaskSpec(env_id), list(range(n_seeds)), config, groups)
     try:
         started = time.perf_counter()
         trainer.train(steps)
@@ -45,25 +51,35 @@ def train_stack(env_id: str, n_seeds: int, steps: int, learning_starts: int) -> 
 
 
 def compare_stacks(
-    env_id: str, stacks: list[int], steps: int, learning_starts: int, reference: int
+    env_id: str,
+    stacks: list[int],
+    steps: int,
+    learning_starts: int,
+    reference: int,
+    grouped: bool = False,
 ) -> dict[str, Any]:
     """The report (see the module docstring)."""
-    runs = {n: train_stack(env_id, n, steps, learning_starts) for n in stacks}
-    base = runs[reference]["actor"]
+    shapes = [(n, 1) for n in stacks]
+    if grouped:
+        shapes += [(n, n // reference) for n in stacks if n > reference and n % reference == 0]
+    runs = {(n, g): train_stack(env_id, n, steps, learning_starts, g) for n, g in shapes}
+    base = runs[(reference, 1)]["actor"]
     rows = []
-    for n, run in runs.items():
+    for (n, groups), run in runs.items():
         pairs = zip(run["actor"], base, strict=True)
         same = all(torch.equal(mine[:1], theirs[:1]) for mine, theirs in pairs)
         rows.append({
             "seeds": n,
+            "groups": groups,
             "ms_per_env_step": round(1000 * run["seconds"] / steps, 3),
             "ms_per_env_step_per_seed": round(1000 * run["seconds"] / steps / n, 3),
-            "cost_against_reference": round(run["seconds"] / runs[reference]["seconds"], 3),
+            "cost_against_reference": round(run["seconds"] / runs[(reference, 1)]["seconds"], 3),
             "seed0_same_as_reference": same,
         })  # fmt: skip
     return {
         "env": env_id, "steps": steps, "learning_starts": learning_starts,
-        "reference_stack": reference, "threads": torch.get_num_threads(), "stacks": rows,
+        "reference_stack": reference, "grouped": grouped, "threads": torch.get_num_threads(),
+        "stacks": rows,
         "versions": package_versions(("torch", "numpy", "gymnasium", "mujoco")),
     }  # fmt: skip
 
@@ -76,13 +92,18 @@ def main() -> None:
     parser.add_argument("--learning-starts", type=int, default=500)
     parser.add_argument("--stacks", default="1,3,6", help="comma-separated stack sizes")
     parser.add_argument("--reference", type=int, default=None, help="default: the first stack")
+    parser.add_argument(
+        "--grouped", action="store_true", help="also train multiples of the reference in groups"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     stacks = [int(n) for n in args.stacks.split(",")]
     reference = stacks[0] if args.reference is None else args.reference
     if reference not in stacks:
         parser.error(f"--reference {reference} is not one of --stacks")
-    report = compare_stacks(args.env, stacks, args.steps, args.learning_starts, reference)
+    report = compare_stacks(
+        args.env, stacks, args.steps, args.learning_starts, reference, args.grouped
+    )
     print(json.dumps(report, indent=2))
 
 

@@ -4,7 +4,9 @@ The update reads top to bottom as in Haarnoja et al. (2018b, "SAC: Algorithms an
 Applications"), with Stable-Baselines3's order of operations: temperature, critics, actor,
 target critics. Batched seeds are independent problems: each loss is a *sum over seeds* of the
 per-seed mean, so every seed receives exactly the gradient it would receive alone, and Adam
-acts element-wise.
+acts element-wise. Bit for bit, a seed's run is also the one it has in a stack of another size
+only where Adam's kernel is given the same slices (``FusedAdam``'s ``groups``): an agent of
+``groups`` equal groups of seeds trains each group exactly as an agent of that group alone.
 """
 
 from __future__ import annotations
@@ -92,11 +94,26 @@ class SACAgent:
         seeds: One seed per stacked agent; seed i's networks come from ``torch.Generator``
             from its ``NETWORK_INIT`` stream (actor first, then its two critics).
         config: Hyperparameters.
+        groups: Split the seeds into this many equal groups, consecutive in ``seeds``, each
+            trained bit for bit as an agent of only that group would train it (e.g. two runs
+            of three seeds in one agent); 1: one stack.
+
+    Raises:
+        ValueError: the seeds do not split into ``groups`` equal groups.
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, seeds: Sequence[int], config: SACConfig) -> None:
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        seeds: Sequence[int],
+        config: SACConfig,
+        groups: int = 1,
+    ) -> None:
+        if groups < 1 or len(seeds) % groups:
+            raise ValueError(f"{len(seeds)} seeds do not split into {groups} equal groups")
         self.obs_dim, self.act_dim, self._config = obs_dim, act_dim, config
-        self.n_seeds = len(seeds)
+        self.n_seeds, self.groups = len(seeds), groups
         hidden = list(config.hidden_sizes)
         actor_members: list[MLPParams] = []
         critic_members: list[MLPParams] = []
@@ -116,9 +133,9 @@ class SACAgent:
         self.target_entropy = (
             -float(act_dim) if config.target_entropy is None else config.target_entropy
         )
-        self.actor_optimizer = FusedAdam(self.actor, config.actor_lr)
-        self.critic_optimizer = FusedAdam(self.critic, config.critic_lr)
-        self.alpha_optimizer = FusedAdam([self.log_alpha], config.alpha_lr)
+        self.actor_optimizer = FusedAdam(self.actor, config.actor_lr, groups=groups)
+        self.critic_optimizer = FusedAdam(self.critic, config.critic_lr, groups=groups)
+        self.alpha_optimizer = FusedAdam([self.log_alpha], config.alpha_lr, groups=groups)
         self._actor_numpy = numpy_views(self.actor)
 
     @property

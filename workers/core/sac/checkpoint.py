@@ -14,7 +14,7 @@ A checkpoint is a folder of two files:
     * ``obs``: the current observation of each seed's env.
 
 ``state.json``:
-    * task, seeds and SAC config;
+    * task, seeds, SAC config and the seeds' groups (``SACAgent``'s ``groups``);
     * step, update and evaluation counters, the learning curve and training episodes so far;
     * the running episode's return and length per seed;
     * numpy RNG states (action noise, action spaces) and each env's state
@@ -22,7 +22,7 @@ A checkpoint is a folder of two files:
 
 Both files are written to temporary names and renamed, ``state.json`` last, so a crash while
 saving leaves the previous checkpoint readable. :func:`read_checkpoint` checks both files and
-says which trainer to build (task, seeds, config); :meth:`Checkpoint.restore` then puts the
+says which trainer to build (task, seeds, config, groups); :meth:`Checkpoint.restore` then puts the
 saved state into it.
 """
 
@@ -117,6 +117,7 @@ def _state_of(trainer: CheckpointedTrainer) -> dict[str, Any]:
         "task": trainer.task.to_dict(),
         "seeds": trainer.seeds,
         "config": trainer.config.to_dict(),
+        "groups": trainer.agent.groups,
         "num_steps": trainer.num_steps,
         "num_updates": trainer.num_updates,
         "num_evaluations": trainer.num_evaluations,
@@ -151,13 +152,15 @@ class Checkpoint:
     task: TaskSpec
     seeds: list[int]
     config: SACConfig
+    groups: int
+    """``SACAgent``'s ``groups`` (1 in checkpoints from before it was saved)."""
     state: dict[str, Any]
     """``state.json``."""
     tensors: dict[str, Any]
     """``tensors.pt``."""
 
     def restore(self, trainer: CheckpointedTrainer) -> None:
-        """Put the saved state into a trainer just built from ``task``, ``seeds``, ``config``."""
+        """Put the saved state into a trainer just built from this checkpoint's fields."""
         state, tensors = self.state, self.tensors
         trainer.agent.load_state_dict(tensors["agent"])
         trainer.buffer.load_state_dict(tensors["buffer"])
@@ -209,6 +212,7 @@ def read_checkpoint(directory: Path) -> Checkpoint:
         TaskSpec(**state["task"]),
         list(state["seeds"]),
         SACConfig.from_dict(state["config"]),
+        int(state.get("groups", 1)),
         state,
         tensors,
     )

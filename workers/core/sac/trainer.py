@@ -122,10 +122,16 @@ class SACTrainer:
             action space (warm-up samples), and through :mod:`workers.core.seeding` its
             networks, update noise, action noise and evaluation resets.
         config: Hyperparameters (Table A.3 by default), fixed for the trainer's life.
+        groups: Train the seeds as this many equal groups, each bit for bit as a trainer of
+            only that group's seeds would (``SACAgent``'s ``groups``); 1: one stack.
     """
 
     def __init__(
-        self, task: TaskSpec, seeds: Sequence[int], config: SACConfig | None = None
+        self,
+        task: TaskSpec,
+        seeds: Sequence[int],
+        config: SACConfig | None = None,
+        groups: int = 1,
     ) -> None:
         if not seeds:
             raise ValueError("at least one seed is needed")
@@ -143,7 +149,7 @@ class SACTrainer:
         self.scaler = ActionScaler(space.low, space.high)
 
         n = len(self.seeds)
-        self.agent = SACAgent(self.obs_dim, self.act_dim, self.seeds, cfg)
+        self.agent = SACAgent(self.obs_dim, self.act_dim, self.seeds, cfg, groups)
         self.buffer = BatchedReplayBuffer(n, cfg.buffer_size, self.obs_dim, self.act_dim)
         self.update_randomness = UpdateRandomness(
             self.seeds, cfg.batch_size, self.act_dim, cfg.rng_pool_updates
@@ -417,6 +423,6 @@ class SACTrainer:
     def load_checkpoint(cls, directory: str | Path) -> SACTrainer:
         """Rebuild a trainer from :meth:`save_checkpoint`'s folder, ready to continue."""
         checkpoint = read_checkpoint(Path(directory))
-        trainer = cls(checkpoint.task, checkpoint.seeds, checkpoint.config)
+        trainer = cls(checkpoint.task, checkpoint.seeds, checkpoint.config, checkpoint.groups)
         checkpoint.restore(trainer)
         return trainer

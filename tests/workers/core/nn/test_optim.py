@@ -1,5 +1,6 @@
 """FusedAdam keeps ``torch.optim.Adam``'s maths, and its state round-trips."""
 
+import pytest
 import torch
 
 from workers.core.nn.optim import FusedAdam
@@ -41,3 +42,29 @@ def test_state_dict_resumes_the_same_trajectory() -> None:
     torch.testing.assert_close(a, b, rtol=0, atol=0)
     assert state["step"].item() == 3.0  # a copy: later steps do not change it
     assert not torch.equal(a, start)
+
+
+def test_groups_update_each_slice_as_a_parameter_alone() -> None:
+    # 12 elements are all the kernel's scalar tail; 24 are all vectorised. Without groups,
+    # element 11 of this 24-element trajectory leaves the 12-element one at step 47 on the
+    # project's machines (AVX2): the kernel, not the maths, makes the difference.
+    gen = torch.Generator().manual_seed(0)
+    both = torch.randn(24, generator=gen).view(2, 12)
+    alone = [both[0].clone(), both[1].clone()]
+    grouped = FusedAdam([both], lr=1e-3, groups=2)
+    separate = [FusedAdam([p], lr=1e-3) for p in alone]
+    for _ in range(200):
+        grad = torch.randn(24, generator=gen).view(2, 12)
+        grouped.step([grad])
+        for i, opt in enumerate(separate):
+            opt.step([grad[i].clone()])
+    assert torch.equal(both[0], alone[0]) and torch.equal(both[1], alone[1])
+    state = grouped.state_dict()  # the whole moments, not the group views
+    assert isinstance(state["exp_avgs"], list) and state["exp_avgs"][0].shape == (2, 12)
+
+
+def test_groups_must_split_every_parameter_evenly() -> None:
+    with pytest.raises(ValueError, match="do not split into 2 groups"):
+        FusedAdam([torch.zeros(3, 4)], lr=0.1, groups=2)
+    with pytest.raises(ValueError, match="do not split"):
+        FusedAdam([torch.zeros(())], lr=0.1, groups=2)

@@ -4,9 +4,9 @@ import torch
 
 from workers.core.nn.optim import FusedAdam
 from workers.core.sac.agent import SACAgent, critic_values, polyak_update, soft_bellman_target
-from workers.core.sac.buffer import BatchedReplayBuffer
+from workers.core.sac.buffer import BatchedReplayBuffer, ReplayBatch
 from workers.core.sac.config import SACConfig
-from workers.core.sac.randomness import UpdateRandomness
+from workers.core.sac.randomness import UpdateDraws, UpdateRandomness
 
 
 def test_terminated_stops_bootstrap_and_truncated_does_not() -> None:
@@ -99,3 +99,47 @@ def test_update_changes_every_network_and_temperature(seeds: list[int]) -> None:
     assert not torch.equal(before["log_alpha"], after["log_alpha"])
     assert stats.critic_loss.shape == (len(seeds),)
     assert torch.isfinite(stats.actor_loss).all()
+
+
+def test_groups_train_each_group_bit_for_bit_as_an_agent_of_it_alone() -> None:
+    # Without groups, seed 0 of the six leaves the three-seed agent at update 17 here: Adam's
+    # kernel rounds the critics' output biases (6 elements against 12) differently.
+    torch.set_num_threads(1)
+    config, obs_dim, act_dim = SACConfig(), 11, 3
+    batch = config.batch_size
+    stacked = SACAgent(obs_dim, act_dim, list(range(6)), config, groups=2)
+    alone = [
+        SACAgent(obs_dim, act_dim, [0, 1, 2], config),
+        SACAgent(obs_dim, act_dim, [3, 4, 5], config),
+    ]
+    gen = torch.Generator().manual_seed(1)
+    for _ in range(40):
+        obs = torch.randn(6, batch, obs_dim, generator=gen)
+        actions = torch.rand(6, batch, act_dim, generator=gen) * 2 - 1
+        rewards = torch.randn(6, batch, generator=gen)
+        next_obs = torch.randn(6, batch, obs_dim, generator=gen)
+        terminated = (torch.rand(6, batch, generator=gen) < 0.05).float()
+        noise = torch.randn(6, 2, batch, act_dim, generator=gen)
+        indices = torch.zeros(6, batch, dtype=torch.int64)
+        for agent, part in (
+            (stacked, slice(0, 6)),
+            (alone[0], slice(0, 3)),
+            (alone[1], slice(3, 6)),
+        ):
+            rows = ReplayBatch(
+                obs[part], actions[part], rewards[part], next_obs[part], terminated[part]
+            )
+            agent.update(rows, UpdateDraws(indices[part], noise[part], 0.5 * noise[part].square()))
+    for g, agent in enumerate(alone):
+        for key, members in (
+            ("actor", slice(3 * g, 3 * g + 3)),
+            ("critic", slice(6 * g, 6 * g + 6)),
+        ):
+            for mine, theirs in zip(getattr(stacked, key), getattr(agent, key), strict=True):
+                assert torch.equal(mine[members], theirs), (key, g)
+        assert torch.equal(stacked.log_alpha[3 * g : 3 * g + 3], agent.log_alpha)
+
+
+def test_groups_must_split_the_seeds_evenly() -> None:
+    with pytest.raises(ValueError, match="5 seeds do not split into 2 equal groups"):
+        SACAgent(3, 2, list(range(5)), SACConfig(), groups=2)

@@ -226,3 +226,26 @@ def test_the_config_is_fixed_at_construction_and_shared_with_the_agent(
     with pytest.raises(AttributeError):
         trainer.agent.config = SACConfig()  # type: ignore[misc]
     trainer.close()
+
+
+def test_groups_train_as_separate_trainers_and_survive_a_checkpoint(
+    pendulum: TaskSpec, small_config: SACConfig, tmp_path
+) -> None:
+    torch.set_num_threads(1)
+    separate = [SACTrainer(pendulum, seeds, small_config) for seeds in ([0, 1], [2, 3])]
+    for trainer in separate:
+        trainer.train(260)
+    grouped = SACTrainer(pendulum, [0, 1, 2, 3], small_config, groups=2)
+    grouped.train(130)
+    grouped.save_checkpoint(tmp_path / "ckpt")
+    resumed = SACTrainer.load_checkpoint(tmp_path / "ckpt")
+    assert resumed.agent.groups == 2
+    resumed.train(130)
+    assert resumed.curve.steps == separate[0].curve.steps
+    for g, trainer in enumerate(separate):
+        assert resumed.episodes[2 * g : 2 * g + 2] == trainer.episodes
+        mine = resumed.curve.mean_returns()[:, 2 * g : 2 * g + 2]
+        np.testing.assert_array_equal(mine, trainer.curve.mean_returns())
+        for i in range(2):
+            for p, q in zip(_params(resumed, 2 * g + i), _params(trainer, i), strict=True):
+                assert torch.equal(p, q)
