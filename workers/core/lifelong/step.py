@@ -9,7 +9,8 @@ learns from scratch):
    beside or after the transfer run: ``workers.core.lifelong.baseline``), and measure the
    SPEC §2 metrics against it;
 3. consolidate seed 0's policy and data (or Q table) as a new entry;
-4. re-evaluate every entry's policy on its own task (forgetting, SPEC §1).
+4. re-evaluate every entry's policy on its own task (forgetting, SPEC §1; the loop keeps
+   the returns of the entries it evaluated before, which cannot have changed).
 
 While a step learns, the next continuous step's sampling phase may train in another process,
 and the sequence's baselines in a lane of their own (``workers.core.lifelong.ahead``); a step
@@ -30,7 +31,7 @@ import numpy as np
 from workers.core.envs import is_discrete_task, probe_task
 from workers.core.envs.factory import task_family
 from workers.core.knowledge import KnowledgeEntry
-from workers.core.knowledge.forgetting import check_forgetting
+from workers.core.knowledge.forgetting import ForgettingMemo, check_forgetting
 from workers.core.lifelong.ahead import (
     SAMPLING_METHODS,
     SamplingAhead,
@@ -90,6 +91,7 @@ def run_lifelong(
     share = SharedSamplings.temporary()  # sampling phases for the lane's baselines
     lane, lane_jobs = _baseline_lane(tasks, settings, ports, share)
     sampled: SamplingAhead | PublishedSampling | None = None  # the next step's sampling phase
+    evaluated = ForgettingMemo()  # the frozen entries' returns, evaluated once per run
     try:
         for position, task in enumerate(tasks):
             if _stopped(ports):
@@ -104,7 +106,7 @@ def run_lifelong(
             publish = share if position + 1 in lane_jobs else None
             sampled = _sample_next(tasks, position + 1, settings, ports, publish)
             try:
-                result = lifelong_step(position, task, settings, ports, mine)
+                result = lifelong_step(position, task, settings, ports, mine, evaluated)
             except StoppedError:
                 break
             results.append(result)
@@ -164,11 +166,13 @@ def lifelong_step(
     settings: LifelongSettings,
     ports: StepPorts,
     ahead: StepAhead | None = None,
+    evaluated: ForgettingMemo | None = None,
 ) -> StepResult:
     """One step (see the module docstring); raises ``StoppedError`` if it was stopped.
 
     ``ahead``: what ``run_lifelong`` started for this step before it (its sampling phase,
-    its baseline); the step continues from it, and closes it.
+    its baseline); the step continues from it, and closes it. ``evaluated``: the forgetting
+    returns of the run's earlier steps, reused for the entries they evaluated.
     """
     ahead = ahead or StepAhead()
     kind: StepKind = "discrete" if is_discrete_task(task.spec) else "continuous"
@@ -191,7 +195,7 @@ def lifelong_step(
     everything = ports.entries.entries()
     records = check_forgetting(
         list(everything.values()), learned.result.eval_episodes, settings.seeds[0],
-        ports.should_stop,
+        ports.should_stop, evaluated,
     )  # fmt: skip
     to_public = public_ids(everything)
     forgetting = [replace(r, entry_id=to_public[r.entry_id]) for r in records]

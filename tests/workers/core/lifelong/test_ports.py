@@ -10,7 +10,8 @@ import pytest
 import torch
 
 from workers.core.envs import TaskSpec
-from workers.core.knowledge import KnowledgeBase
+from workers.core.knowledge import KnowledgeBase, forgetting
+from workers.core.knowledge.forgetting import evaluate_policy
 from workers.core.lifelong import (
     LifelongSettings,
     LifelongTask,
@@ -64,7 +65,16 @@ def _run(tmp_path: Path, sink: LoggingSink, tasks: list[LifelongTask]) -> list[S
     return run_lifelong(tasks, SAC_ONLY, StepPorts(entries, entries, sink, sink.should_stop))
 
 
-def test_each_step_calls_its_ports_in_order(tmp_path: Path) -> None:
+def test_each_step_calls_its_ports_in_order(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    evaluated: list[TaskSpec] = []
+
+    def counted(policy: Any, task: TaskSpec, *args: Any) -> float:
+        evaluated.append(task)
+        return evaluate_policy(policy, task, *args)
+
+    monkeypatch.setattr(forgetting, "evaluate_policy", counted)
     sink = LoggingSink()
     results = _run(tmp_path, sink, [PENDULUM, PENDULUM])
     first, second = (r.entry_id for r in results)
@@ -77,6 +87,11 @@ def test_each_step_calls_its_ports_in_order(tmp_path: Path) -> None:
     stored = KnowledgeBase(tmp_path).entries()
     assert [e.id for e in stored] == [first, second]
     assert [f.entry_id for f in results[1].forgetting] == [first, second]
+    # Frozen entries are evaluated once per run. The two steps train seed 0 alike, so both
+    # entries hold the same policy bytes: one evaluation for the three records, not three.
+    assert len(evaluated) == 1
+    assert results[1].forgetting[0] == results[0].forgetting[0]
+    assert results[1].forgetting[1].current_return == results[0].forgetting[0].current_return
     # Each entry keeps a critic of its policy (what APGT reads of a source).
     assert all(e.critic() is not None for e in stored)
 
