@@ -145,12 +145,12 @@ def check_forgetting(
             else:
                 entry.dataset()  # loading it is the check
                 policy = entry.policy()
-            key = evaluation_key(entry, episodes, seed)
+            key = None if memo is None else evaluation_key(entry, episodes, seed)
         except Exception as exc:  # a missing or corrupt file of any kind
             raise RuntimeError(
                 f"knowledge-base entry {entry.id} cannot be loaded: {type(exc).__name__}: {exc}"
             ) from exc
-        if memo is not None and key in memo.returns:
+        if memo is not None and key is not None and key in memo.returns:
             current = memo.returns[key]
             memo.reused += 1
         else:
@@ -158,7 +158,7 @@ def check_forgetting(
                 current = evaluate_q_table(q, task, episodes, seed, should_stop)
             else:
                 current = evaluate_policy(policy, task, episodes, seed, should_stop)
-            if memo is not None:
+            if memo is not None and key is not None:
                 memo.returns[key] = current
                 memo.evaluated += 1
         stored = entry.meta.get("final_return")

@@ -66,9 +66,11 @@ class FusedAdam:
 
     def _split(self, tensors: Sequence[Tensor]) -> list[Tensor]:
         """Each tensor as ``groups`` equal slices of its first axis, or whole (module doc)."""
+        if self.groups == 1:
+            return list(tensors)
         parts: list[Tensor] = []
         for t in tensors:
-            whole = self.groups == 1 or (t.numel() // self.groups) % WHOLE_VECTORS == 0
+            whole = (t.numel() // self.groups) % WHOLE_VECTORS == 0
             parts += [t] if whole else list(t.chunk(self.groups))
         return parts
 
