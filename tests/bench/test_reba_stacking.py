@@ -22,9 +22,8 @@ def test_the_stacked_terms_and_gradients_are_each_members_own(unit_codes: bool) 
     terms, grads = stacked_gradients(layers, leaves, config, batch)
     assert terms.shape == (3, 6) and grads.shape == (3, members[0].nets.flat.numel())
     row = compare_shape(5, 3, 3, updates=1, repeats=1, config=config)
-    assert (
-        row["largest_gradient_difference"] < 1e-5
-    )  # the mirror computes Eq. 5.14, not another loss
+    # The mirror computes Eq. 5.14, not another loss.
+    assert row["largest_gradient_difference"] < 1e-5
     assert len(row["terms_equal"]) == len(row["gradients_equal"]) == 3
     assert min(row["members_ms"], row["stacked_ms"], row["update_ms"]) > 0
 
