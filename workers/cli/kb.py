@@ -93,9 +93,26 @@ def run_add(args: argparse.Namespace) -> int:
         extra={"source_run": str(args.run), "seed": seed},
         max_transitions=args.max_transitions or MAX_TRANSITIONS,
         state_values=np.load(values_path) if values_path.exists() else None,
+        source_agent=_source_agent(args.run, seed_dir, run["seeds"].index(seed)),
     )
     print(json.dumps({"kb": str(args.kb), "entry_id": entry.id, **entry.meta}))
     return 0
+
+
+def _source_agent(run_dir: Path, seed_dir: Path, seed_index: int) -> Any:
+    """The seed's Q critics: its own files, else the run's final checkpoint, else none.
+
+    Runs made before seed folders kept ``q_critics.*`` still have them in ``checkpoint/``
+    (``simknot train`` saves one when it ends); a PPO run has neither.
+    """
+    from workers.core.sac.source_agent import SourceAgent, from_checkpoint
+
+    if SourceAgent.exists(seed_dir):
+        return SourceAgent.load(seed_dir)
+    checkpoint = run_dir / "checkpoint"
+    if (checkpoint / "tensors.pt").exists() and (checkpoint / "state.json").exists():
+        return from_checkpoint(checkpoint, seed_index)
+    return None
 
 
 def run_list(args: argparse.Namespace) -> int:

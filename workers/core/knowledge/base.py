@@ -14,6 +14,9 @@
         models.pt, models.json   R̂_X ("reward") and Φ̂_X ("transition") of Eq. 5.12
         critic.pt, critic.json   V(s) of the policy (workers.core.knowledge.critic), when the
                                  consolidation had its value estimates (APGT reads it)
+        q_critics.pt, .json      a SAC policy's twin Q critics and temperature
+                                 (workers.core.sac.source_agent): what a warm start
+                                 continues from; absent in entries made before them
 
 A discrete task's entry (Chapter 4, ``"kind": "discrete"`` in ``entry.json``) holds its learned
 Q table instead, ``q_table.npy`` (``|S| × |A|``). A target is only compared with entries of its
@@ -49,6 +52,7 @@ from workers.core.knowledge.subsample import MAX_TRANSITIONS, reward_stratified_
 from workers.core.models.regression import ModelConfig, Regressors, train_models
 from workers.core.policies import Policy, load_policy
 from workers.core.reba.neighbours import NeighbourIndex
+from workers.core.sac.source_agent import SourceAgent
 from workers.core.stopping import StopCheck, StoppedError
 
 SOURCE_MODELS = "models"
@@ -120,6 +124,12 @@ class KnowledgeEntry:
         if not (self.directory / f"{CRITIC}.json").exists():
             return None
         return StateValue.load(self.directory)
+
+    def q_critics(self) -> SourceAgent | None:
+        """The SAC policy's twin Q critics and temperature (``None``: not kept)."""
+        if not SourceAgent.exists(self.directory):
+            return None
+        return SourceAgent.load(self.directory)
 
 
 def train_source_models(
@@ -271,6 +281,7 @@ class KnowledgeBase:
         should_stop: StopCheck | None = None,
         max_transitions: int | None = MAX_TRANSITIONS,
         state_values: NDArray[np.floating] | None = None,
+        source_agent: SourceAgent | None = None,
     ) -> KnowledgeEntry:
         """Consolidate a learned task: index its data, fit its models, store it all.
 
@@ -292,6 +303,8 @@ class KnowledgeBase:
             max_transitions: Transitions kept at most (``None``: all).
             state_values: The policy's value of each row's state (``sac_policy_values``):
                 distilled into the entry's critic (none without them).
+            source_agent: A SAC policy's Q critics and temperature, kept for warm starts
+                (:mod:`workers.core.sac.source_agent`).
 
         Raises:
             StoppedError: ``should_stop`` said so; nothing was stored.
@@ -318,6 +331,8 @@ class KnowledgeBase:
             models.save(folder, SOURCE_MODELS)
             if critic is not None:
                 critic.save(folder)
+            if source_agent is not None:
+                source_agent.save(folder)
 
         meta = {
             "kind": "continuous",
@@ -330,6 +345,7 @@ class KnowledgeBase:
             "final_return": None if final_return is None else float(final_return),
             "mean_reward": float(np.mean(dataset.rewards)) if len(dataset) else None,
             "critic": None if critic is None else CRITIC_RECORD,
+            "q_critics": source_agent is not None,
             **(extra or {}),
         }
         return self._store(meta, write)

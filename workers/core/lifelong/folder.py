@@ -72,7 +72,7 @@ class FolderEntries:
                 knowledge.dataset, knowledge.policy, knowledge.task.spec, knowledge.env_info,
                 knowledge.final_return, knowledge.model_config, seed=knowledge.seed,
                 extra=knowledge.metadata, should_stop=should_stop,
-                state_values=knowledge.state_values,
+                state_values=knowledge.state_values, source_agent=knowledge.source_agent,
             )  # fmt: skip
         return entry.id
 

@@ -32,6 +32,7 @@ from workers.core.policies import Policy
 from workers.core.ppo import PPOTrainer
 from workers.core.sac import SACTrainer
 from workers.core.sac.events import TrainingEvent
+from workers.core.sac.source_agent import SourceAgent
 from workers.core.tabular.qlearning import CurvePoint
 from workers.core.tabular.value_transfer import Score
 from workers.core.transfer import TransferBudget
@@ -126,18 +127,24 @@ class Knowledge:
     """The transitions a Q table was learned from (discrete)."""
     state_values: np.ndarray | None = None
     """The policy's value of each dataset row's state: distilled into the entry's critic."""
+    source_agent: SourceAgent | None = None
+    """A SAC policy's Q critics and temperature, kept for warm starts."""
 
     @classmethod
     def of_training(
         cls, trainer: SACTrainer | PPOTrainer, position: int, task: LifelongTask,
         final_return: float | None, metadata: dict[str, Any], model_config: ModelConfig,
     ) -> Knowledge:  # fmt: skip
-        """Seed 0 of a SAC (or APGT's PPO) training: its data, policy, its states' values."""
+        """Seed 0 of a SAC (or APGT's PPO) training: its data, policy, its states' values.
+
+        A SAC training's critics and temperature come too (what a warm start continues from).
+        """
         dataset, seed = trainer.dataset(0), trainer.seeds[0]
+        agent = trainer.source_agent(0) if isinstance(trainer, SACTrainer) else None
         return cls(
             "continuous", position, task, describe_env(trainer.envs[0]), final_return, seed,
             metadata, dataset=dataset, policy=trainer.policy(0), model_config=model_config,
-            state_values=trainer.policy_values(0, dataset.obs),
+            state_values=trainer.policy_values(0, dataset.obs), source_agent=agent,
         )  # fmt: skip
 
 

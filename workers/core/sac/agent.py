@@ -11,7 +11,8 @@ only where Adam's kernel is given the same slices (``FusedAdam``'s ``groups``): 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -31,6 +32,7 @@ from workers.core.nn.optim import FusedAdam
 from workers.core.sac.buffer import ReplayBatch
 from workers.core.sac.config import SACConfig
 from workers.core.sac.distributions import squashed_gaussian
+from workers.core.sac.guidance import GuidanceBatch, behaviour_cloning_term
 from workers.core.sac.randomness import UpdateDraws
 from workers.core.seeding import Stream, torch_generator
 
@@ -192,8 +194,23 @@ class SACAgent:
         return q.view(n, k).mean(-1)
 
     # ----------------------------------------------------------------------------- update
-    def update(self, batch: ReplayBatch, draws: UpdateDraws) -> UpdateStats:
-        """One SAC gradient step for every seed on its own batch."""
+    def update(
+        self,
+        batch: ReplayBatch,
+        draws: UpdateDraws,
+        guidance: GuidanceBatch | None = None,
+        train_actor: bool = True,
+    ) -> UpdateStats:
+        """One SAC gradient step for every seed on its own batch.
+
+        Args:
+            batch: Each seed's replay rows.
+            draws: Each seed's policy noise.
+            guidance: A teacher's pull on the actor (:mod:`workers.core.sac.guidance`): its
+                behaviour-cloning term joins the actor loss.
+            train_actor: ``False`` updates the critics alone (a critic warm-up: the actor and
+                the temperature stay as they are, and the critics learn their values).
+        """
         config = self.config
         alpha = self.log_alpha.detach().exp()  # this step's α, fixed before its own update
 
@@ -203,8 +220,9 @@ class SACAgent:
 
         # Temperature: J(α) = E[-log α · (log π(a|s) + H̄)] (Haarnoja et al. 2018b, Eq. 18,
         # in log α as SB3); its gradient is a batch mean, written directly.
-        alpha_grad = -(pi.log_prob.detach() + self.target_entropy).mean(dim=-1)
-        self.alpha_optimizer.step([alpha_grad])
+        if train_actor:
+            alpha_grad = -(pi.log_prob.detach() + self.target_entropy).mean(dim=-1)
+            self.alpha_optimizer.step([alpha_grad])
 
         # Critics: regress both Q_j(s, a) on the soft Bellman target (2018b, Eq. 5).
         with torch.no_grad():
@@ -221,13 +239,99 @@ class SACAgent:
         critic_loss = 0.5 * (q - target.unsqueeze(1)).square().mean(dim=-1).sum(dim=1)
         self.critic_optimizer.step(torch.autograd.grad(critic_loss.sum(), self.critic))
 
+        if not train_actor:
+            polyak_update(self.critic, self.critic_target, config.tau)
+            return UpdateStats(critic_loss.detach(), torch.zeros_like(alpha), alpha)
+
         # Actor (Eq. 7): minimise E[α log π(a|s) - min_j Q_j(s, a)] through the updated critics.
         q_pi = critic_values(self._critic_fixed, batch.obs, pi.action).amin(dim=1)
         actor_loss = (alpha.unsqueeze(-1) * pi.log_prob - q_pi).mean(dim=-1)
+        if guidance is not None:  # Kickstarting's annealed pull toward the teacher
+            actor_loss = actor_loss + behaviour_cloning_term(mean, q_pi, guidance)
         self.actor_optimizer.step(torch.autograd.grad(actor_loss.sum(), self.actor))
 
         polyak_update(self.critic, self.critic_target, config.tau)
         return UpdateStats(critic_loss.detach(), actor_loss.detach(), alpha)
+
+    # ----------------------------------------------------------------------------- members
+    def load_member(
+        self,
+        index: int,
+        actor: Sequence[Tensor] | None = None,
+        critic: Sequence[Tensor] | None = None,
+        critic_target: Sequence[Tensor] | None = None,
+        log_alpha: float | None = None,
+    ) -> None:
+        """Overwrite seed ``index``'s networks in place (a warm start); ``None`` keeps a part.
+
+        Args:
+            index: The stacked seed.
+            actor: One actor, ``[W0 (in, out), b0 (1, out), ...]``.
+            critic: Its twin critics, ``[W0 (2, in, out), b0 (2, 1, out), ...]``.
+            critic_target: Their target networks, shaped as ``critic`` (default: ``critic``).
+            log_alpha: Its log-temperature.
+
+        The optimisers' moments are kept: they scale the next steps, and starting them from
+        zero under a step count in the thousands would make the first steps ~3× ``lr``.
+        """
+        with torch.no_grad():
+            if actor is not None:
+                for mine, theirs in zip(self.actor, actor, strict=True):
+                    mine[index].copy_(theirs)
+            if critic is not None:
+                rows = slice(2 * index, 2 * index + 2)
+                targets = critic if critic_target is None else critic_target
+                for mine, mine_target, theirs, theirs_target in zip(
+                    self.critic, self.critic_target, critic, targets, strict=True
+                ):
+                    mine[rows].copy_(theirs)
+                    mine_target[rows].copy_(theirs_target)
+            if log_alpha is not None:
+                self.log_alpha[index] = log_alpha
+
+    def member(self, index: int) -> dict[str, Any]:
+        """Seed ``index``'s networks and temperature (detached copies): what an entry keeps."""
+        rows = slice(2 * index, 2 * index + 2)
+        return {
+            "actor": [p[index].detach().clone() for p in self.actor],
+            "critic": [p[rows].detach().clone() for p in self.critic],
+            "critic_target": [p[rows].clone() for p in self.critic_target],
+            "log_alpha": float(self.log_alpha[index]),
+        }
+
+    def _member_views(self, index: int) -> list[Tensor]:
+        """Every tensor slice that belongs to seed ``index``: networks and Adam moments."""
+        critic_rows = slice(2 * index, 2 * index + 2)
+        views = [p[index] for p in self.actor] + [p[critic_rows] for p in self.critic]
+        views += [p[critic_rows] for p in self.critic_target] + [self.log_alpha[index]]
+        for optimizer, rows in (
+            (self.actor_optimizer, index),
+            (self.critic_optimizer, critic_rows),
+            (self.alpha_optimizer, index),
+        ):
+            views += [m[rows] for m in optimizer.exp_avgs + optimizer.exp_avg_sqs]
+        return views
+
+    @contextmanager
+    def only_members(self, changing: Sequence[bool]) -> Iterator[None]:
+        """Within the block, only seeds whose ``changing`` is true may change.
+
+        The others' networks, temperatures and Adam moments are restored on exit, so updates
+        aimed at some seeds (a warm start's critic warm-up, its behaviour cloning) leave the
+        rest exactly as they were. Adam's step count is shared by every seed and keeps the
+        block's steps.
+        """
+        if len(changing) != self.n_seeds:
+            raise ValueError(f"{len(changing)} flags for {self.n_seeds} seeds")
+        kept = {i: [v.detach().clone() for v in self._member_views(i)]
+                for i, flag in enumerate(changing) if not flag}  # fmt: skip
+        try:
+            yield
+        finally:
+            with torch.no_grad():
+                for i, saved in kept.items():
+                    for view, value in zip(self._member_views(i), saved, strict=True):
+                        view.copy_(value)
 
     # ----------------------------------------------------------------------------- state
     def state_dict(self) -> dict[str, Any]:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -44,3 +44,22 @@ Callback = Callable[[TrainingEvent], None]
 BehaviourPolicy = Callable[[NDArray[np.float32]], NDArray[np.floating]]
 """Maps the seeds' observations ``(S, obs_dim)`` to actions ``(S, act_dim)`` in env units;
 row i belongs to seed i. Used instead of the agent's own actor (Algorithm 2)."""
+
+
+@runtime_checkable
+class SharedActing(Protocol):
+    """A behaviour that acts for some seeds at some steps, the agent for the rest.
+
+    Guided roll-in (JSRL, Uchendu et al. 2023): a guide acts the first steps of each episode
+    and the agent's own stochastic policy the rest.
+    """
+
+    def act_some(
+        self, obs: NDArray[np.float32], episode_steps: NDArray[np.int64]
+    ) -> tuple[NDArray[np.floating], NDArray[np.bool_]]:
+        """``(actions (S, act_dim) in env units, acting (S,))`` for the seeds' observations.
+
+        ``episode_steps``: each seed's steps so far in its running episode. Rows whose
+        ``acting`` is false are ignored: the agent acts there.
+        """
+        ...

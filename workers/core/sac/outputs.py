@@ -11,6 +11,8 @@ Layout (one sub-folder per seed, the same files the knowledge base's artifacts h
     seed_<k>/state_values.npy  the policy's value of each dataset row's state (SAC:
                            E_{a~π}[min_j Q_j(s, a)]; PPO: its critic), which
                            ``simknot kb add`` distils into the entry's critic
+    seed_<k>/q_critics.pt, q_critics.json  a SAC seed's twin Q critics and temperature
+                           (workers.core.sac.source_agent), kept by ``simknot kb add``
 """
 
 from __future__ import annotations
@@ -18,13 +20,14 @@ from __future__ import annotations
 import csv
 import json
 from pathlib import Path
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
 from workers.core.dataset import Dataset
 from workers.core.sac.curve import LearningCurve
+from workers.core.sac.source_agent import SourceAgent
 
 STATE_VALUES = "state_values.npy"
 
@@ -54,6 +57,15 @@ class TrainedSeeds(Protocol):
 
     def policy_values(self, seed_index: int, obs: NDArray[np.floating]) -> NDArray[np.float32]:
         """The seed's value of its policy at raw observations."""
+        ...
+
+
+@runtime_checkable
+class KeepsCritics(Protocol):
+    """A trainer whose seeds have Q critics a warm start can continue from (SAC's)."""
+
+    def source_agent(self, seed_index: int) -> SourceAgent:
+        """The seed's twin critics and temperature."""
         ...
 
 
@@ -94,5 +106,7 @@ def write_seed_artifacts(trainer: TrainedSeeds, directory: Path) -> dict[int, di
         trainer.policy(index).save(seed_dir)
         values = trainer.policy_values(index, data.obs)
         np.save(seed_dir / STATE_VALUES, values, allow_pickle=False)
+        if isinstance(trainer, KeepsCritics):
+            trainer.source_agent(index).save(seed_dir)
         paths[seed] = {"dataset": str(dataset), "policy": str(seed_dir / "policy.pt")}
     return paths

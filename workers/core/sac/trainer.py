@@ -36,11 +36,15 @@ from workers.core.sac.evaluation import LockstepEvaluation, evaluate_if_due
 from workers.core.sac.events import (
     BehaviourPolicy,
     Callback,
+    EpisodeEvent,
     EvaluationEvent,
     ProgressEvent,
+    SharedActing,
 )
+from workers.core.sac.guidance import GuidanceStore, Teacher
 from workers.core.sac.policy import GaussianPolicy, PolicyConfig
 from workers.core.sac.randomness import UpdateRandomness
+from workers.core.sac.source_agent import SourceAgent
 from workers.core.seeding import Stream, numpy_generator, torch_generator
 from workers.core.stopping import StopCheck, StopPoller
 
@@ -167,6 +171,8 @@ class SACTrainer:
         self.episodes: list[list[tuple[int, float, int]]] = [[] for _ in self.seeds]
         """Per seed: (env step at the end, return, length) of every training episode."""
         self.evaluation = LockstepEvaluation(task, self.seeds, cfg.eval_episodes)
+        self.guidance: GuidanceStore | None = None
+        """A teacher's annealed pull on the actor (:meth:`guide_actor`), while it lasts."""
 
     @property
     def config(self) -> SACConfig:
@@ -183,9 +189,17 @@ class SACTrainer:
 
     # ------------------------------------------------------------------------- env loop
     def _choose_actions(
-        self, behaviour: BehaviourPolicy | None
+        self, behaviour: BehaviourPolicy | SharedActing | None
     ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
         """(env-unit actions, [-1, 1] actions) of every seed for the current observations."""
+        if isinstance(behaviour, SharedActing):
+            guide, acting = behaviour.act_some(self.obs, self.episode_lengths)
+            own_env, own_unit = self._choose_actions(None)
+            if not acting.any():
+                return own_env, own_unit
+            guide_unit = self.scaler.to_unit(np.asarray(guide, dtype=np.float32))
+            unit = np.where(acting[:, None], guide_unit, own_unit).astype(np.float32)
+            return np.where(acting[:, None], self.scaler.to_env(unit), own_env), unit
         if behaviour is not None:
             env_actions = np.asarray(behaviour(self.obs), dtype=np.float32)
             if env_actions.shape != (self.n_seeds, self.act_dim):
@@ -203,7 +217,11 @@ class SACTrainer:
         unit = self.agent.act(self.obs[:, None], noise[:, None])[:, 0]
         return self.scaler.to_env(unit), unit
 
-    def _env_step(self, behaviour: BehaviourPolicy | None, callback: Callback | None) -> None:
+    def _env_step(
+        self, behaviour: BehaviourPolicy | SharedActing | None, callback: Callback | None
+    ) -> None:
+        if self.guidance is not None:  # the teacher's action at the state about to be stored
+            self.guidance.fill(self.obs[:, None], np.array([self.buffer.ptr]))
         env_actions, unit = self._choose_actions(behaviour)
         n = self.n_seeds
         next_obs = np.empty((n, self.obs_dim), dtype=np.float32)
@@ -218,10 +236,80 @@ class SACTrainer:
         self.obs = next_obs
         record_step(self, rewards, terminated | truncated, callback)
 
-    def _update(self) -> None:
+    def _update(self, train_actor: bool = True) -> None:
         draws = self.update_randomness.draw(self.buffer.size)
-        self.agent.update(self.buffer.sample(draws.indices), draws)
+        guidance = None
+        if self.guidance is not None:
+            if self.guidance.active(self.num_steps):
+                guidance = self.guidance.batch(draws.indices, self.num_steps)
+            else:
+                self.guidance = None  # annealed away: the plain update from here on
+        self.agent.update(self.buffer.sample(draws.indices), draws, guidance, train_actor)
         self.num_updates += 1
+
+    # ------------------------------------------------------------------------- transfer hooks
+    def guide_actor(self, teacher: Teacher, weights: Sequence[float], anneal_steps: int) -> None:
+        """Pull the actor toward ``teacher`` from now on, ``λ`` falling to 0 in ``anneal_steps``.
+
+        The teacher's actions are computed at once for every stored state and then for each
+        new one (:mod:`workers.core.sac.guidance`); seeds whose weight is 0 feel no pull.
+        """
+        store = GuidanceStore(
+            self.n_seeds, self.buffer.capacity, self.act_dim, teacher, np.asarray(weights),
+            self.num_steps, anneal_steps,
+        )  # fmt: skip
+        size = self.buffer.size
+        for start in range(0, size, VALUE_ROWS_PER_CHUNK):
+            rows = slice(start, min(size, start + VALUE_ROWS_PER_CHUNK))
+            store.fill(self.buffer.storage[:, rows, self.buffer.obs_cols], rows)
+        self.guidance = store if store.active(self.num_steps) else None
+
+    def warm_up_critics(
+        self, updates: int, seeds: Sequence[bool], should_stop: StopCheck | None = None
+    ) -> SegmentResult:
+        """``updates`` critic-only updates on the buffer (the actor and α frozen), no env step.
+
+        Only the seeds flagged in ``seeds`` change (``SACAgent.only_members``): a warm
+        start fits its critics to the actor it was given before that actor moves.
+        """
+        start_time, start_updates = time.perf_counter(), self.num_updates
+        poller, stopped = StopPoller(should_stop), False
+        with self.agent.only_members(seeds):
+            for _ in range(updates):
+                self._update(train_actor=False)
+                if poller.poll():
+                    stopped = True
+                    break
+        return SegmentResult(
+            0, self.num_updates - start_updates, time.perf_counter() - start_time, stopped
+        )
+
+    def end_episodes(self, callback: Callback | None = None) -> None:
+        """End every seed's running episode now, as a time limit would, and reset its env.
+
+        The last stored transition is marked truncated (it still bootstraps), and each
+        episode that had begun is recorded with its return so far.
+        """
+        if self.buffer.size:
+            self.buffer.storage[:, (self.buffer.ptr - 1) % self.buffer.capacity,
+                                self.buffer.trunc_col] = 1.0  # fmt: skip
+        for i, env in enumerate(self.envs):
+            if self.episode_lengths[i] > 0:
+                episode = (self.num_steps, float(self.episode_returns[i]),
+                           int(self.episode_lengths[i]))  # fmt: skip
+                self.episodes[i].append(episode)
+                if callback is not None:
+                    callback(EpisodeEvent(i, self.seeds[i], *episode))
+            self.obs[i] = env.reset()[0]
+            self.episode_returns[i], self.episode_lengths[i] = 0.0, 0
+
+    def deterministic_behaviour(self) -> BehaviourPolicy:
+        """The agent's own deterministic policy ``tanh(μ(s))`` in env units, as a behaviour."""
+
+        def act(obs: NDArray[np.float32]) -> NDArray[np.float32]:
+            return self.scaler.to_env(self.agent.act(np.asarray(obs, np.float32)[:, None])[:, 0])
+
+        return act
 
     def _maybe_evaluate(self, callback: Callback | None, poller: StopPoller | None = None) -> bool:
         """Evaluate if one is due at this step; ``False`` if stopped during it.
@@ -239,7 +327,7 @@ class SACTrainer:
         self,
         steps: int,
         *,
-        behaviour: BehaviourPolicy | None = None,
+        behaviour: BehaviourPolicy | SharedActing | None = None,
         callback: Callback | None = None,
         should_stop: StopCheck | None = None,
         checkpoint_dir: str | Path | None = None,
@@ -254,7 +342,8 @@ class SACTrainer:
 
         Args:
             steps: Env steps per seed to take.
-            behaviour: Optional policy acting instead of the agent (Algorithm 2).
+            behaviour: Optional policy acting instead of the agent (Algorithm 2), or for
+                some seeds at some steps (a :class:`SharedActing`, guided roll-in).
             callback: Receives evaluation, episode and progress events.
             should_stop: Asked every ``PROGRESS_EVERY`` steps, at most every
                 ``POLL_SECONDS`` of work in between and inside evaluations (see
@@ -296,7 +385,10 @@ class SACTrainer:
         )
 
     def _train_step(
-        self, behaviour: BehaviourPolicy | None, callback: Callback | None, poller: StopPoller
+        self,
+        behaviour: BehaviourPolicy | SharedActing | None,
+        callback: Callback | None,
+        poller: StopPoller,
     ) -> bool:
         """One env step, its updates and any evaluation due; ``False`` if stopped."""
         self._env_step(behaviour, callback)
@@ -389,6 +481,10 @@ class SACTrainer:
             log_std_max=self.config.log_std_max,
         )
         return GaussianPolicy.from_stacked(config, self.agent.actor, seed_index).eval()
+
+    def source_agent(self, seed_index: int) -> SourceAgent:
+        """Seed ``seed_index``'s twin Q critics and temperature (what an entry keeps)."""
+        return SourceAgent.of_member(self.agent.member(seed_index), self.obs_dim, self.act_dim)
 
     def policy_values(self, seed_index: int, obs: NDArray[np.floating]) -> NDArray[np.float32]:
         """``E_{a~π}[min_j Q_j(s, a)]`` of seed ``seed_index`` for raw observations ``(n, d)``.
