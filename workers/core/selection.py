@@ -38,13 +38,17 @@ class Choice:
 
 
 def selection_only(budget: Any, family: str) -> Any:
-    """The budget cut to sampling + selection: no transfer steps, no FBO, no training."""
+    """The budget cut to sampling + selection: no judge, no transfer steps, FBO or training.
+
+    The choice recorded is Eq. 5.12's (Algorithm 1's), which is what this experiment measures.
+    """
     resolved = budget_for(budget, family)
     return budget_for(
         {
             **resolved.to_dict(),
             "transfer_steps": 0,
             "fbo_updates": 0,
+            "judge_candidates": 0,
             "total_steps": resolved.sampling_steps,
         },
         family,

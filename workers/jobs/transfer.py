@@ -15,7 +15,8 @@ from workers.core.metrics import total_reward
 from workers.core.transfer import TransferResult
 from workers.core.transfer import run_transfer as run_core_transfer
 from workers.core.transfer.cells import mean_over_seeds, most_chosen, row_details
-from workers.core.transfer.matrix import outcome_of
+from workers.core.transfer.matrix import forced_budget, outcome_of
+from workers.core.transfer.record import transfer_slot_record
 from workers.jobs.apgt import apgt_transfer
 from workers.jobs.entries import local_entries, service_ids
 from workers.jobs.fanout import FannedOutScoring
@@ -48,6 +49,7 @@ def transfer_job(run: JobRun) -> dict[str, Any]:
             "phases": [vars(p) for p in result.phases],
             "matrix_pair": outcome_of(result).to_dict(),
             "skill_check": None if result.skill_check is None else result.skill_check.to_dict(),
+            **transfer_slot_record(result, entries),
         }
     finally:
         result.trainer.close()
@@ -69,6 +71,8 @@ def _sources(run: JobRun, spec: TransferSpec) -> dict[int, Any]:
 def _continuous_transfer(run: JobRun, spec: TransferSpec) -> tuple[TransferResult, list[int]]:
     """Algorithm 1 (or a baseline) against the knowledge base as it is now."""
     budget = budget_for_task(spec.task, spec.budget)
+    if spec.source_entry_id is not None:  # a forced source: no judge (a matrix cell)
+        budget = forced_budget(budget)
     entries = _sources(run, spec)
     config = {"method": spec.method, "budget": budget.to_dict(), "task": spec.task.model_dump()}
     scorer = None

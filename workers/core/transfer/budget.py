@@ -25,6 +25,15 @@ screened first; ``0``: every entry), and ``device`` says where ReBA, the reward/
 models and Eq. 5.12 run (``"cpu"`` in every profile; ``"cuda"``, ``"cuda:N"`` or ``"auto"``:
 :mod:`workers.core.nn.device`). SAC always runs on the CPU: its networks are small and act one
 step at a time.
+
+``transfer_mode`` says how the chosen source gets into the target's learner
+(:mod:`workers.core.transfer.modes`): ``"seed"`` is Algorithm 2 as written (the source acts,
+the target learns from its data), ``"warm-start"`` (the default) starts the target's actor and
+critics as the mapped source, ``"roll-in"`` lets the source act the first part of each
+episode. Outside ``"seed"``, the judge (:mod:`workers.core.transfer.judge`) first lets the
+``judge_candidates`` best (entry, map) pairs act ``judge_steps`` steps each on the target and
+keeps the best one only if it beats the target's own policy; its steps count in
+``total_steps``.
 """
 
 from __future__ import annotations
@@ -37,9 +46,12 @@ from workers.core.models.regression import ModelConfig
 from workers.core.nn.device import check_device_name
 from workers.core.reba.config import VARIANTS, ReBAConfig
 from workers.core.sac.config import SACConfig
+from workers.core.transfer.mode_names import DEFAULT_MODE, TRANSFER_MODES
 
 PENDULUMS = frozenset({"InvertedPendulumEnv", "InvertedDoublePendulumEnv"})
 PROFILES = ("smoke", "cpu", "paper")
+JUDGED = 3
+"""Candidates the judge lets act by default (outside the ``"seed"`` mode)."""
 
 
 @dataclass(frozen=True)
@@ -88,6 +100,34 @@ class TransferBudget:
     ``"auto"`` (a GPU where the worker has one). The device each run used is recorded with
     its similarity (``"device"`` in the alignment summaries)."""
 
+    transfer_mode: str = DEFAULT_MODE
+    """How the chosen source enters the target's learner: ``"seed"`` (Algorithm 2 as
+    written), ``"warm-start"`` or ``"roll-in"`` (:mod:`workers.core.transfer.modes`)."""
+    judge_candidates: int = 3
+    """Best (entry, map) candidates by Eq. 5.12 that act on the target before the transfer
+    period, the best one kept if it beats the target's own policy
+    (:mod:`workers.core.transfer.judge`); ``0``: Algorithm 1's choice, unjudged (the
+    default of ``"seed"``)."""
+    judge_steps: int = 1000
+    """Env steps each judged candidate (and the target's own policy) acts; its window's first
+    episode is the one scored, cut at this length."""
+    bc_weight: float = 1.0
+    """``λ`` of the warm start's behaviour-cloning pull toward the source (relative to the
+    actor's ``mean|Q|``), falling linearly to 0 over ``transfer_steps``; ``0``: none."""
+    bc_updates: int = 2000
+    """Behaviour-cloning updates that fit the target's actor to the mapped source where its
+    weights cannot be copied (the maps are not the env-unit identity)."""
+    critic_warmup: int = 2000
+    """Critic-only updates on the buffer after a warm start whose critics are not the
+    source's, so they value the actor they were given before it moves."""
+
+    @property
+    def judging_steps(self) -> int:
+        """Env steps the judge takes in all (the target's own window and each candidate's)."""
+        if self.judge_candidates == 0:
+            return 0
+        return (1 + self.judge_candidates) * self.judge_steps
+
     def __post_init__(self) -> None:
         if self.sampling_steps < 1:
             raise ValueError("sampling_steps must be at least 1 (alignment needs data)")
@@ -99,9 +139,21 @@ class TransferBudget:
             "reba_epochs",
             "model_epochs",
             "shortlist",
+            "judge_candidates",
+            "bc_updates",
+            "critic_warmup",
         ):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be non-negative")
+        if self.transfer_mode not in TRANSFER_MODES:
+            raise ValueError(
+                f"unknown transfer_mode {self.transfer_mode!r}; "
+                f"use one of {', '.join(TRANSFER_MODES)}"
+            )
+        if self.judge_steps < 1:
+            raise ValueError("judge_steps must be at least 1")
+        if not self.bc_weight >= 0:
+            raise ValueError("bc_weight must be non-negative")
         if self.sampling_steps + self.transfer_steps > self.total_steps:
             raise ValueError(
                 f"sampling ({self.sampling_steps}) + transfer ({self.transfer_steps}) steps "
@@ -116,6 +168,24 @@ class TransferBudget:
         if not isinstance(self.identity_candidate, bool):
             raise ValueError("identity_candidate must be true or false")
         check_device_name(self.device)
+
+    def check_judging_fits(self) -> None:
+        """Refuse a run that judges when the judge's windows do not fit in ``total_steps``.
+
+        Asked by a run that will judge (``simknot`` with entries), before it starts: the
+        others never take the judge's steps, so a budget is not refused for them.
+
+        Raises:
+            ValueError: sampling + judging + transfer steps exceed ``total_steps``.
+        """
+        before = self.sampling_steps + self.judging_steps + self.transfer_steps
+        if before > self.total_steps:
+            raise ValueError(
+                f"sampling ({self.sampling_steps}) + judging ({self.judging_steps}: "
+                f"{1 + self.judge_candidates} windows of {self.judge_steps}) + transfer "
+                f"({self.transfer_steps}) steps exceed total_steps ({self.total_steps}); "
+                "lower judge_steps or judge_candidates (0: no judge)"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form."""
@@ -175,6 +245,9 @@ EFFORT: dict[str, dict[str, Any]] = {
         "model_patience": None,
         "model_min_updates": 0,
         "similarity_actions": 10,
+        "judge_steps": 1000,
+        "bc_updates": 5000,
+        "critic_warmup": 5000,
     },
     "cpu": {
         "fbo_updates": 1000,
@@ -186,6 +259,9 @@ EFFORT: dict[str, dict[str, Any]] = {
         "model_patience": 5,
         "model_min_updates": 2000,
         "similarity_actions": 10,
+        "judge_steps": 1000,
+        "bc_updates": 2000,
+        "critic_warmup": 2000,
     },
     "smoke": {
         "fbo_updates": 100,
@@ -197,8 +273,14 @@ EFFORT: dict[str, dict[str, Any]] = {
         "model_patience": None,
         "model_min_updates": 0,
         "similarity_actions": 4,
+        "judge_steps": 25,
+        "bc_updates": 50,
+        "critic_warmup": 50,
     },
 }
+JUDGE_STEPS_PENDULUM = {"paper": 1000, "cpu": 250, "smoke": 25}
+"""A pendulum's judged window is shorter: a balancing policy's episode lasts the whole 1,000
+steps, and the cpu profile's 20,000 steps in all cannot spend 4,000 of them judging."""
 
 
 def _defaults(profile: str, env_family: str) -> dict[str, Any]:
@@ -210,15 +292,21 @@ def _defaults(profile: str, env_family: str) -> dict[str, Any]:
         else (env_family if env_family in PHASES[profile] else "other")
     )
     sampling, transfer, total = PHASES[profile][group]
+    effort = dict(EFFORT[profile])
+    if group == "pendulum":
+        effort["judge_steps"] = JUDGE_STEPS_PENDULUM[profile]
     return {
         "sampling_steps": sampling,
         "transfer_steps": transfer,
         "total_steps": total,
-        **EFFORT[profile],
+        **effort,
         "shortlist": 5,
         "reba_variant": "informative",
         "identity_candidate": None,  # resolved in budget_for: off for "seed-literal"
         "device": "cpu",
+        "transfer_mode": DEFAULT_MODE,
+        "judge_candidates": None,  # resolved in budget_for: 0 for "seed", else 3
+        "bc_weight": 1.0,
     }
 
 
@@ -234,4 +322,6 @@ def budget_for(budget: str | dict[str, Any], env_family: str) -> TransferBudget:
     values.update(overrides)
     if values["identity_candidate"] is None:
         values["identity_candidate"] = values["reba_variant"] != "seed-literal"
+    if values["judge_candidates"] is None:
+        values["judge_candidates"] = 0 if values["transfer_mode"] == "seed" else JUDGED
     return TransferBudget(profile=profile, **values)

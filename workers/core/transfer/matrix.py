@@ -17,6 +17,7 @@ combine their results.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -24,12 +25,12 @@ from typing import Any
 import numpy as np
 from scipy.stats import spearmanr
 
-from workers.core.envs import TaskSpec
+from workers.core.envs import TaskSpec, task_family
 from workers.core.knowledge.base import KnowledgeEntry
 from workers.core.metrics import total_reward
 from workers.core.metrics.ratios import total_reward_ratio
 from workers.core.stopping import StoppedError
-from workers.core.transfer.budget import TransferBudget
+from workers.core.transfer.budget import TransferBudget, budget_for
 from workers.core.transfer.simknot import TransferResult, run_transfer
 
 SCRATCH = "scratch"
@@ -104,6 +105,11 @@ def outcome_of(result: TransferResult) -> PairOutcome:
     )
 
 
+def forced_budget(budget: TransferBudget) -> TransferBudget:
+    """``budget`` for a run whose source is forced: the judge does not choose (0 candidates)."""
+    return dataclasses.replace(budget, judge_candidates=0)
+
+
 def run_matrix_pair(
     task: TaskSpec,
     source: KnowledgeEntry | None,
@@ -113,12 +119,19 @@ def run_matrix_pair(
 ) -> PairOutcome:
     """Algorithm 1 on ``task`` with ``source`` forced (``None``: plain SAC), every seed.
 
+    A forced cell is not judged (``judge_candidates`` = 0): it measures what this source,
+    through its best-scoring map, realises in the budget's transfer mode, not whether the
+    judge would have refused it.
+
     Raises:
         StoppedError: ``should_stop`` ended the run (a part-run is no cell of the matrix).
     """
     entries = [] if source is None else [source]
     method = "sac" if source is None else "simknot"
-    result = run_transfer(task, entries, method, budget, seeds, should_stop=should_stop)
+    if not isinstance(budget, TransferBudget):
+        budget = budget_for(budget, task_family(task))
+    forced = forced_budget(budget)
+    result = run_transfer(task, entries, method, forced, seeds, should_stop=should_stop)
     try:
         if result.stopped:
             raise StoppedError("the transfer run was stopped")

@@ -8,13 +8,20 @@ For each method the target SAC runs the same phases at the same steps:
    (``simknot-lss``) similar entry. Where an entry's spaces have the target's sizes, the
    identity's score stands in for the learned map's when it is higher (the budget's
    ``identity_candidate``: :mod:`.candidates`). ``sac`` and ``sac-fbo`` skip this.
-3. ``transfer``: ``I_TL`` steps acting with the chosen entry's policy through the maps it was
-   scored with (Algorithm 2) while the target SAC learns; the baselines run plain SAC over
-   those steps.
-   Its episodes are then tested against a uniform-random and a constant policy's
+3. ``judging`` (``simknot`` with ``budget.judge_candidates`` > 0, every mode but ``seed`` by
+   default): each seed's best (entry, map) candidates by Eq. 5.12 act ``judge_steps`` env
+   steps each on the target, and its own policy too; the best one is kept if it beats the
+   seed's own, else the seed transfers nothing (:mod:`.judge`). Its steps are real target
+   steps (they count in ``total_steps`` and the curves).
+4. ``transfer``: ``I_TL`` steps in which the kept source enters the target's learner as the
+   budget's ``transfer_mode`` says (:mod:`.modes`): ``seed`` acts with the source policy
+   through the maps (Algorithm 2) while the target SAC learns; ``warm-start`` starts the
+   target's actor and critics as the source and lets it act and explore; ``roll-in`` lets the
+   source act the first part of each episode. The baselines run plain SAC over those steps.
+   The period's episodes are then tested against a uniform-random and a constant policy's
    (``skill_check``).
-4. ``fbo``: E fixed-buffer updates (``simknot``, ``simknot-lss``, ``sac-fbo``; not ``sac``).
-5. ``training``: plain SAC to ``total_steps``.
+5. ``fbo``: E fixed-buffer updates (``simknot``, ``simknot-lss``, ``sac-fbo``; not ``sac``).
+6. ``training``: plain SAC to ``total_steps``.
 
 Each seed aligns its own data (seeds are independent runs of the algorithm, so each picks its
 own source). With an empty knowledge base the SimKnoT methods have nothing to transfer and run
@@ -37,13 +44,15 @@ from workers.core.models.regression import ModelConfig, Regressors
 from workers.core.nn.device import describe_device, resolve_device
 from workers.core.reba.config import ReBAConfig
 from workers.core.sac import Callback, ProgressEvent, SACConfig, SACTrainer
-from workers.core.sac.events import TrainingEvent
+from workers.core.sac.events import BehaviourPolicy, SharedActing, TrainingEvent
 from workers.core.stopping import StopCheck, StoppedError
 from workers.core.transfer.budget import TransferBudget, budget_for
-from workers.core.transfer.candidates import prefer_best_maps, transfer_maps
+from workers.core.transfer.candidates import prefer_best_maps
 from workers.core.transfer.guard import GuardDecision, decide, null_score
-from workers.core.transfer.mapping import PerSeedBehaviour, TransferredPolicy
+from workers.core.transfer.judge import Verdict, judge
+from workers.core.transfer.modes import set_up_period
 from workers.core.transfer.pairwise import PairResult, align_and_score, train_target_models
+from workers.core.transfer.plan import TransferPlan, candidates, chosen_plan
 from workers.core.transfer.shortlist import Screening, screen
 from workers.core.transfer.skill_check import SkillCheck, check_transferred_skill
 
@@ -94,8 +103,15 @@ class TransferResult:
     screening: Screening | None = None
     """The shortlist, when the knowledge base had more entries than ``budget.shortlist``."""
     skill_check: SkillCheck | None = None
-    """The transferred policy's transfer-period episodes against trivial policies' (when a
-    policy was transferred and the period ran to its end; :mod:`.skill_check`)."""
+    """The transfer period's episodes against trivial policies' (when a source was
+    transferred and the period ran to its end; :mod:`.skill_check`)."""
+    plans: list[TransferPlan | None] = field(default_factory=list)
+    """Per seed: the (entry, map) it transferred (``None``: none)."""
+    verdicts: list[Verdict] | None = None
+    """Per seed: the judge's candidates, their returns and its choice (when it judged)."""
+    warm_start: list[dict[str, object] | None] = field(default_factory=list)
+    """Per seed: how a ``warm-start`` began its learner (actor copied or cloned; critics
+    the source's or warmed up)."""
 
     @property
     def transferred(self) -> bool:
@@ -107,6 +123,7 @@ class TransferResult:
         curve = self.trainer.curve
         return {
             "method": self.method,
+            "transfer_mode": self.budget.transfer_mode,
             "budget": self.budget.to_dict(),
             "device": describe_device(resolve_device(self.budget.device)),
             "seeds": self.trainer.seeds,
@@ -124,6 +141,9 @@ class TransferResult:
             "guard": None if self.guard is None else vars(self.guard),
             "screening": None if self.screening is None else self.screening.to_dict(),
             "skill_check": None if self.skill_check is None else self.skill_check.to_dict(),
+            "plans": [None if p is None else p.describe() for p in self.plans],
+            "judge": None if self.verdicts is None else [v.to_dict() for v in self.verdicts],
+            "warm_start": self.warm_start,
         }
 
 
@@ -220,6 +240,8 @@ def run_transfer(
     if not isinstance(budget, TransferBudget):
         budget = budget_for(budget, task_family(task))
     resolve_device(budget.device)  # a GPU asked for and absent fails now, not after sampling
+    if method == "simknot" and entries:
+        budget.check_judging_fits()  # the judge's windows too, before any step
     config = budget.sac_config(sac_config)
     if sampled is None:
         trainer = SACTrainer(task, seeds, config)
@@ -234,29 +256,69 @@ def run_transfer(
         run.phase("sampling", budget.sampling_steps)
     else:
         run.replay(sampled)
-    behaviour = None
+    plans: list[list[TransferPlan]] | None = None
     if method in ("simknot", "simknot-lss") and entries and not run.result.stopped:
         try:
-            behaviour = _choose_sources(run, entries, score_entries or score_locally, guard)
+            plans = _choose_sources(run, entries, score_entries or score_locally, guard)
         except StoppedError:  # cancelled while aligning: no transfer, no further phases
             run.result.stopped = True
             run.result.chosen = [None] * len(seeds)
             return run.result
-    else:
-        run.result.chosen = [None] * len(seeds)
-    if behaviour is not None:
-        run.phase("transfer", budget.transfer_steps, behaviour)
-        if not run.result.stopped:
-            period = run.result.phases[-1]
-            run.result.skill_check = check_transferred_skill(
-                task, trainer.episodes, (period.start_step, period.end_step), seeds[0]
+    kept: list[TransferPlan | None] = (
+        _judged(run, plans) if plans is not None else [None] * len(seeds)
+    )
+    result = run.result
+    result.plans, result.chosen = kept, [None if p is None else p.entry.id for p in kept]
+    transferring = any(plan is not None for plan in kept) and not result.stopped
+    if transferring:
+        guide_returns = None
+        if result.verdicts is not None:
+            guide_returns = [v.chosen_return for v in result.verdicts]
+        period = set_up_period(budget.transfer_mode, trainer, kept, budget, run.stop, guide_returns)
+        result.warm_start = period.warm_start
+        run.phase("transfer", budget.transfer_steps, period.behaviour)
+        trainer.guidance = None  # a warm start's pull ends with the period, annealed or not
+        if not result.stopped:
+            window = result.phases[-1]
+            result.skill_check = check_transferred_skill(
+                task, trainer.episodes, (window.start_step, window.end_step), seeds[0]
             )
     else:
         run.phase("training", budget.transfer_steps)
-    if method == "sac-fbo" or (method != "sac" and behaviour is not None):
+    if method == "sac-fbo" or (method != "sac" and transferring):
         run.fixed_buffer_phase(budget.fbo_updates)
     run.phase("training", budget.total_steps - trainer.num_steps)
-    return run.result
+    return result
+
+
+def _judged(run: _TransferRun, plans: list[list[TransferPlan]]) -> list[TransferPlan | None]:
+    """Per seed, the plan it transfers: the judge's choice, or Algorithm 1's unjudged.
+
+    ``plans`` holds each seed's candidates, best first (a single one when the run does not
+    judge: ``simknot-lss``, or ``judge_candidates`` = 0).
+    """
+    budget = run.budget
+    if run.result.method != "simknot" or budget.judge_candidates == 0:
+        return [seed_plans[0] if seed_plans else None for seed_plans in plans]
+    shortlisted = [seed_plans[: budget.judge_candidates] for seed_plans in plans]
+    started = (run.trainer.num_steps, run.trainer.num_updates, time.perf_counter())
+    verdicts = judge(
+        run.trainer, shortlisted, budget.judge_steps, run.callback, run.stop,
+        lambda done, total: run.report("judging", done, total),
+    )  # fmt: skip
+    trainer = run.trainer
+    run.result.phases.append(Phase(
+        "judging", started[0], trainer.num_steps, trainer.num_updates - started[1],
+        time.perf_counter() - started[2],
+    ))  # fmt: skip
+    if verdicts is None:
+        run.result.stopped = True
+        return [None] * len(plans)
+    run.result.verdicts = verdicts
+    return [
+        None if v.chosen is None else cands[v.chosen]
+        for v, cands in zip(verdicts, shortlisted, strict=True)
+    ]
 
 
 @dataclass
@@ -277,7 +339,9 @@ class _TransferRun:
     def budget(self) -> TransferBudget:
         return self.result.budget
 
-    def phase(self, name: str, steps: int, behaviour: PerSeedBehaviour | None = None) -> None:
+    def phase(
+        self, name: str, steps: int, behaviour: BehaviourPolicy | SharedActing | None = None
+    ) -> None:
         """``steps`` env steps of SAC (acting through ``behaviour`` if given), recorded."""
         if not self.result.stopped:
             self._timed(name, lambda: self.trainer.train(
@@ -337,11 +401,12 @@ def _check_sampled(
 
 def _choose_sources(
     run: _TransferRun, entries: Sequence[KnowledgeEntry], scorer: EntryScorer, guard: bool
-) -> PerSeedBehaviour | None:
-    """Align and score each seed's data against every entry, and act through the choices.
+) -> list[list[TransferPlan]] | None:
+    """Align and score each seed's data against every entry: its candidates, best first.
 
-    Fills ``result.similarity``, ``chosen`` and ``guard``; returns the behaviour policy of
-    the transfer phase (``None``: the guard fired, learn from scratch).
+    Fills ``result.similarity`` and ``guard``; returns per seed the (entry, map) plans the
+    judge may try (every candidate when it judges; else Algorithm 1's choice alone), or
+    ``None`` when the guard fired (learn from scratch).
 
     Raises:
         StoppedError: ``stop`` said so (indexing, fitting, aligning or scoring).
@@ -364,23 +429,21 @@ def _choose_sources(
         ]  # fmt: skip
         result.guard = decide(rows, nulls)
     run.report("similarity", n_seeds, n_seeds)
+    result.similarity.extend(rows)
+    if result.guard is not None and result.guard.fired:
+        return None  # learn from scratch: no source is better than none
     by_id = {entry.id: entry for entry in entries}
-    policies = []
+    judging = result.method == "simknot" and run.budget.judge_candidates > 0
+    plans = []
     for row, target in zip(rows, request.targets, strict=True):
-        result.similarity.append(row)
-        if result.guard is not None and result.guard.fired:
-            continue  # learn from scratch: no source is better than none
+        if judging:
+            plans.append(
+                candidates(row, by_id, target.bounds, run.budget.identity_candidate, result.method)
+            )
+            continue
         chosen = choose_entry({k: r.similarity.score for k, r in row.items()}, result.method)
-        result.chosen.append(chosen)
-        source = by_id[chosen]
-        states, actions = transfer_maps(row[chosen], source.bounds(), target.bounds)
-        policies.append(
-            TransferredPolicy(source.policy(), states, actions, source.bounds(), target.bounds)
-        )
-    if policies:
-        return PerSeedBehaviour(policies)
-    result.chosen = [None] * n_seeds
-    return None
+        plans.append([chosen_plan(by_id[chosen], row[chosen], target.bounds)])
+    return plans
 
 
 def _shortlisted(run: _TransferRun, request: ScoringRequest) -> ScoringRequest:

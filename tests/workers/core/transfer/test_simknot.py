@@ -8,12 +8,14 @@ from workers.core.transfer import TransferredPolicy, run_transfer
 from workers.core.transfer.simknot import choose_entry
 
 TARGET = TaskSpec("InvertedPendulum-v5", reward="dense")
+SEED_MODE = {"profile": "smoke", "transfer_mode": "seed"}
+"""Algorithm 1 as written: Algorithm 2 in the transfer slot, no judge."""
 
 
 def test_smoke_transfer_goes_through_every_phase_in_order(pendulum_kb: KnowledgeBase) -> None:
     events: list[TrainingEvent] = []
     result = run_transfer(
-        TARGET, pendulum_kb.entries(), "simknot", "smoke", [0, 1], callback=events.append
+        TARGET, pendulum_kb.entries(), "simknot", SEED_MODE, [0, 1], callback=events.append
     )
     phases = [(p.name, p.start_step, p.end_step) for p in result.phases]
     assert phases == [
