@@ -208,6 +208,26 @@ def _skill_check(position: int, start: int, end: int, n_seeds: int) -> dict[str,
     return check.to_dict()
 
 
+def _verdicts(position: int, earlier: list[int], n_seeds: int) -> list[dict[str, Any]]:
+    """``metrics.judge``: odd steps keep the latest entry's candidate, even steps refuse all.
+
+    Each seed's own policy returns 100; the latest entry's identity candidate 150 (+ seed) on
+    odd steps and 50 on even ones; an older entry's learned-map candidate 20.
+    """
+    own = 100.0
+    verdicts = []
+    for seed in range(n_seeds):
+        candidates = [
+            {"entry_id": earlier[-1], "mapping": "identity_env", "score": 0.9,
+             "episode_return": own + (50.0 if position % 2 else -50.0) + seed},
+            {"entry_id": earlier[0], "mapping": "reba", "score": 0.8, "episode_return": own - 80.0},
+        ]  # fmt: skip
+        chosen = 0 if position % 2 else None
+        verdicts.append({"own_return": own, "candidates": candidates, "chosen": chosen,
+                         "refused": chosen is None})  # fmt: skip
+    return verdicts
+
+
 def _step_metrics(
     position: int, end: int, ids: dict[str, list[int]], earlier: list[int]
 ) -> dict[str, Any]:
@@ -226,6 +246,8 @@ def _step_metrics(
         "skill_check": _skill_check(position, sampling, transfer, len(ids["transfer"]))
         if earlier
         else None,
+        "transfer_mode": "warm-start",
+        "judge": _verdicts(position, earlier, len(ids["transfer"])) if earlier else None,
         "transfer_run_ids": ids["transfer"],
         "baseline_run_ids": ids["baseline"],
         "forgetting": [

@@ -26,6 +26,10 @@ BUDGET_FIELDS: Final[frozenset[str]] = frozenset(
         "model_min_updates",
         "similarity_actions",
         "shortlist",
+        "judge_candidates",
+        "judge_steps",
+        "bc_updates",
+        "critic_warmup",
     }
 )
 """The numbers a budget object may override (the fields of the workers' ``TransferBudget``;
@@ -41,6 +45,11 @@ REBA_VARIANTS: Final[tuple[str, ...]] = ("informative", "seed-literal")
 DEVICE_NAMES: Final[tuple[str, ...]] = ("cpu", "cuda", "cuda:N", "auto")
 """``budget.device``: where ReBA, the models and Eq. 5.12 run (the workers'
 ``workers.core.nn.device.DEVICE_NAMES``; whether a worker has a GPU is its own to say)."""
+TRANSFER_MODES: Final[tuple[str, ...]] = ("seed", "warm-start", "roll-in")
+"""``budget.transfer_mode``: how the chosen source enters the target's learner (the workers'
+``workers.core.transfer.mode_names.TRANSFER_MODES``)."""
+TransferModeName = Literal["seed", "warm-start", "roll-in"]
+MAX_BC_WEIGHT: Final[float] = 1000.0
 _DEVICE = re.compile(r"cpu|auto|cuda(:\d{1,2})?")
 
 
@@ -75,6 +84,15 @@ def _check_budget(value: Any) -> Any:
             if not isinstance(number, bool):
                 raise ValueError("budget.identity_candidate must be true or false")
             continue
+        if key == "transfer_mode":
+            _check_transfer_mode(number, "budget.transfer_mode")
+            continue
+        if key == "bc_weight":
+            if isinstance(number, bool) or not isinstance(number, int | float):
+                raise ValueError(f"budget.bc_weight must be a number in [0, {MAX_BC_WEIGHT:g}]")
+            if not 0.0 <= float(number) <= MAX_BC_WEIGHT:
+                raise ValueError(f"budget.bc_weight must be a number in [0, {MAX_BC_WEIGHT:g}]")
+            continue
         if key == "device":
             if not isinstance(number, str) or _DEVICE.fullmatch(number) is None:
                 raise ValueError(
@@ -89,7 +107,31 @@ def _check_budget(value: Any) -> Any:
             continue
         if not _bounded_count(number):
             raise ValueError(f"budget field {key!r} must be an integer in [0, {MAX_STEPS:,}]")
+        if key == "judge_steps" and number < 1:
+            raise ValueError("budget field 'judge_steps' must be at least 1")
     return {"profile": profile, **{k: v for k, v in value.items() if k != "profile"}}
+
+
+def _check_transfer_mode(value: Any, where: str) -> str:
+    if value not in TRANSFER_MODES:
+        raise ValueError(f"unknown {where} {value!r}; use one of {', '.join(TRANSFER_MODES)}")
+    return str(value)
+
+
+def with_transfer_mode(budget: Any, mode: str | None) -> Any:
+    """``budget`` with a top-level ``transfer_mode`` folded in (``None``: as it is).
+
+    A body may name the mode beside its budget (``"transfer_mode": "seed"``) rather than
+    inside it; both at once must agree.
+    """
+    if mode is None:
+        return budget
+    _check_transfer_mode(mode, "transfer_mode")
+    values = {"profile": budget} if isinstance(budget, str) else dict(budget)
+    inside = values.get("transfer_mode")
+    if inside is not None and inside != mode:
+        raise ValueError(f"transfer_mode {mode!r} disagrees with budget.transfer_mode {inside!r}")
+    return {**values, "transfer_mode": mode}
 
 
 def _check_discrete(value: Any) -> None:

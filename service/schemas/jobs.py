@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, Self
 
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from contract.common import Input, Output, ResourceId, Seeds, Steps
-from service.schemas.budgets import Budget
+from service.schemas.budgets import Budget, TransferModeName, with_transfer_mode
 from service.schemas.sequences import Method
 
 
@@ -107,6 +107,14 @@ class TransferJob(Input):
     """``simknot``, ``simknot-lss``, ``sac``, ``sac-fbo``, or ``apgt`` (PPO biased by the
     nearest source critic through hand-coded state mappings; docs/apgt.md)."""
     budget: Budget = "cpu"
+    transfer_mode: TransferModeName | None = Field(default=None, exclude=True)
+    """How the chosen source enters the target's learner; folded into ``budget``."""
+
+    @model_validator(mode="after")
+    def _fold_transfer_mode(self) -> Self:
+        self.budget = with_transfer_mode(self.budget, self.transfer_mode)
+        return self
+
     seeds: Seeds
     source_entry_id: ResourceId | None = None
     """Force this entry of the knowledge base as the source (``simknot``; with ``apgt``,
@@ -126,6 +134,14 @@ class TransferMatrixJob(Input):
     task_ids: Annotated[list[ResourceId], Field(min_length=1, max_length=12)]
     knowledge_base_id: ResourceId
     budget: Budget = "cpu"
+    transfer_mode: TransferModeName | None = Field(default=None, exclude=True)
+    """How the chosen source enters the target's learner; folded into ``budget``."""
+
+    @model_validator(mode="after")
+    def _fold_transfer_mode(self) -> Self:
+        self.budget = with_transfer_mode(self.budget, self.transfer_mode)
+        return self
+
     seeds: Seeds
 
     @field_validator("task_ids")

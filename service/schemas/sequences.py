@@ -5,12 +5,12 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any, Literal
 
-from pydantic import Field, ValidationInfo, field_validator
+from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from contract.common import Input, Name, Output, ResourceId, Seeds
 from contract.similarity import CellDetails
 from contract.specs import check_guard
-from service.schemas.budgets import Budget
+from service.schemas.budgets import Budget, TransferModeName, with_transfer_mode
 from service.schemas.tasks import TaskCreate
 
 Method = Literal["simknot", "simknot-lss", "sac", "sac-fbo", "apgt"]
@@ -30,6 +30,10 @@ class SequenceCreate(Input):
     tasks: list[ResourceId | TaskCreate] = Field(min_length=1, max_length=1000)
     method: Method = "simknot"
     budget: Budget = "cpu"
+    transfer_mode: TransferModeName | None = Field(default=None, exclude=True)
+    """How the chosen source enters the target's learner (``seed``, ``warm-start``,
+    ``roll-in``); folded into the budget (``budget.transfer_mode``), which may name it too.
+    ``null``: the budget's, else the default (``warm-start``)."""
     seeds: Seeds
     baseline: bool = True
     """Also train each task from scratch with ``sac`` on the same seeds (Eq. 6.1 needs it)."""
@@ -46,6 +50,11 @@ class SequenceCreate(Input):
     """Reuse a scratch baseline already trained (by any sequence) with the same task spec,
     seeds, budget and code version, instead of training it again; the step's
     ``metrics.baseline`` says where its baseline came from."""
+
+    @model_validator(mode="after")
+    def _fold_transfer_mode(self) -> SequenceCreate:
+        self.budget = with_transfer_mode(self.budget, self.transfer_mode)
+        return self
 
     @field_validator("guard")
     @classmethod

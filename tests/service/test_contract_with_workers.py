@@ -14,7 +14,9 @@ from service.schemas.budgets import (
     DISCRETE_BUDGET_FIELDS,
     PROFILES,
     REBA_VARIANTS,
+    TransferModeName,
 )
+from service.schemas.budgets import TRANSFER_MODES as SERVICE_TRANSFER_MODES
 from service.schemas.sequences import Method, SequenceCreate
 from service.schemas.tasks import Reward
 from workers.celery_app import handlers
@@ -27,12 +29,15 @@ from workers.core.tabular.budget import PROFILES as TABULAR_PROFILES
 from workers.core.tabular.budget import TabularBudget
 from workers.core.transfer.budget import PROFILES as WORKER_PROFILES
 from workers.core.transfer.budget import TransferBudget
+from workers.core.transfer.mode_names import TRANSFER_MODES
 from workers.core.transfer.simknot import METHODS as SAC_METHODS
 
 
 def test_budget_fields_match_the_transfer_budget() -> None:
     fields = {f.name for f in dataclasses.fields(TransferBudget)}
-    assert fields - {"profile", "reba_variant", "identity_candidate", "device"} == BUDGET_FIELDS
+    others = {"profile", "reba_variant", "identity_candidate", "device", "transfer_mode"}
+    assert fields - others - {"bc_weight"} == BUDGET_FIELDS
+    assert SERVICE_TRANSFER_MODES == TRANSFER_MODES == get_args(TransferModeName)
     assert REBA_VARIANTS == VARIANTS
     assert DEVICE_NAMES == WORKER_DEVICE_NAMES
     assert tuple(PROFILES) == tuple(WORKER_PROFILES)

@@ -65,3 +65,24 @@ def existing_dir(text: str) -> Path:
     if not path.is_dir():
         raise argparse.ArgumentTypeError(f"no such folder: {text}")
     return path
+
+
+def transfer_mode_name(text: str) -> str:
+    """A transfer mode (``seed``, ``warm-start``, ``roll-in``)."""
+    from workers.core.transfer.mode_names import check_transfer_mode
+
+    try:
+        return check_transfer_mode(text, "--transfer-mode")
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_transfer_mode_argument(parser: argparse.ArgumentParser) -> None:
+    """``--transfer-mode``: folded into the budget (``budget.transfer_mode``)."""
+    parser.add_argument(
+        "--transfer-mode",
+        type=transfer_mode_name,
+        default=None,
+        help="how the chosen source enters the target's learner: seed (Algorithm 2 as "
+        "written), warm-start (the default) or roll-in; docs/simknot-core.md",
+    )

@@ -8,7 +8,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from workers.cli.arguments import existing_dir, json_object, new_run_folder, positive
+from workers.cli.arguments import (
+    add_transfer_mode_argument,
+    existing_dir,
+    json_object,
+    new_run_folder,
+    positive,
+)
 from workers.cli.errors import CliError
 
 
@@ -65,6 +71,7 @@ def add_parser(commands: Any) -> None:
         "--targets", default=None, help="comma-separated entry labels whose tasks are targets"
     )
     matrix.add_argument("--budget", default="cpu", help="a profile or a JSON object")
+    add_transfer_mode_argument(matrix)
     matrix.add_argument("--seeds", default="0,1,2", help="target seeds (default 0,1,2)")
     matrix.add_argument("--out", type=Path, required=True)
     matrix.set_defaults(handler=run_transfer_matrix)
@@ -200,10 +207,15 @@ def run_transfer_matrix(args: argparse.Namespace) -> int:
     from workers.core.knowledge import KnowledgeBase
     from workers.core.run_info import write_run_record
     from workers.core.transfer.matrix import transfer_matrix
+    from workers.core.transfer.mode_names import with_transfer_mode
     from workers.reports.transfer_matrix import transfer_matrix_figure, transfer_matrix_markdown
 
     torch.set_num_threads(1)
     budget: Any = json_object(args.budget) if args.budget.lstrip().startswith("{") else args.budget
+    try:
+        budget = with_transfer_mode(budget, args.transfer_mode)
+    except ValueError as exc:
+        raise CliError(str(exc)) from exc
     seeds = _seed_list(args.seeds, "--seeds")
     entries = KnowledgeBase(args.kb).entries("continuous")
     if not entries:

@@ -14,7 +14,13 @@ from typing import Any
 from pydantic import ValidationError
 
 from contract.specs import SequenceOptions
-from workers.cli.arguments import existing_file, new_run_folder, positive, seed_list
+from workers.cli.arguments import (
+    add_transfer_mode_argument,
+    existing_file,
+    new_run_folder,
+    positive,
+    seed_list,
+)
 from workers.cli.errors import CliError
 
 
@@ -31,6 +37,7 @@ def add_parser(commands: Any) -> None:
     parser.add_argument("--sequence", type=existing_file, required=True, help="a .yaml file")
     parser.add_argument("--budget", default=None, help="override the file's budget")
     parser.add_argument("--seeds", type=seed_list, default=None, help="override the seeds")
+    add_transfer_mode_argument(parser)
     parser.add_argument(
         "--kb",
         type=Path,
@@ -113,8 +120,16 @@ def read_sequence_file(args: argparse.Namespace) -> SequenceFile:
         ]
     except (AttributeError, KeyError, TypeError, ValueError) as exc:
         raise CliError(f"bad task in {args.sequence}: {exc}") from exc
+    from workers.core.transfer.mode_names import with_transfer_mode
+
+    budget = _budget_argument(args.budget) or document.get("budget")
+    try:  # a file's top-level transfer_mode, or --transfer-mode, goes into its budget
+        budget = with_transfer_mode(budget, document.get("transfer_mode"))
+        budget = with_transfer_mode(budget, args.transfer_mode)
+    except ValueError as exc:
+        raise CliError(f"{args.sequence}: {exc}") from exc
     overrides = {
-        "budget": _budget_argument(args.budget),
+        "budget": budget,
         "guard": args.guard,
         "discrete_similarity": args.discrete_similarity,
         "concurrent_baseline": args.concurrent_baseline,

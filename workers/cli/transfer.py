@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from workers.cli.arguments import (
+    add_transfer_mode_argument,
     existing_dir,
     existing_file,
     json_object,
@@ -23,6 +24,7 @@ STEP_PHASES = ("sampling", "transfer", "training")
 
 PRINTED_KEYS = (
     "method",
+    "transfer_mode",
     "budget",
     "device",
     "seeds",
@@ -31,6 +33,8 @@ PRINTED_KEYS = (
     "chosen_entry",
     "transferred",
     "skill_check",
+    "judge",
+    "warm_start",
 )
 """What the last line of stdout carries from the summary (``summary.json`` has it all)."""
 
@@ -109,6 +113,7 @@ def add_parser(commands: Any) -> None:
         default="cpu",
         help='smoke | cpu | paper, or JSON like \'{"profile": "cpu", "total_steps": 30000}\'',
     )
+    add_transfer_mode_argument(parser)
     parser.add_argument("--seeds", type=seed_list, default=[0])
     parser.add_argument("--out", type=Path, required=True, help="the run folder to create")
     parser.add_argument("--no-progress", action="store_true")
@@ -126,12 +131,14 @@ def run(args: argparse.Namespace) -> int:
     from workers.core.run_info import write_run_record
     from workers.core.sac.outputs import write_curve, write_seed_artifacts
     from workers.core.transfer import budget_for, run_transfer
+    from workers.core.transfer.mode_names import with_transfer_mode
 
     torch.set_num_threads(1)
     try:
         task = TaskSpec(args.target_env, args.env_kwargs, args.reward)
         env = make_env(task)
-        budget = budget_for(args.budget, env_family(env))
+        chosen = with_transfer_mode(args.budget, args.transfer_mode) or args.budget
+        budget = budget_for(chosen, env_family(env))
         env_info = describe_env(env)
         env.close()
         resolve_device(budget.device)

@@ -366,6 +366,21 @@ def test_transfer_matrix_and_forced_source_jobs(
         source_entry_id=entry["id"],
     )  # fmt: skip
     assert get_job(api, forced["id"])["spec"]["source_entry_id"] == entry["id"]
+    # A top-level transfer mode is folded into the stored spec's budget.
+    seeded = submit(
+        api, kind="transfer-matrix", task_ids=[task_id], knowledge_base_id=kb["id"],
+        seeds=[0], transfer_mode="seed",
+    )  # fmt: skip
+    spec = get_job(api, seeded["id"])["spec"]
+    assert spec["budget"] == {"profile": "cpu", "transfer_mode": "seed"}
+    assert "transfer_mode" not in spec
+    rolled = submit(
+        api, kind="transfer", task_id=task_id, knowledge_base_id=kb["id"],
+        budget={"profile": "smoke"}, transfer_mode="roll-in",
+    )  # fmt: skip
+    assert get_job(api, rolled["id"])["spec"]["budget"] == {
+        "profile": "smoke", "transfer_mode": "roll-in"
+    }  # fmt: skip
 
     before = ids(api, "/jobs")
     matrix_body = {"kind": "transfer-matrix", "knowledge_base_id": kb["id"]}
@@ -382,6 +397,13 @@ def test_transfer_matrix_and_forced_source_jobs(
         ({**forced_body, "source_entry_id": other_entry["id"]}, "source_entry_id"),
         ({**forced_body, "source_entry_id": 9999}, "source_entry_id"),
         ({**forced_body, "source_entry_id": entry["id"], "method": "sac"}, "source_entry_id"),
+        ({**forced_body, "transfer_mode": "copy"}, "transfer_mode"),
+        ({**forced_body, "budget": {"transfer_mode": "copy"}}, "budget"),
+        ({**matrix_body, "task_ids": [task_id], "transfer_mode": 1}, "transfer_mode"),
+        (
+            {**forced_body, "transfer_mode": "seed", "budget": {"transfer_mode": "roll-in"}},
+            "disagrees",
+        ),
     ]
     for body, field in cases:
         problem(api.as_user("POST", f"{API}/jobs", json=body), 422, field)

@@ -244,6 +244,26 @@ def test_a_budget_says_whether_the_identity_competes(
     assert get_sequence(api, created["id"])["budget"] == budget
 
 
+@pytest.mark.parametrize(
+    ("fields", "stored"),
+    [
+        ({"budget": {"profile": "cpu", "transfer_mode": "seed"}},
+         {"profile": "cpu", "transfer_mode": "seed"}),
+        ({"budget": "smoke", "transfer_mode": "roll-in"},
+         {"profile": "smoke", "transfer_mode": "roll-in"}),
+        ({"budget": {"profile": "cpu", "transfer_mode": "warm-start"},
+          "transfer_mode": "warm-start"}, {"profile": "cpu", "transfer_mode": "warm-start"}),
+        ({"budget": {"profile": "cpu", "bc_weight": 0.5, "judge_candidates": 0}},
+         {"profile": "cpu", "bc_weight": 0.5, "judge_candidates": 0}),
+    ],
+)  # fmt: skip
+def test_a_sequence_names_its_transfer_mode_in_its_budget(
+    api: Any, ip_task: dict, fields: dict[str, Any], stored: dict[str, Any]
+) -> None:
+    created = submit(api, name="modes", tasks=[ip_task["id"]], **fields)
+    assert get_sequence(api, created["id"])["budget"] == stored
+
+
 def test_bad_sequences_are_422_and_change_nothing(api: Any, ip_task: dict, problem: Any) -> None:
     task_id = ip_task["id"]
     before = snapshot(api)
@@ -266,6 +286,21 @@ def test_bad_sequences_are_422_and_change_nothing(api: Any, ip_task: dict, probl
         ({"tasks": [task_id], "budget": {"device": "cuda:999"}}, "budget"),
         ({"tasks": [task_id], "budget": {"identity_candidate": 1}}, "budget"),
         ({"tasks": [task_id], "budget": {"identity_candidate": "yes"}}, "budget"),
+        ({"tasks": [task_id], "budget": {"transfer_mode": "copy"}}, "budget"),
+        ({"tasks": [task_id], "budget": {"transfer_mode": None}}, "budget"),
+        ({"tasks": [task_id], "budget": {"bc_weight": -1}}, "budget"),
+        ({"tasks": [task_id], "budget": {"bc_weight": True}}, "budget"),
+        ({"tasks": [task_id], "budget": {"judge_steps": 0}}, "budget"),
+        ({"tasks": [task_id], "budget": {"judge_candidates": -1}}, "budget"),
+        ({"tasks": [task_id], "transfer_mode": "magic"}, "transfer_mode"),
+        (
+            {
+                "tasks": [task_id],
+                "transfer_mode": "seed",
+                "budget": {"profile": "cpu", "transfer_mode": "roll-in"},
+            },
+            "disagrees",
+        ),
         ({"tasks": [task_id], "budget": {"discrete": {"episodes": 0}}}, "budget"),
         ({"tasks": [task_id], "budget": {"discrete": {"total_steps": 9}}}, "budget"),
         ({"tasks": [task_id], "budget": {"discrete": {"gamma": 1.5}}}, "budget"),

@@ -201,6 +201,18 @@ def test_sequence_page_shows_steps_heatmap_realised_matrix_and_curves(
     expect(skill[2]).to_contain_text("0/2 seeds > trivial")
     expect(skill[2]).to_contain_text("no skill carried")
     expect(skill[2]).to_have_attribute("title", re.compile("no better than a trivial policy"))
+    # The transfer slot: the mode and the judge's candidates beside their returns
+    # (bench.dashboard_data: odd steps kept a candidate, even steps refused them all).
+    mode = [steps.nth(i).get_by_test_id("step-transfer-mode") for i in range(3)]
+    expect(mode[0]).to_have_text("warm-start")
+    expect(mode[1]).to_have_text("warm-start · judge kept 2/2")
+    expect(mode[1]).to_have_attribute(
+        "title", re.compile(r"seed 0: own policy 100\n  ▶ entry \d+ \(identity_env\): "
+                            r"score 0.900, return 150")
+    )  # fmt: skip
+    expect(mode[2]).to_contain_text("judge kept 0/2")
+    expect(mode[2]).to_contain_text("refused")
+    expect(tab.get_by_test_id("sequence-transfer-mode")).to_have_text("warm-start (default)")
 
     api = site.user.get(f"/api/v1/similarity-matrices/{sequence_id}").json()
     heatmap = tab.get_by_test_id("similarity-heatmap")

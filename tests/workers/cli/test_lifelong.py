@@ -34,6 +34,8 @@ def test_a_smoke_sequence_offline_writes_report_summary_and_figures(tmp_path: Pa
             str(sequence),
             "--out",
             str(out),
+            "--transfer-mode",
+            "seed",  # Algorithm 1 as written: step 1 transfers, unjudged
         ],
         cwd=ROOT,
         capture_output=True,
@@ -48,6 +50,7 @@ def test_a_smoke_sequence_offline_writes_report_summary_and_figures(tmp_path: Pa
     first, second = summary["steps"]
     assert first["chosen_entry"] is None and first["similarity"] == {}
     assert second["chosen_entry"] == first["entry_id"]
+    assert second["metrics"]["transfer_mode"] == "seed" and second["metrics"]["judge"] is None
     assert set(second["similarity"]) == {first["entry_id"]}
     for step in summary["steps"]:
         metrics = step["metrics"]
@@ -61,6 +64,7 @@ def test_a_smoke_sequence_offline_writes_report_summary_and_figures(tmp_path: Pa
     assert all((out / "figures" / n).read_bytes()[:4] == b"\x89PNG" for n in names)
     report = (out / "report.md").read_text()
     assert "| 1 | idp | 0: ip-dense |" in report and "figures/similarity.png" in report
+    assert "Transfer mode `seed` (unjudged)." in report
     # Step 1 transferred: its policy's transfer-period episodes against a random policy's.
     assert first["metrics"]["skill_check"] is None
     check = second["metrics"]["skill_check"]

@@ -137,8 +137,16 @@ def test_kb_align_similarity_and_transfer_chain(runs: Path, tmp_path: Path, caps
     )
     transfer = _last_json(capsys)
     assert transfer["device"] == "cpu" and transfer["budget"]["device"] == "cpu"
-    assert [p["name"] for p in transfer["phases"]] == ["sampling", "transfer", "fbo", "training"]
-    assert transfer["chosen_entry"][0] in {e["id"] for e in listing["entries"]}
+    names = ["sampling", "judging", "transfer", "fbo", "training"]  # the default: warm-start
+    assert transfer["transfer_mode"] == "warm-start"
+    judged = transfer["judge"][0]
+    if judged["refused"]:  # the target's own policy beat every candidate: no transfer
+        names = ["sampling", "judging", "training", "training"]
+        assert transfer["chosen_entry"] == [None]
+    else:
+        assert transfer["chosen_entry"][0] in {e["id"] for e in listing["entries"]}
+    assert [p["name"] for p in transfer["phases"]] == names
+    assert {c["entry_id"] for c in judged["candidates"]} <= {e["id"] for e in listing["entries"]}
     similarity = json.loads((tmp_path / "tr" / "similarity.json").read_text())
     assert set(similarity["0"]) == {e["id"] for e in listing["entries"]}
 
@@ -164,6 +172,40 @@ def test_kb_align_similarity_and_transfer_chain(runs: Path, tmp_path: Path, caps
                 "o",
             ],
             "bogus",
+        ),
+        (
+            [
+                "transfer",
+                "--target-env",
+                "InvertedPendulum-v5",
+                "--kb",
+                ".",
+                "--out",
+                "o",
+                "--transfer-mode",
+                "magic",
+            ],
+            "--transfer-mode 'magic'",
+        ),
+        (
+            [
+                "transfer",
+                "--target-env",
+                "InvertedPendulum-v5",
+                "--kb",
+                ".",
+                "--out",
+                "o",
+                "--budget",
+                '{"profile": "smoke", "transfer_mode": "seed"}',
+                "--transfer-mode",
+                "roll-in",
+            ],
+            "disagrees",
+        ),
+        (
+            ["experiment", "transfer-matrix", "--kb", ".", "--out", "o", "--transfer-mode", "copy"],
+            "--transfer-mode 'copy'",
         ),
         (["kb", "add", "--kb", "k", "--run", "."], "--run"),
     ],

@@ -105,6 +105,7 @@ function drawHead(head, sequence) {
         progressBar(done / Math.max(sequence.steps.length, 1)), ` ${done}/${sequence.steps.length} steps`),
       h("dt", {}, "method"), h("dd", {}, sequence.method),
       h("dt", {}, "budget"), h("dd", {}, typeof sequence.budget === "string" ? sequence.budget : JSON.stringify(sequence.budget)),
+      h("dt", {}, "transfer mode"), h("dd", { testid: "sequence-transfer-mode" }, budgetMode(sequence.budget)),
       h("dt", {}, "seeds"), h("dd", {}, sequence.seeds.join(", ")),
       h("dt", {}, "knowledge base"), h("dd", {}, link(`/ui/knowledge-bases/${sequence.knowledge_base_id}`, `#${sequence.knowledge_base_id}`)),
       h("dt", {}, "job"), h("dd", {}, sequence.job_id ? link(`/ui/jobs/${sequence.job_id}`, `#${sequence.job_id}`) : "—"),
@@ -114,7 +115,7 @@ function drawHead(head, sequence) {
     h("p", {}, cancel)));
 }
 
-const PHASE_CLASSES = new Set(["sampling", "transfer", "fbo", "training", "done"]);
+const PHASE_CLASSES = new Set(["sampling", "judging", "transfer", "fbo", "training", "done"]);
 
 function phaseBar(step) {
   const phases = step.metrics?.phases || [];
@@ -130,6 +131,30 @@ function phaseBar(step) {
     bar.append(h("span", { class: `phase-${PHASE_CLASSES.has(step.phase) ? step.phase : "other"}`, style: { width: "100%" } }));
   }
   return h("span", {}, bar, " ", h("span", { class: "muted small" }, step.phase || ""));
+}
+
+/** The budget's transfer mode (its default where the budget names none). */
+function budgetMode(budget) {
+  return (budget && typeof budget === "object" && budget.transfer_mode) || "warm-start (default)";
+}
+
+/**
+ * The step's transfer slot: its mode, and what the judge saw (every candidate's Eq. 5.12
+ * score beside the return it reached on the target, against the target's own policy).
+ */
+function transferCell(m) {
+  const mode = m.transfer_mode || "—";
+  const verdicts = m.judge || [];
+  if (!verdicts.length) {
+    return h("td", { class: "small", testid: "step-transfer-mode" }, mode);
+  }
+  const kept = verdicts.filter((v) => !v.refused).length;
+  const title = verdicts.map((v, seed) => [`seed ${seed}: own policy ${fmt(v.own_return)}`,
+    ...v.candidates.map((c, i) => `  ${i === v.chosen ? "▶" : " "} entry ${c.entry_id} (${c.mapping}): ` +
+      `score ${fmt(c.score)}, return ${fmt(c.episode_return)}`)].join("\n")).join("\n");
+  return h("td", { class: "small", testid: "step-transfer-mode", title },
+    `${mode} · judge kept ${kept}/${verdicts.length}`,
+    kept ? null : h("span", { class: "badge" }, "refused"));
 }
 
 function guardText(guard) {
@@ -180,6 +205,7 @@ function drawSteps(el, state, select) {
       h("td", {}, step.source_entry_id ? link(`/ui/knowledge-bases/${sequence.knowledge_base_id}`, entryLabel(state, step.source_entry_id))
         : h("span", { class: "muted" }, m.transferred === false ? "scratch" : "—")),
       h("td", { class: "small" }, guardText(m.guard)),
+      transferCell(m),
       skillCell(m.skill_check),
       h("td", { class: "num", testid: "step-eq61" }, signed(step.total_reward_ratio)),
       h("td", { class: "num", title: `scratch: ${fmt(m.scratch_jumpstart)}` }, fmt(m.jumpstart)),
@@ -189,9 +215,9 @@ function drawSteps(el, state, select) {
       step.error ? h("td", { class: "wrap small" }, step.error) : null);
   });
   replace(el, table(["# ", "task", "status", "phases (env steps)", "source", "guard",
-    "transferred policy", "Eq. 6.1 ", "jumpstart ", "forgetting ", "when"], rows),
+    "transfer (mode, judge)", "transfer period", "Eq. 6.1 ", "jumpstart ", "forgetting ", "when"], rows),
     h("p", { class: "muted small" }, "Click a step for its learning curves. Phases: ",
-      ["sampling", "transfer", "fbo", "training"].map((p) => [h("span", { class: `phasebar phase-${p}`,
+      ["sampling", "judging", "transfer", "fbo", "training"].map((p) => [h("span", { class: `phasebar phase-${p}`,
         style: { width: "10px", display: "inline-block" } }), ` ${p} `])));
 }
 
