@@ -106,6 +106,8 @@ def _markdown(results: list[StepResult], summary: dict[str, Any], method: str) -
         baseline = r.metrics.get("baseline")
         if baseline is not None:
             lines.append(_baseline_line(baseline))
+        if r.metrics.get("transfer_mode") and r.similarity:  # a step that had sources
+            lines.append(_transfer_slot_line(r.metrics, names))
         check = r.metrics.get("skill_check")
         if check is not None:
             lines.append(_skill_line(check))
@@ -142,6 +144,24 @@ def _baseline_line(baseline: dict[str, Any]) -> str:
     elif baseline.get("seconds"):
         text += f", {baseline['seconds']:.0f} s"
     return f"Scratch baseline: {text}."
+
+
+def _transfer_slot_line(metrics: dict[str, Any], names: dict[str | None, str]) -> str:
+    """The step's transfer mode and what its judge saw (``transfer_mode``, ``judge``)."""
+    text = f"Transfer mode `{metrics['transfer_mode']}`"
+    verdicts = metrics.get("judge")
+    if not verdicts:
+        return text + " (unjudged)."
+    seeds = []
+    for seed, verdict in enumerate(verdicts):
+        tried = ", ".join(
+            f"{names.get(c['entry_id'], c['entry_id'])} via {c['mapping']} "
+            f"(score {c['score']:.3g}, return {c['episode_return']:.4g})"
+            for c in verdict["candidates"]
+        )
+        kept = "refused all" if verdict["refused"] else f"kept #{verdict['chosen'] + 1}"
+        seeds.append(f"seed {seed}: own policy {verdict['own_return']:.4g}; {tried}; {kept}")
+    return text + "; the judge: " + "; ".join(seeds) + "."
 
 
 def _skill_line(check: dict[str, Any]) -> str:

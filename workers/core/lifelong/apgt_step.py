@@ -1,6 +1,6 @@
 """A continuous step learned with APGT (``method: apgt``): PPO biased by a source critic.
 
-The same shape as a SimKnoT step (``workers.core.lifelong.step``): the transfer run's curves
+The same skeleton as a SimKnoT step (``workers.core.lifelong.learner``): the transfer run's curves
 go to the sink, a SAC scratch baseline (reused, beside it, or after it) gives Eq. 6.1, and the
 step's knowledge (seed 0's PPO policy, its data, its critic's values) becomes an entry, so
 later steps, APGT's or SimKnoT's, can transfer from it. APGT chooses its source through the
@@ -10,36 +10,61 @@ step's ``similarity`` row is empty and ``metrics.apgt`` holds its selections ins
 
 from __future__ import annotations
 
-import contextlib
 from collections import Counter
 from collections.abc import Mapping
-from dataclasses import replace
+from dataclasses import dataclass
 from typing import Any
 
 from workers.core.apgt import APGTResult, run_apgt
-from workers.core.envs.factory import task_family
 from workers.core.knowledge import KnowledgeEntry
+from workers.core.lifelong.learner import StepReport, learn_continuous_step
 from workers.core.lifelong.measures import (
-    area_under,
-    lineage,
     public_id,
-    recording,
-    scratch_metrics,
 )
 from workers.core.lifelong.ports import (
-    Knowledge,
     Learned,
     LifelongSettings,
     LifelongTask,
     StepPorts,
-    StepResult,
     TrainingRun,
-    public_ids,
 )
-from workers.core.lifelong.scratch import ScratchBaseline
-from workers.core.nn.device import resolve_device
-from workers.core.stopping import StoppedError
-from workers.core.transfer import budget_for
+from workers.core.sac.events import Callback
+from workers.core.transfer import TransferBudget
+
+
+@dataclass(frozen=True)
+class APGTLearner:
+    """APGT as a step's learner: PPO biased by the nearest source critic."""
+
+    settings: LifelongSettings
+    ports: StepPorts
+    method: str = "apgt"
+
+    def learn(
+        self,
+        run: TrainingRun,
+        entries: Mapping[str, KnowledgeEntry],
+        budget: TransferBudget,
+        callback: Callback,
+    ) -> APGTResult:
+        """``run_apgt`` against the entries."""
+        return run_apgt(
+            run.task.spec, list(entries.values()), budget, self.settings.seeds,
+            callback=callback, should_stop=self.ports.should_stop,
+        )  # fmt: skip
+
+    def report(self, outcome: APGTResult, to_public: Mapping[str, str]) -> StepReport:
+        """No similarity row; the selections instead (``metrics.apgt``)."""
+        trainer = outcome.trainer
+        phase = {"name": "training", "start_step": 0, "end_step": trainer.num_steps,
+                 "updates": trainer.num_updates}  # fmt: skip
+        metrics = {
+            "transferred": bool(outcome.sources),
+            "guard": None,
+            "screening": None,
+            "apgt": _record(outcome, to_public),
+        }
+        return StepReport({}, {}, public_id(_most_chosen(outcome), to_public), [phase], metrics)
 
 
 def learn_apgt(
@@ -50,64 +75,8 @@ def learn_apgt(
     ports: StepPorts,
 ) -> Learned:
     """APGT against the continuous entries, and its SAC baseline."""
-    budget = budget_for(settings.budget, task_family(task.spec))
-    resolve_device(budget.device)
-    run = TrainingRun(position, "transfer", "apgt", budget.total_steps, budget.to_dict(), task)
-    baseline = None
-    if settings.runs_baseline("continuous"):
-        baseline = ScratchBaseline(run, budget, settings, ports, bool(entries))
-        run = replace(run, span=(0.0, baseline.transfer_share))
-    try:
-        with contextlib.ExitStack() as stack:
-            recorder = stack.enter_context(recording(ports, run))
-            callback = recorder if baseline is None else stack.enter_context(
-                baseline.following(recorder)
-            )  # fmt: skip
-            result = run_apgt(
-                task.spec, list(entries.values()), budget, settings.seeds,
-                callback=callback, should_stop=ports.should_stop,
-            )  # fmt: skip
-    except BaseException:
-        if baseline is not None:
-            baseline.close()
-        raise
-    trainer = result.trainer
-    try:
-        if result.stopped:
-            raise StoppedError(f"step {position} was stopped")
-        steps, curves = list(trainer.curve.steps), trainer.curve.mean_returns().T
-        to_public = public_ids(entries)
-        chosen = public_id(_most_chosen(result), to_public)
-        metrics: dict[str, Any] = {
-            "total_reward": area_under(steps, curves),
-            "transferred": bool(result.sources),
-            "guard": None,
-            "screening": None,
-            "apgt": _record(result, to_public),
-        }
-        scratch = None if baseline is None else baseline.finish(steps, curves)
-        if scratch is not None:
-            metrics.update(
-                scratch_metrics(steps, curves, scratch.steps, scratch.curves, task.threshold)
-            )
-            metrics["baseline"] = scratch.record()
-        phase = {"name": "training", "start_step": 0, "end_step": trainer.num_steps,
-                 "updates": trainer.num_updates}  # fmt: skip
-        step = StepResult(
-            position, task, "continuous", {}, {}, chosen, steps, curves,
-            None if scratch is None else scratch.steps,
-            None if scratch is None else scratch.curves, [phase], metrics, budget.eval_episodes,
-        )  # fmt: skip
-        knowledge = Knowledge.of_training(
-            trainer, position, task, float(curves[0, -1]) if curves.size else None,
-            lineage(task, chosen, {}), budget.model_config(),
-        )  # fmt: skip
-    except BaseException:
-        if baseline is not None:
-            baseline.close()
-        trainer.close()
-        raise
-    return Learned(step, knowledge, trainer.close)
+    learner = APGTLearner(settings, ports)
+    return learn_continuous_step(position, task, entries, settings, ports, learner)
 
 
 def _most_chosen(result: APGTResult) -> str | None:

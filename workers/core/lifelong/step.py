@@ -21,15 +21,13 @@ ports of ``workers.core.lifelong.ports``.
 
 from __future__ import annotations
 
-import contextlib
 from collections.abc import Mapping, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from workers.core.envs import is_discrete_task, probe_task
-from workers.core.envs.factory import task_family
 from workers.core.knowledge import KnowledgeEntry
 from workers.core.knowledge.forgetting import ForgettingMemo, check_forgetting
 from workers.core.lifelong.ahead import (
@@ -43,6 +41,7 @@ from workers.core.lifelong.ahead import (
 from workers.core.lifelong.apgt_step import learn_apgt
 from workers.core.lifelong.background import BaselineLane
 from workers.core.lifelong.baseline import spare_cores
+from workers.core.lifelong.learner import StepReport, learn_continuous_step
 from workers.core.lifelong.measures import (
     area_under,
     lineage,
@@ -61,20 +60,19 @@ from workers.core.lifelong.ports import (
     TrainingRun,
     public_ids,
 )
-from workers.core.lifelong.scratch import ScratchBaseline
 from workers.core.lifelong.shared_sampling import (
     PublishedSampling,
     SharedSamplings,
     sampling_key,
 )
-from workers.core.nn.device import resolve_device
-from workers.core.sac.events import Callback, TrainingEvent
+from workers.core.sac.events import Callback
 from workers.core.stopping import StoppedError
 from workers.core.tabular.budget import tabular_budget_for
 from workers.core.tabular.qlearning import curve_of, learn_from_scratch
 from workers.core.tabular.value_transfer import ValueSource, run_value_transfer
-from workers.core.transfer import TransferBudget, budget_for, run_transfer
+from workers.core.transfer import TransferBudget, run_transfer
 from workers.core.transfer.cells import mean_over_seeds, most_chosen, row_details
+from workers.core.transfer.record import transfer_slot_record
 from workers.core.transfer.shortlist import Screening
 from workers.core.transfer.simknot import TransferResult
 
@@ -202,6 +200,60 @@ def lifelong_step(
     return replace(learned.result, entry_id=entry_id, forgetting=forgetting)
 
 
+@dataclass(frozen=True)
+class SimKnoTLearner:
+    """Algorithm 1 (or a SAC baseline method) as a step's learner, in the budget's mode.
+
+    The transfer slot's mode is the budget's ``transfer_mode`` (``workers.core.transfer.modes``),
+    so a mode needs nothing here; the step records it with the judge's verdicts.
+    """
+
+    settings: LifelongSettings
+    ports: StepPorts
+    ahead: StepAhead
+
+    @property
+    def method(self) -> str:
+        """The sequence's method."""
+        return self.settings.method
+
+    def learn(
+        self,
+        run: TrainingRun,
+        entries: Mapping[str, KnowledgeEntry],
+        budget: TransferBudget,
+        callback: Callback,
+    ) -> TransferResult:
+        """``run_transfer`` against the entries (its pairs scored as the ports say)."""
+        ports, settings, sampled = self.ports, self.settings, self.ahead.sampled
+        return run_transfer(
+            run.task.spec, list(entries.values()), settings.method, budget, settings.seeds,
+            callback=callback, should_stop=ports.should_stop,
+            score_entries=ports.entries.scorer(run, budget) if entries else None,
+            guard=settings.guard,
+            sampled=None if sampled is None else sampled.take(ports.should_stop),
+        )  # fmt: skip
+
+    def report(self, outcome: TransferResult, to_public: Mapping[str, str]) -> StepReport:
+        """The similarity row, the choice, the guard, the shortlist and the transfer slot."""
+        similarity = mean_over_seeds(outcome.similarity, lambda pair: pair.similarity.score)
+        details = row_details(outcome.similarity, dict(to_public))
+        metrics: dict[str, Any] = {
+            "transferred": outcome.transferred,
+            "guard": None if outcome.guard is None else vars(outcome.guard),
+            "screening": _public_screening(outcome.screening, to_public),
+            "skill_check": None if outcome.skill_check is None else outcome.skill_check.to_dict(),
+            "sampled_ahead": self.ahead.sampled is not None,
+            "sampled_by_lane": isinstance(self.ahead.sampled, PublishedSampling),
+            **transfer_slot_record(outcome, to_public),
+        }
+        return StepReport(
+            {str(to_public[k]): v for k, v in similarity.items()}, details,
+            public_id(most_chosen(outcome.chosen), to_public),
+            [vars(p) for p in outcome.phases], metrics,
+        )  # fmt: skip
+
+
 def learn_continuous(
     position: int,
     task: LifelongTask,
@@ -215,98 +267,8 @@ def learn_continuous(
     ``ahead``: what was started for the step before it (``workers.core.lifelong.ahead``).
     """
     ahead = ahead or StepAhead()
-    budget = budget_for(settings.budget, task_family(task.spec))
-    resolve_device(budget.device)  # before the baseline starts beside it
-    transfer_run = TrainingRun(
-        position, "transfer", settings.method, budget.total_steps, budget.to_dict(), task,
-    )  # fmt: skip
-    baseline = None
-    if settings.runs_baseline("continuous"):
-        baseline = ScratchBaseline(
-            transfer_run, budget, settings, ports, bool(entries), ahead.baseline
-        )
-        transfer_run = replace(transfer_run, span=(0.0, baseline.transfer_share))
-    try:
-        transfer = _transfer(transfer_run, entries, budget, settings, ports, baseline, ahead)
-    except BaseException:
-        if baseline is not None:
-            baseline.close()
-        raise
-    trainer = transfer.trainer
-    try:
-        if transfer.stopped:
-            raise StoppedError(f"step {position} was stopped")
-        steps, curves = list(trainer.curve.steps), trainer.curve.mean_returns().T
-        scratch = None if baseline is None else baseline.finish(steps, curves)
-        to_public = public_ids(entries)
-        similarity = mean_over_seeds(transfer.similarity, lambda pair: pair.similarity.score)
-        chosen = public_id(most_chosen(transfer.chosen), to_public)
-        details = row_details(transfer.similarity, to_public)
-        metrics: dict[str, Any] = {
-            "total_reward": area_under(steps, curves),
-            "transferred": transfer.transferred,
-            "guard": None if transfer.guard is None else vars(transfer.guard),
-            "screening": _public_screening(transfer.screening, to_public),
-            "skill_check": None if transfer.skill_check is None else transfer.skill_check.to_dict(),
-            "sampled_ahead": ahead.sampled is not None,
-            "sampled_by_lane": isinstance(ahead.sampled, PublishedSampling),
-        }
-        if scratch is not None:
-            metrics.update(scratch_metrics(steps, curves, scratch.steps, scratch.curves,
-                                           task.threshold))  # fmt: skip
-            metrics["baseline"] = scratch.record()
-        result = StepResult(
-            position, task, "continuous", {str(to_public[k]): v for k, v in similarity.items()},
-            details, chosen, steps, curves, None if scratch is None else scratch.steps,
-            None if scratch is None else scratch.curves, [vars(p) for p in transfer.phases],
-            metrics, budget.eval_episodes,
-        )  # fmt: skip
-        knowledge = Knowledge.of_training(
-            trainer, position, task, float(curves[0, -1]) if curves.size else None,
-            lineage(task, chosen, details), budget.model_config(),
-        )  # fmt: skip
-    except BaseException:
-        if baseline is not None:
-            baseline.close()
-        trainer.close()
-        raise
-    return Learned(result, knowledge, trainer.close)
-
-
-def _transfer(
-    run: TrainingRun,
-    entries: Mapping[str, KnowledgeEntry],
-    budget: TransferBudget,
-    settings: LifelongSettings,
-    ports: StepPorts,
-    baseline: ScratchBaseline | None,
-    ahead: StepAhead,
-) -> TransferResult:
-    """The step's transfer run (a concurrent baseline trains beside it)."""
-    with contextlib.ExitStack() as stack:
-        recorder = stack.enter_context(recording(ports, run))
-        callback: Callback = recorder if baseline is None else stack.enter_context(
-            baseline.following(recorder)
-        )  # fmt: skip
-        if ahead.lane is not None:
-            callback = _draining(callback, ahead.lane)
-        return run_transfer(
-            run.task.spec, list(entries.values()), settings.method, budget, settings.seeds,
-            callback=callback, should_stop=ports.should_stop,
-            score_entries=ports.entries.scorer(run, budget) if entries else None,
-            guard=settings.guard,
-            sampled=None if ahead.sampled is None else ahead.sampled.take(ports.should_stop),
-        )  # fmt: skip
-
-
-def _draining(callback: Callback, lane: BaselineLane) -> Callback:
-    """``callback``, reading the lane's replies on the way (it never waits on a full pipe)."""
-
-    def drain(event: TrainingEvent) -> None:
-        callback(event)
-        lane.read()
-
-    return drain
+    learner = SimKnoTLearner(settings, ports, ahead)
+    return learn_continuous_step(position, task, entries, settings, ports, learner, ahead)
 
 
 def learn_discrete(
