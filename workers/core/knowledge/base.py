@@ -303,8 +303,7 @@ class KnowledgeBase:
             max_transitions: Transitions kept at most (``None``: all).
             state_values: The policy's value of each row's state (``sac_policy_values``):
                 distilled into the entry's critic (none without them).
-            source_agent: A SAC policy's Q critics and temperature, kept for warm starts
-                (:mod:`workers.core.sac.source_agent`).
+            source_agent: A SAC policy's Q critics and temperature (for warm starts).
 
         Raises:
             StoppedError: ``should_stop`` said so; nothing was stored.
@@ -329,10 +328,9 @@ class KnowledgeBase:
             data.state_neighbours.save(folder / "neighbours_states.npz")
             data.action_neighbours.save(folder / "neighbours_actions.npz")
             models.save(folder, SOURCE_MODELS)
-            if critic is not None:
-                critic.save(folder)
-            if source_agent is not None:
-                source_agent.save(folder)
+            for part in (critic, source_agent):
+                if part is not None:
+                    part.save(folder)
 
         meta = {
             "kind": "continuous",

@@ -267,28 +267,37 @@ def run_transfer(
     kept: list[TransferPlan | None] = (
         _judged(run, plans) if plans is not None else [None] * len(seeds)
     )
-    result = run.result
-    result.plans, result.chosen = kept, [None if p is None else p.entry.id for p in kept]
-    transferring = any(plan is not None for plan in kept) and not result.stopped
-    if transferring:
-        guide_returns = None
-        if result.verdicts is not None:
-            guide_returns = [v.chosen_return for v in result.verdicts]
-        period = set_up_period(budget.transfer_mode, trainer, kept, budget, run.stop, guide_returns)
-        result.warm_start = period.warm_start
-        run.phase("transfer", budget.transfer_steps, period.behaviour)
-        trainer.guidance = None  # a warm start's pull ends with the period, annealed or not
-        if not result.stopped:
-            window = result.phases[-1]
-            result.skill_check = check_transferred_skill(
-                task, trainer.episodes, (window.start_step, window.end_step), seeds[0]
-            )
-    else:
-        run.phase("training", budget.transfer_steps)
+    transferring = _transfer_period(run, kept, task)
     if method == "sac-fbo" or (method != "sac" and transferring):
         run.fixed_buffer_phase(budget.fbo_updates)
     run.phase("training", budget.total_steps - trainer.num_steps)
-    return result
+    return run.result
+
+
+def _transfer_period(run: _TransferRun, kept: list[TransferPlan | None], task: TaskSpec) -> bool:
+    """The ``I_TL`` steps; ``True`` if any seed transferred.
+
+    Where a seed kept a plan, the mode's set-up and its period, then the period's episodes
+    against trivial policies'; else plain SAC.
+    """
+    result, trainer, budget = run.result, run.trainer, run.budget
+    result.plans, result.chosen = kept, [None if p is None else p.entry.id for p in kept]
+    if not any(plan is not None for plan in kept) or result.stopped:
+        run.phase("training", budget.transfer_steps)
+        return False
+    guide_returns = None
+    if result.verdicts is not None:
+        guide_returns = [v.chosen_return for v in result.verdicts]
+    period = set_up_period(budget.transfer_mode, trainer, kept, budget, run.stop, guide_returns)
+    result.warm_start = period.warm_start
+    run.phase("transfer", budget.transfer_steps, period.behaviour)
+    trainer.guidance = None  # a warm start's pull ends with the period, annealed or not
+    if not result.stopped:
+        window = result.phases[-1]
+        result.skill_check = check_transferred_skill(
+            task, trainer.episodes, (window.start_step, window.end_step), trainer.seeds[0]
+        )
+    return True
 
 
 def _judged(run: _TransferRun, plans: list[list[TransferPlan]]) -> list[TransferPlan | None]:
