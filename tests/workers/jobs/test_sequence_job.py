@@ -72,6 +72,12 @@ def test_a_sequence_job_runs_its_steps_over_http(
     assert len(listings) == 2 + 1  # once per step, and once by the align job
     metrics = second["metrics"]
     assert metrics["transfer_run_ids"] and metrics["baseline_run_ids"]
+    # The default transfer mode judged the one entry's candidates and warm-started from it.
+    assert metrics["transfer_mode"] == "warm-start"
+    for verdict, plan in zip(metrics["judge"], metrics["plans"], strict=True):
+        assert {str(c["entry_id"]) for c in verdict["candidates"]} == {str(first["entry_id"])}
+        assert not verdict["refused"] and str(plan["entry_id"]) == str(first["entry_id"])
+    assert all(w is not None for w in metrics["warm_start"])
     assert [f["entry_id"] for f in metrics["forgetting"]] == [first["entry_id"], second["entry_id"]]
     lineage = entries["items"][1]["metadata"]
     assert lineage["transferred_from"] == first["entry_id"] and lineage["name"] == "ip-again"

@@ -39,7 +39,8 @@ def _finished(client: Any, sequence_id: int) -> dict[str, Any] | None:
 
 def test_a_smoke_sequence_runs_end_to_end(system: System) -> None:
     with system.client() as client:
-        created = _submit(client, SMOKE_TASKS, "smoke", seeds=[0, 1])
+        # Algorithm 1 as written (no judge), so that every later step transfers.
+        created = _submit(client, SMOKE_TASKS, "smoke", seeds=[0, 1], transfer_mode="seed")
         done = wait_for(lambda: _finished(client, created["id"]), 300, every=1)
         assert done is not None, system.logs()
         assert done["status"] == "succeeded", (done, system.logs())
@@ -59,9 +60,11 @@ def test_a_smoke_sequence_runs_end_to_end(system: System) -> None:
                 : step["position"] + 1
             ]
             assert all(math.isfinite(f["current_return"]) for f in metrics["forgetting"])
+        assert done["budget"] == {"profile": "smoke", "transfer_mode": "seed"}
         for position, step in enumerate(steps):
             earlier = {str(e) for e in entry_ids[:position]}
             assert set(step["similarity"]) == earlier
+            assert step["metrics"]["transfer_mode"] == "seed" and step["metrics"]["judge"] is None
             assert (step["source_entry_id"] is None) == (position == 0)
             if position:
                 assert str(step["source_entry_id"]) in earlier
