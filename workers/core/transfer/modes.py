@@ -53,6 +53,9 @@ from workers.core.transfer.plan import TransferPlan
 
 Plans = Sequence[TransferPlan | None]
 """Per target seed: what it transfers (``None``: nothing)."""
+GuideReturns = Sequence[float | None] | None
+"""Per target seed: the return its kept candidate reached in the judge's window (``None``:
+unjudged)."""
 
 
 @dataclass(frozen=True)
@@ -67,7 +70,11 @@ class TransferPeriod:
 
 # ------------------------------------------------------------------------------- seed
 def seed_mode(
-    trainer: SACTrainer, plans: Plans, budget: TransferBudget, stop: StopCheck
+    trainer: SACTrainer,
+    plans: Plans,
+    budget: TransferBudget,
+    stop: StopCheck,
+    guide_returns: GuideReturns = None,
 ) -> TransferPeriod:
     """Algorithm 2: the guides act, the target learns from their data."""
     if all(plan is not None for plan in plans):
@@ -104,7 +111,11 @@ def _guide_actions(
 
 # ------------------------------------------------------------------------------- warm start
 def warm_start_mode(
-    trainer: SACTrainer, plans: Plans, budget: TransferBudget, stop: StopCheck
+    trainer: SACTrainer,
+    plans: Plans,
+    budget: TransferBudget,
+    stop: StopCheck,
+    guide_returns: GuideReturns = None,
 ) -> TransferPeriod:
     """Start each planned seed's learner as its mapped source; see the module docstring."""
     records: list[dict[str, object] | None] = []
@@ -278,7 +289,7 @@ def roll_in_mode(
     plans: Plans,
     budget: TransferBudget,
     stop: StopCheck,
-    guide_returns: Sequence[float | None] | None = None,
+    guide_returns: GuideReturns = None,
 ) -> TransferPeriod:
     """The guides roll each episode in; the target's actors take over (see :class:`RollIn`)."""
     horizon = trainer.env_info.max_episode_steps or 1000
@@ -287,7 +298,14 @@ def roll_in_mode(
     return TransferPeriod(roll_in, [None] * len(plans))
 
 
-ModeFunction = Callable[[SACTrainer, Plans, TransferBudget, StopCheck], TransferPeriod]
+Mode = Callable[[SACTrainer, Plans, TransferBudget, StopCheck, GuideReturns], TransferPeriod]
+"""A mode's set-up: it may change the trainer, and says who acts during the period."""
+MODES: dict[str, Mode] = {
+    "seed": seed_mode,
+    "warm-start": warm_start_mode,
+    "roll-in": roll_in_mode,
+}
+"""Each transfer mode's set-up (``TRANSFER_MODES`` names them)."""
 
 
 def set_up_period(
@@ -296,18 +314,16 @@ def set_up_period(
     plans: Plans,
     budget: TransferBudget,
     stop: StopCheck,
-    guide_returns: Sequence[float | None] | None = None,
+    guide_returns: GuideReturns = None,
 ) -> TransferPeriod:
     """Run ``mode``'s set-up for the transfer period (``guide_returns``: the judge's)."""
-    if mode == "roll-in":
-        return roll_in_mode(trainer, plans, budget, stop, guide_returns)
-    modes: dict[str, ModeFunction] = {"seed": seed_mode, "warm-start": warm_start_mode}
-    if mode not in modes:
+    if mode not in MODES:
         raise ValueError(f"unknown transfer_mode {mode!r}; use one of {', '.join(TRANSFER_MODES)}")
-    return modes[mode](trainer, plans, budget, stop)
+    return MODES[mode](trainer, plans, budget, stop, guide_returns)
 
 
 __all__ = [
+    "MODES",
     "TRANSFER_MODES",
     "Plans",
     "RollIn",
