@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import signal
 import threading
 from collections.abc import Iterator
@@ -28,6 +29,7 @@ from celery.exceptions import Reject, SoftTimeLimitExceeded
 from contract.jobs import QUEUES as KIND_QUEUES
 from contract.jobs import TASK_NAMES
 from workers.broker import broker_options
+from workers.core.envs.registry import import_env_modules_from_environ
 from workers.jobs.runner import Handler, request_shutdown, run_job, running_jobs, shutting_down
 from workers.settings import WorkerSettings
 
@@ -129,5 +131,6 @@ def _sigterm_stops_the_job() -> Iterator[None]:
 
 def main(argv: list[str] | None = None, settings: WorkerSettings | None = None) -> Any:
     """Run a worker (``simknot worker`` calls this)."""
+    import_env_modules_from_environ(os.environ)  # plain ids the operator's modules register
     app = create_celery(settings)
     return app.worker_main(argv or ["worker"])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 
 from workers.cli import (
@@ -15,6 +16,7 @@ from workers.cli import (
     transfer,
 )
 from workers.cli.errors import CliError, OneLineParser, fail
+from workers.core.envs.registry import import_env_modules_from_environ
 
 
 def build_parser() -> OneLineParser:
@@ -40,6 +42,10 @@ def build_parser() -> OneLineParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``simknot`` console script."""
     args = build_parser().parse_args(argv)
+    try:
+        import_env_modules_from_environ(os.environ)
+    except ImportError as exc:
+        fail(f"simknot {args.command}: error: {exc}")
     try:
         result: int = args.handler(args)
     except CliError as exc:

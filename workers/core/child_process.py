@@ -27,6 +27,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
+from workers.core.envs.registry import import_env_modules_from_environ
+
 SOURCE_ROOT = Path(__file__).resolve().parents[2]
 """The folder that holds the ``workers`` package (a child imports it from there)."""
 JOIN_SECONDS = 10.0
@@ -207,6 +209,7 @@ def serve(handle: Callable[[str, Any, Replies, Callable[[], bool]], None]) -> No
     import torch
 
     torch.set_num_threads(1)  # as every worker process (small nets: overhead-bound)
+    import_env_modules_from_environ(os.environ)  # the parent's env modules register here too
     requests = Requests(sys.stdin.fileno())
     try:
         while not should_stop():

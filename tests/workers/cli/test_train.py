@@ -91,3 +91,26 @@ def test_an_existing_run_is_never_overwritten(tmp_path: Path, capsys) -> None:
     assert exit_info.value.code == 2
     assert (out / "precious.txt").read_text() == "keep me"
     assert sorted(p.name for p in out.iterdir()) == ["precious.txt"]
+
+
+def test_train_accepts_a_module_env_id_and_env_modules(
+    tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--env module:Id`` (Gymnasium's form) and plain ids of ``SIMKNOT_ENV_MODULES``."""
+    from tests.workers.core.envs.test_registry import write_env_module
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    module, name = write_env_module(tmp_path)
+    common = ["--steps", "60", "--seeds", "0", "--eval-every", "30", "--no-progress"]
+    assert (
+        main(["train", "--env", f"{module}:{name}-v0", *common, "--out", str(tmp_path / "a")]) == 0
+    )
+    assert _summary(capsys)["env_id"] == f"{module}:{name}-v0"
+    monkeypatch.setenv("SIMKNOT_ENV_MODULES", module)
+    assert main(["train", "--env", f"{name}-v0", *common, "--out", str(tmp_path / "b")]) == 0
+    assert _summary(capsys)["final_return"]
+    monkeypatch.setenv("SIMKNOT_ENV_MODULES", "absent_env_module_y")
+    with pytest.raises(SystemExit) as exited:
+        main(["train", "--env", f"{name}-v0", *common, "--out", str(tmp_path / "c")])
+    assert exited.value.code == 2
+    assert "absent_env_module_y" in capsys.readouterr().err

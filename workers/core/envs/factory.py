@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 from workers.core.envs.discretize import discretize_env
+from workers.core.envs.registry import env_spec
 from workers.core.envs.rewards import env_family, wrap_reward
 from workers.core.envs.spec import TaskSpec
 
@@ -36,7 +37,7 @@ def make_env(spec: TaskSpec, seed: int | None = None) -> gym.Env[Any, Any]:
             grid that does not fit the env.
     """
     try:
-        gym.spec(spec.env_id)  # imports "module:" prefixes; unknown or deprecated ids fail
+        env_spec(spec.env_id)  # imports a "module:" prefix; unknown or deprecated ids fail
     except gym.error.Error as exc:
         raise TaskSpecError("env_id", f"{spec.env_id!r} cannot be used: {exc}") from exc
     except ModuleNotFoundError as exc:
