@@ -1,0 +1,284 @@
+r"""Do the maps carry a skill? Learned maps between pairs whose true correspondence is known.
+
+For one knowledge-base entry (a trained source) and one or more targets, per target and seed:
+
+1. the target's data is what a run's ``sampling`` phase writes (SAC from scratch on the
+   target for the budget's ``sampling_steps``, seeded), normalised as the pipeline does;
+2. maps of the target into the source: ReBA's (``reba``, the budget's variant), the
+   dynamics-consistent fit (``dynamics``, :mod:`workers.core.correspondence`), and the trivial
+   ones: ``identity`` (env units, where the sizes match), ``constant`` (every state to the
+   source data's mean, every action to the centre) and ``random`` (a random affine map); plus
+   ``true`` where the target is a twin of the source's task (:mod:`workers.core.envs.twins`);
+3. per map: the **skill ratio** ``(R_mapped − R_random) / (R_source − R_random)``
+   (:mod:`workers.core.transfer.skill_ratio`; the source policy deterministic, through the
+   map, ``--episodes`` episodes), the dynamics error (:mod:`...correspondence.dynamics_error`)
+   and, where the true map is known, the map's error against it: the mean absolute difference
+   over the target's rows, in units of the source data's range (states) and of the action box
+   (actions).
+
+Each (target, seed) is written to ``OUT/<target>/seed-<s>.json`` when done and not run again;
+the summary (mean ± std over seeds per target and map) is printed as JSON and written to
+``OUT/summary.json``::
+
+    nice python -m bench.map_quality --kb runs/maps/kb --entry 000-6d5b29f0 \
+        --targets workers.core.envs.twins:InvertedPendulum-shuffled-v0 --seeds 0,1,2,3,4 \
+        --out runs/maps/ip
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from workers.core.correspondence.affine import AffineMap
+from workers.core.correspondence.dynamics_error import dynamics_error, model_floor
+from workers.core.correspondence.fit import fit_dynamics_map
+from workers.core.dataset import DatasetBounds
+from workers.core.envs import TaskSpec, task_family
+from workers.core.envs.twins import TwinTransform, twin_of, twin_transform
+from workers.core.knowledge import KnowledgeBase, KnowledgeEntry
+from workers.core.knowledge.prepared import PreparedData, prepare
+from workers.core.run_info import run_metadata
+from workers.core.sac import SACTrainer
+from workers.core.similarity.references import env_identity_maps
+from workers.core.transfer.budget import budget_for
+from workers.core.transfer.mapping import SpaceMap, TransferredPolicy
+from workers.core.transfer.pairwise import align
+from workers.core.transfer.skill_ratio import policy_returns, skill_ratio
+
+
+class TrueTwinMap:
+    """A twin's known correspondence, between the two sides' normalised points."""
+
+    def __init__(
+        self,
+        to_source: Callable[[np.ndarray], np.ndarray],
+        to_target: Callable[[np.ndarray], np.ndarray],
+        source: Any,
+        target: Any,
+    ) -> None:
+        self._to_source, self._to_target = to_source, to_target
+        self.source, self.target = source, target
+
+    def y_to_x(self, y: np.ndarray) -> np.ndarray:
+        """Target points to the source points the twin's transform says they are."""
+        mapped: np.ndarray = self.source.normalise(self._to_source(self.target.denormalise(y)))
+        return mapped
+
+    def x_to_y(self, x: np.ndarray) -> np.ndarray:
+        """Source points to target points."""
+        mapped: np.ndarray = self.target.normalise(self._to_target(self.source.denormalise(x)))
+        return mapped
+
+    def to(self, device: str) -> TrueTwinMap:
+        """Itself (numpy only)."""
+        return self
+
+
+def true_maps(
+    transform: TwinTransform, source: DatasetBounds, target: DatasetBounds
+) -> tuple[TrueTwinMap, TrueTwinMap]:
+    """The (states, actions) maps a twin's transform defines."""
+    obs_back = np.linalg.pinv(np.linalg.pinv(transform.obs_matrix))  # x → y without noise
+    states = TrueTwinMap(
+        transform.source_obs, lambda x: np.asarray(x) @ obs_back.T, source.obs, target.obs
+    )
+    actions = TrueTwinMap(
+        transform.source_actions, transform.twin_actions, source.actions, target.actions
+    )
+    return states, actions
+
+
+class ConstantMap:
+    """Every target point to one source point; every source point to one target point."""
+
+    def __init__(self, x_point: np.ndarray, y_point: np.ndarray) -> None:
+        self.x_point, self.y_point = x_point.astype(np.float32), y_point.astype(np.float32)
+
+    def y_to_x(self, y: np.ndarray) -> np.ndarray:
+        """The one source point, once per row."""
+        return np.broadcast_to(self.x_point, (len(y), len(self.x_point))).copy()
+
+    def x_to_y(self, x: np.ndarray) -> np.ndarray:
+        """The one target point, once per row."""
+        return np.broadcast_to(self.y_point, (len(x), len(self.y_point))).copy()
+
+    def to(self, device: str) -> ConstantMap:
+        """Itself (numpy only)."""
+        return self
+
+
+def random_map(seed: int, x_dim: int, y_dim: int) -> AffineMap:
+    """A random affine map that sends the box's centre to the centre."""
+    rng = np.random.default_rng(seed)
+    matrix = rng.normal(0.0, 1.0 / np.sqrt(y_dim), (x_dim, y_dim))
+    return AffineMap(matrix, 0.5 - matrix @ np.full(y_dim, 0.5))
+
+
+def target_data(task: TaskSpec, seed: int, budget: Any) -> tuple[PreparedData, float]:
+    """The sampling phase's data of ``task`` (SAC from scratch), and its seconds."""
+    started = time.perf_counter()
+    trainer = SACTrainer(task, [seed], budget.sac_config(None))
+    try:
+        trainer.train(budget.sampling_steps, phase="sampling")
+        data = prepare(trainer.dataset(0), index=False)
+    finally:
+        trainer.close()
+    return data, time.perf_counter() - started
+
+
+def map_error(
+    mapped: SpaceMap, true: SpaceMap, points: np.ndarray, to_source: bool = True
+) -> float:
+    """Mean absolute gap of two maps on ``points`` (normalised units of the far side)."""
+    if to_source:
+        return float(np.mean(np.abs(mapped.y_to_x(points) - true.y_to_x(points))))
+    return float(np.mean(np.abs(mapped.x_to_y(points) - true.x_to_y(points))))
+
+
+def candidate_maps(
+    entry: KnowledgeEntry, source: PreparedData, target: PreparedData, seed: int, budget: Any
+) -> tuple[dict[str, tuple[SpaceMap, SpaceMap]], dict[str, Any]]:
+    """Every map of the benchmark, and what fitting the learned ones cost."""
+    models = entry.source_models()
+    maps: dict[str, tuple[SpaceMap, SpaceMap]] = {}
+    started = time.perf_counter()
+    reba = align(source, target, budget.reba_config(None), seed)
+    reba_seconds = time.perf_counter() - started
+    maps["reba"] = (reba.states, reba.actions)
+    fitted = fit_dynamics_map(source, models, target, seed=seed)
+    maps["dynamics"] = (fitted.states, fitted.actions)
+    identity = env_identity_maps(source.bounds, target.bounds)
+    if identity is not None:
+        maps["identity"] = identity
+    maps["constant"] = (
+        ConstantMap(source.obs.mean(axis=0), target.obs.mean(axis=0)),
+        ConstantMap(np.full(source.act_dim, 0.5), np.full(target.act_dim, 0.5)),
+    )
+    maps["random"] = (
+        random_map(seed, source.obs_dim, target.obs_dim),
+        random_map(seed + 1, source.act_dim, target.act_dim),
+    )
+    costs = {"reba_seconds": reba_seconds, "dynamics": fitted.summary()}
+    return maps, costs
+
+
+def measure_seed(
+    entry: KnowledgeEntry, target_id: str, seed: int, profile: str, episodes: int
+) -> dict[str, Any]:
+    """One (target, seed) row: every map's skill ratio, dynamics error and true-map error."""
+    torch.manual_seed(seed)
+    task = TaskSpec(target_id)
+    budget = budget_for(profile, task_family(task))
+    source = entry.prepared(neighbours=False)
+    target, sampling_seconds = target_data(task, seed, budget)
+    maps, costs = candidate_maps(entry, source, target, seed, budget)
+    twin = twin_of(target_id)
+    source_task = TaskSpec.from_dict(entry.meta["task"])
+    if twin is not None and twin[0] == source_task.env_id:
+        maps["true"] = true_maps(twin_transform(target_id), source.bounds, target.bounds)
+    policy = entry.policy()
+    random_returns = policy_returns(task, None, episodes, seed)
+    own = policy_returns(source_task, lambda o: policy.act(o), episodes, seed)
+    models = entry.source_models()
+    rows: dict[str, Any] = {}
+    for name, (states, actions) in maps.items():
+        acting = TransferredPolicy(policy, states, actions, source.bounds, target.bounds)
+        returns = policy_returns(task, acting, episodes, seed)
+        row: dict[str, Any] = {
+            "skill": skill_ratio(returns, random_returns, own).to_dict(),
+            "returns": returns,
+            "dynamics_error": dynamics_error(target, states, actions, models).to_dict(),
+        }
+        if "true" in maps:
+            true_states, true_actions = maps["true"]
+            row["state_error"] = map_error(states, true_states, target.obs)
+            row["action_error"] = map_error(actions, true_actions, target.actions)
+        rows[name] = row
+    return {
+        "target": target_id,
+        "seed": seed,
+        "maps": rows,
+        "random_returns": random_returns,
+        "source_returns": own,
+        "model_floor": model_floor(source, models).to_dict(),
+        "sampling_seconds": sampling_seconds,
+        **costs,
+    }
+
+
+def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Mean ± std over seeds of each map's numbers, per target."""
+    out: dict[str, Any] = {}
+    for target in sorted({r["target"] for r in records}):
+        rows = [r for r in records if r["target"] == target]
+        per_map: dict[str, Any] = {}
+        for name in rows[0]["maps"]:
+            values = {
+                "skill_ratio": [r["maps"][name]["skill"]["ratio"] for r in rows],
+                "dynamics_ratio": [r["maps"][name]["dynamics_error"]["ratio"] for r in rows],
+                "state_error": [r["maps"][name].get("state_error") for r in rows],
+                "action_error": [r["maps"][name].get("action_error") for r in rows],
+            }
+            per_map[name] = {k: _spread(v) for k, v in values.items()}
+        starts = [r["dynamics"]["start"] for r in rows]
+        per_map["dynamics"]["starts_kept"] = {s: starts.count(s) for s in sorted(set(starts))}
+        out[target] = {
+            "seeds": [r["seed"] for r in rows],
+            "maps": per_map,
+            "reba_seconds": _spread([r["reba_seconds"] for r in rows]),
+            "dynamics_seconds": _spread([r["dynamics"]["seconds"] for r in rows]),
+        }
+    return out
+
+
+def _spread(values: list[float | None]) -> dict[str, Any] | None:
+    kept = [v for v in values if v is not None and np.isfinite(v)]
+    if not kept:
+        return None
+    return {"mean": float(np.mean(kept)), "std": float(np.std(kept)), "values": values}
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--kb", required=True, type=Path)
+    parser.add_argument("--entry", required=True, help="the source entry's id")
+    parser.add_argument("--targets", required=True, help="comma-separated target env ids")
+    parser.add_argument("--seeds", default="0,1,2,3,4")
+    parser.add_argument("--budget", default="cpu")
+    parser.add_argument("--episodes", type=int, default=5)
+    parser.add_argument("--out", required=True, type=Path)
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    entry = next(e for e in KnowledgeBase(args.kb).entries() if e.id == args.entry)
+    records = []
+    for target_id in args.targets.split(","):
+        folder = args.out / target_id.rpartition(":")[2]
+        folder.mkdir(parents=True, exist_ok=True)
+        for seed in (int(s) for s in args.seeds.split(",")):
+            path = folder / f"seed-{seed}.json"
+            if not path.exists():
+                record = measure_seed(entry, target_id, seed, args.budget, args.episodes)
+                path.write_text(json.dumps(record, indent=1))
+            records.append(json.loads(path.read_text()))
+    summary = {
+        "entry": args.entry,
+        "source_task": entry.meta["task"],
+        "budget": args.budget,
+        "targets": summarise(records),
+        "run": run_metadata(),
+    }
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=1))
+    print(json.dumps(summary))
+    return summary
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,220 @@
+"""A variable-by-variable starting map from linear fits of both datasets' dynamics.
+
+Fit ``s' ≈ A s + B a + c`` on each side by least squares (normalised units). If the target
+is the source with its variables reordered, rescaled and sign-flipped (``x = D Π y``), then
+``A_Y = (DΠ)⁻¹ A_X (DΠ)``, so two things survive the change of variables:
+
+* each variable's persistence ``A[j, j]`` (how much of itself it keeps per step);
+* each pair's coupling ``|A[j, k] A[k, j]|`` (scales cancel; a position and its velocity
+  couple strongly, an irrelevant noise variable with nothing).
+
+Target variables are assigned to source variables by these (Hungarian assignment on the
+persistence and the sorted couplings), then refined by pairwise swaps that raise the agreement
+of the coupling graphs (a small quadratic-assignment search, in the spirit of a
+Gromov-Wasserstein match). Signs follow from the signs of the strong couplings
+(``sign A_Y[j, k] = σ_j σ_k sign A_X[πj, πk]``), propagated over a maximum spanning tree.
+Each variable's scale and offset match its data's mean and spread. The actions are matched
+by their columns of ``B`` once the states are. What is returned is a *start*: the fit through
+the source's nonlinear model (:mod:`~workers.core.correspondence.fit`) refines it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import linear_sum_assignment
+from scipy.sparse.csgraph import breadth_first_order, minimum_spanning_tree
+
+from workers.core.correspondence.affine import AffineMap
+from workers.core.knowledge.prepared import PreparedData
+
+RIDGE = 1e-4
+"""Ridge of the linear fits (normalised units; keeps constant variables harmless)."""
+COUPLINGS_PER_VARIABLE = 4
+"""Strongest couplings compared per variable in the assignment's cost."""
+
+
+@dataclass(frozen=True)
+class LinearDynamics:
+    """``s' ≈ A s + B a + c``, fitted on one dataset."""
+
+    A: NDArray[np.float64]
+    B: NDArray[np.float64]
+    c: NDArray[np.float64]
+
+    @property
+    def couplings(self) -> NDArray[np.float64]:
+        """``sqrt |A[j, k] A[k, j]|`` with a zero diagonal: invariant to rescaling and signs."""
+        coupled = np.sqrt(np.abs(self.A * self.A.T))
+        np.fill_diagonal(coupled, 0.0)
+        return coupled
+
+
+def fit_linear_dynamics(data: PreparedData) -> LinearDynamics:
+    """Least-squares ``A, B, c`` of ``data``'s transitions."""
+    s, a = data.obs.astype(np.float64), data.actions.astype(np.float64)
+    inputs = np.concatenate([s, a, np.ones((len(s), 1))], axis=1)
+    gram = inputs.T @ inputs + RIDGE * len(s) * np.eye(inputs.shape[1])
+    weights = np.linalg.solve(gram, inputs.T @ data.next_obs.astype(np.float64)).T
+    n, m = s.shape[1], a.shape[1]
+    return LinearDynamics(weights[:, :n], weights[:, n : n + m], weights[:, -1])
+
+
+def _node_features(dynamics: LinearDynamics) -> NDArray[np.float64]:
+    couplings = -np.sort(-dynamics.couplings, axis=1)[:, :COUPLINGS_PER_VARIABLE]
+    padded = np.zeros((len(couplings), COUPLINGS_PER_VARIABLE))
+    padded[:, : couplings.shape[1]] = couplings
+    return np.concatenate([np.diag(dynamics.A)[:, None], padded], axis=1)
+
+
+def _graph_agreement(
+    order: NDArray[np.int64], cy: NDArray[np.float64], cx: NDArray[np.float64]
+) -> float:
+    """``-Σ (C_Y[j, k] - C_X[πj, πk])²`` over the matched target variables ``order``."""
+    matched = cy[np.ix_(order, order)]
+    return -float(np.sum((matched - cx) ** 2))
+
+
+def match_states(
+    source: LinearDynamics, target: LinearDynamics, sweeps: int = 4
+) -> NDArray[np.int64]:
+    """For each source variable, the target variable that plays its part (``(|X|,)``).
+
+    Where the target has fewer variables, the source variables left over get ``-1``.
+    """
+    fx, fy = _node_features(source), _node_features(target)
+    cost = np.linalg.norm(fy[:, None, :] - fx[None, :, :], axis=2)  # (|Y|, |X|)
+    rows, cols = linear_sum_assignment(cost)
+    order = np.full(len(fx), -1, dtype=np.int64)
+    order[cols] = rows
+    matched = np.flatnonzero(order >= 0)
+    if len(matched) < 2:
+        return order
+    cx = source.couplings[np.ix_(matched, matched)]
+    cy = target.couplings
+    best = _graph_agreement(order[matched], cy, cx)
+    free = [j for j in range(len(fy)) if j not in set(order[matched].tolist())]
+    for _ in range(sweeps):
+        improved = False
+        for p in range(len(matched)):
+            for q in [*range(p + 1, len(matched)), *(-1 - np.arange(len(free)))]:
+                trial = order[matched].copy()
+                if q >= 0:
+                    trial[p], trial[q] = trial[q], trial[p]
+                else:
+                    trial[p], free[-1 - q] = free[-1 - q], int(trial[p])
+                score = _graph_agreement(trial, cy, cx)
+                if score > best + 1e-12:
+                    best, improved = score, True
+                    order[matched] = trial
+                elif q < 0:
+                    free[-1 - q] = int(trial[p])  # undo the exchange with a free variable
+        if not improved:
+            break
+    return order
+
+
+def relative_signs(
+    order: NDArray[np.int64], source: LinearDynamics, target: LinearDynamics
+) -> NDArray[np.float64]:
+    """±1 per source variable: the sign of its matched target variable, from the couplings.
+
+    ``sign A_Y[j, k] = σ_j σ_k sign A_X[πj, πk]`` fixes ``σ_j σ_k`` for each strong pair; the
+    signs are propagated from the strongest pairs (a maximum spanning tree), with ``+1`` at
+    each tree's root. A variable coupled with nothing keeps ``+1``.
+    """
+    matched = np.flatnonzero(order >= 0)
+    signs = np.ones(len(order))
+    if len(matched) < 2:
+        return signs
+    ay = target.A[np.ix_(order[matched], order[matched])]
+    ax = source.A[np.ix_(matched, matched)]
+    strength = np.sqrt(np.abs(ay * ax)) + np.sqrt(np.abs(ay.T * ax.T))
+    np.fill_diagonal(strength, 0.0)
+    relation = np.sign(ay * ax + ay.T * ax.T)
+    tree = minimum_spanning_tree(-strength).toarray()
+    tree = (tree != 0) | (tree.T != 0)
+    local = np.zeros(len(matched))
+    for root in range(len(matched)):
+        if local[root] != 0:
+            continue
+        visit, parents = breadth_first_order(tree.astype(float), root, directed=False)
+        local[root] = 1.0
+        for node in visit[1:]:
+            parent = parents[node]
+            local[node] = local[parent] * (relation[node, parent] or 1.0)
+    signs[matched] = local
+    return signs
+
+
+def moment_map(
+    order: NDArray[np.int64],
+    signs: NDArray[np.float64],
+    source_points: NDArray[np.floating],
+    target_points: NDArray[np.floating],
+) -> AffineMap:
+    """Each source variable from its matched target variable, mean and spread matched.
+
+    A source variable without a match is held at its mean.
+    """
+    x, y = np.asarray(source_points, np.float64), np.asarray(target_points, np.float64)
+    matrix = np.zeros((x.shape[1], y.shape[1]))
+    bias = x.mean(axis=0).copy()
+    for i, j in enumerate(order):
+        if j < 0:
+            continue
+        spread_y = y[:, j].std()
+        scale = x[:, i].std() / spread_y if spread_y > 0 else 0.0
+        matrix[i, j] = signs[i] * scale
+        bias[i] = x[:, i].mean() - matrix[i, j] * y[:, j].mean()
+    return AffineMap(matrix, bias)
+
+
+def match_actions(
+    state_map: AffineMap, source: LinearDynamics, target: LinearDynamics
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """For each source action, the target action with the same effect, and its sign.
+
+    Through the state map, a target action's column of ``B`` becomes ``M B_Y[:, l]``; it is
+    compared with the source's columns by cosine, and matched by assignment on ``|cos|``.
+    """
+    mapped = state_map.matrix @ target.B  # (|X|, |A_Y|): each target action's effect on x
+    norm_x = np.linalg.norm(source.B, axis=0) + 1e-12
+    norm_y = np.linalg.norm(mapped, axis=0) + 1e-12
+    cosine = (source.B.T @ mapped) / (norm_x[:, None] * norm_y[None, :])  # (|A_X|, |A_Y|)
+    rows, cols = linear_sum_assignment(-np.abs(cosine))
+    order = np.full(source.B.shape[1], -1, dtype=np.int64)
+    signs = np.ones(source.B.shape[1])
+    order[rows] = cols
+    signs[rows] = np.where(cosine[rows, cols] < 0, -1.0, 1.0)
+    return order, signs
+
+
+def action_map(
+    order: NDArray[np.int64], signs: NDArray[np.float64], x_dim: int, y_dim: int
+) -> AffineMap:
+    """Source actions from matched target actions, in normalised units (a flip is ``1 - a``)."""
+    matrix, bias = np.zeros((x_dim, y_dim)), np.full(x_dim, 0.5)
+    for i, j in enumerate(order):
+        if j >= 0:
+            matrix[i, j] = signs[i]
+            bias[i] = 0.0 if signs[i] > 0 else 1.0
+    return AffineMap(matrix, bias)
+
+
+def matched_maps(
+    source: PreparedData, target: PreparedData, flip: bool = False
+) -> tuple[AffineMap, AffineMap]:
+    """The starting (state, action) maps of ``target`` into ``source``.
+
+    ``flip`` negates every state sign: the matching fixes signs up to one flip per
+    connected group of variables, which the fit's restarts try both ways.
+    """
+    lx, ly = fit_linear_dynamics(source), fit_linear_dynamics(target)
+    order = match_states(lx, ly)
+    signs = relative_signs(order, lx, ly) * (-1.0 if flip else 1.0)
+    states = moment_map(order, signs, source.obs, target.obs)
+    action_order, action_signs = match_actions(states, lx, ly)
+    return states, action_map(action_order, action_signs, source.act_dim, target.act_dim)
