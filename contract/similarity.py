@@ -8,7 +8,7 @@ from pydantic import Field
 
 from contract.common import FiniteFloat, Input
 
-ReferenceName = Literal["collapse", "uniform", "identity", "identity_env"]
+ReferenceName = Literal["collapse", "uniform", "identity", "identity_env", "dynamics"]
 Seeds = Annotated[int, Field(ge=1, le=1000, strict=True)]
 
 
@@ -43,7 +43,8 @@ class CellDetails(Input):
     ``margin`` is the score minus ``collapse``: a score with no margin says nothing about the
     alignment. ``identity_seeds``: how many seeds' scores are an identity map's, which beat the
     learned one (their learned alignments are in ``diagnostics`` but do not set ``collapsed``:
-    nothing acts through them).
+    nothing acts through them). ``dynamics_seeds``: how many seeds' scores are through the
+    dynamics-consistent affine maps, whose transitions agreed best with the source's model.
     """
 
     seeds: Seeds
@@ -53,3 +54,4 @@ class CellDetails(Input):
     diagnostics: AlignmentDiagnostics | None
     collapsed: bool
     identity_seeds: Annotated[int, Field(ge=0, le=1000, strict=True)] = 0
+    dynamics_seeds: Annotated[int, Field(ge=0, le=1000, strict=True)] = 0

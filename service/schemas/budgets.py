@@ -30,6 +30,8 @@ BUDGET_FIELDS: Final[frozenset[str]] = frozenset(
         "judge_steps",
         "bc_updates",
         "critic_warmup",
+        "dynamics_updates",
+        "skill_episodes",
     }
 )
 """The numbers a budget object may override (the fields of the workers' ``TransferBudget``;
@@ -80,9 +82,9 @@ def _check_budget(value: Any) -> Any:
                     f"unknown budget.reba_variant {number!r}; use one of {', '.join(REBA_VARIANTS)}"
                 )
             continue
-        if key == "identity_candidate":
+        if key in ("identity_candidate", "dynamics_map"):
             if not isinstance(number, bool):
-                raise ValueError("budget.identity_candidate must be true or false")
+                raise ValueError(f"budget.{key} must be true or false")
             continue
         if key == "transfer_mode":
             _check_transfer_mode(number, "budget.transfer_mode")

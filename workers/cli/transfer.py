@@ -35,6 +35,7 @@ PRINTED_KEYS = (
     "skill_check",
     "judge",
     "warm_start",
+    "skill_ratios",
 )
 """What the last line of stdout carries from the summary (``summary.json`` has it all)."""
 

@@ -71,7 +71,7 @@ def align_job(run: JobRun) -> dict[str, Any]:
             target_models = train_target_models(target, models, seed, run.should_stop)
             pair = align_and_score(
                 source.id, source_data, source_models, target, target_models, reba,
-                budget.similarity_actions, seed, run.should_stop,
+                budget.similarity_actions, seed, run.should_stop, budget.dynamics_map_config(),
             )  # fmt: skip
             run.check()
             pairs.append({

@@ -116,6 +116,10 @@ def transfer_matrix_markdown(matrix: dict[str, Any]) -> str:
                 mark += f", {c['seeds_beating_trivial']} > trivial"
             if c.get("identity_seeds"):
                 mark += f", identity × {c['identity_seeds']}"
+            if c.get("dynamics_seeds"):
+                mark += f", dynamics × {c['dynamics_seeds']}"
+            if c.get("skill_ratio") is not None:
+                mark += f", skill {c['skill_ratio']:.2f}"
             cells.append(
                 f"{c['similarity']:.3f} ± {c['similarity_std']:.3f} / "
                 f"{_fmt(c['realised'])} ± {_fmt(c['realised_std'], '.2f')}{mark}"

@@ -15,8 +15,10 @@ predict, and its ratio is infinite.
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -32,6 +34,8 @@ from workers.core.knowledge.prepared import PreparedData
 from workers.core.models.regression import Regressors
 from workers.core.seeding import Stream, numpy_generator, torch_generator
 from workers.core.stopping import StopCheck, StoppedError
+
+SUMMARY_FILE = "dynamics.json"
 
 
 @dataclass(frozen=True)
@@ -89,6 +93,34 @@ class DynamicsMap:
             "starts": self.starts,
             "seconds": self.seconds,
         }
+
+    def save(self, directory: str | Path) -> Path:
+        """Write ``dynamics_states.json``, ``dynamics_actions.json`` and ``dynamics.json``."""
+        self.states.save(directory, "dynamics_states")
+        self.actions.save(directory, "dynamics_actions")
+        path = Path(directory) / SUMMARY_FILE
+        path.write_text(json.dumps(self.summary()))
+        return path
+
+    @staticmethod
+    def exists(directory: str | Path) -> bool:
+        """Whether ``directory`` holds what :meth:`save` writes."""
+        return (Path(directory) / SUMMARY_FILE).exists()
+
+    @classmethod
+    def load(cls, directory: str | Path) -> DynamicsMap:
+        """Read what :meth:`save` wrote."""
+        summary = json.loads((Path(directory) / SUMMARY_FILE).read_text())
+        error = summary["error"]
+        ratio = float("inf") if error["ratio"] is None else float(error["ratio"])
+        return cls(
+            AffineMap.load(directory, "dynamics_states"),
+            AffineMap.load(directory, "dynamics_actions"),
+            DynamicsError(ratio, error["model_error"], error["change"], error["n_rows"]),
+            summary["start"],
+            summary["starts"],
+            summary["seconds"],
+        )
 
 
 def _random_map(rng: np.random.Generator, x_dim: int, y_dim: int) -> AffineMap:

@@ -60,6 +60,11 @@ class SimilarityResult:
     learned_score: float | None = None
     """The learned alignment's score when ``score`` is another map's (``None``: ``score``
     is the learned one's)."""
+    dynamics_errors: dict[str, float | None] = field(default_factory=dict)
+    """Each candidate map's dynamics error ratio on the target's transitions
+    (:mod:`workers.core.correspondence.dynamics_error`; ``None``: collapsed), by map name:
+    ``"reba"``, ``"identity_env"`` and ``"dynamics"`` where they exist. Empty where the
+    budget fits no dynamics map: Eq. 5.12 alone then picks the map."""
 
     @property
     def margin(self) -> float | None:
@@ -78,6 +83,7 @@ class SimilarityResult:
             "margin": self.margin,
             "mapping": self.mapping,
             "learned_score": self.score if self.learned_score is None else self.learned_score,
+            "dynamics_errors": dict(self.dynamics_errors),
         }
 
     @classmethod
@@ -91,6 +97,10 @@ class SimilarityResult:
             {k: float(v) for k, v in values.get("reference_scores", {}).items()},
             str(values.get("mapping", "reba")),
             _learned_score(values),
+            {
+                k: None if v is None else float(v)
+                for k, v in (values.get("dynamics_errors") or {}).items()
+            },
         )
 
 

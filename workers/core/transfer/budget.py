@@ -42,6 +42,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
+from workers.core.correspondence.fit import DynamicsMapConfig
 from workers.core.models.regression import ModelConfig
 from workers.core.nn.device import check_device_name
 from workers.core.reba.config import VARIANTS, ReBAConfig
@@ -95,6 +96,18 @@ class TransferBudget:
     units) competes with ReBA's map: the pair's similarity is the better of their Eq. 5.12
     scores and Algorithm 2 acts through the winner (:mod:`workers.core.transfer.candidates`).
     Off: the learned maps only, as in the seed."""
+    dynamics_map: bool = True
+    """Fit dynamics-consistent affine maps beside ReBA's for every pair, record every
+    candidate map's dynamics error, and let the map that agrees best with the source's
+    transition model win (:mod:`workers.core.transfer.candidates`). By default on, and off in
+    the ``"seed"`` mode and for ``"seed-literal"`` (Eq. 5.12 alone picks the map there)."""
+    dynamics_updates: int = 600
+    """Adam updates of each start of the dynamics-consistent fit
+    (:class:`~workers.core.correspondence.fit.DynamicsMapConfig`)."""
+    skill_episodes: int = 3
+    """Episodes the kept source policy acts through its maps on a separate copy of the
+    target, for its skill ratio (:mod:`workers.core.transfer.skill_ratio`); ``0``: not
+    measured. They are not steps of the run."""
     device: str = "cpu"
     """Where ReBA, the models and Eq. 5.12 run: ``"cpu"``, ``"cuda"``, ``"cuda:N"`` or
     ``"auto"`` (a GPU where the worker has one). The device each run used is recorded with
@@ -167,6 +180,10 @@ class TransferBudget:
             )
         if not isinstance(self.identity_candidate, bool):
             raise ValueError("identity_candidate must be true or false")
+        if not isinstance(self.dynamics_map, bool):
+            raise ValueError("dynamics_map must be true or false")
+        if self.dynamics_updates < 0 or self.skill_episodes < 0:
+            raise ValueError("dynamics_updates and skill_episodes must be at least 0")
         check_device_name(self.device)
 
     def check_judging_fits(self) -> None:
@@ -204,6 +221,18 @@ class TransferBudget:
             epochs=self.reba_epochs,
             min_updates=self.reba_min_updates,
             device=self.device,
+        )
+
+    def dynamics_map_config(self) -> DynamicsMapConfig | None:
+        """The dynamics-consistent fit's settings (``None``: ``dynamics_map`` is off)."""
+        if not self.dynamics_map:
+            return None
+        return DynamicsMapConfig(updates=self.dynamics_updates)
+
+    def candidate_maps(self) -> tuple[str, ...]:
+        """The maps that may stand in for ReBA's (:mod:`workers.core.transfer.candidates`)."""
+        return (("identity_env",) if self.identity_candidate else ()) + (
+            ("dynamics",) if self.dynamics_map else ()
         )
 
     def model_config(self) -> ModelConfig:
@@ -248,6 +277,8 @@ EFFORT: dict[str, dict[str, Any]] = {
         "judge_steps": 1000,
         "bc_updates": 5000,
         "critic_warmup": 5000,
+        "dynamics_updates": 1000,
+        "skill_episodes": 5,
     },
     "cpu": {
         "fbo_updates": 1000,
@@ -262,6 +293,8 @@ EFFORT: dict[str, dict[str, Any]] = {
         "judge_steps": 1000,
         "bc_updates": 2000,
         "critic_warmup": 2000,
+        "dynamics_updates": 600,
+        "skill_episodes": 3,
     },
     "smoke": {
         "fbo_updates": 100,
@@ -276,6 +309,8 @@ EFFORT: dict[str, dict[str, Any]] = {
         "judge_steps": 25,
         "bc_updates": 50,
         "critic_warmup": 50,
+        "dynamics_updates": 30,
+        "skill_episodes": 1,
     },
 }
 JUDGE_STEPS_PENDULUM = {"paper": 1000, "cpu": 250, "smoke": 25}
@@ -303,6 +338,7 @@ def _defaults(profile: str, env_family: str) -> dict[str, Any]:
         "shortlist": 5,
         "reba_variant": "informative",
         "identity_candidate": None,  # resolved in budget_for: off for "seed-literal"
+        "dynamics_map": None,  # resolved in budget_for: off for "seed" and "seed-literal"
         "device": "cpu",
         "transfer_mode": DEFAULT_MODE,
         "judge_candidates": None,  # resolved in budget_for: 0 for "seed", else 3
@@ -324,4 +360,8 @@ def budget_for(budget: str | dict[str, Any], env_family: str) -> TransferBudget:
         values["identity_candidate"] = values["reba_variant"] != "seed-literal"
     if values["judge_candidates"] is None:
         values["judge_candidates"] = 0 if values["transfer_mode"] == "seed" else JUDGED
+    if values["dynamics_map"] is None:
+        values["dynamics_map"] = (
+            values["transfer_mode"] != "seed" and values["reba_variant"] != "seed-literal"
+        )
     return TransferBudget(profile=profile, **values)

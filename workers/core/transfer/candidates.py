@@ -1,4 +1,4 @@
-"""The identity as a candidate map beside ReBA's, where the spaces match.
+"""Candidate maps beside ReBA's: the env-unit identity and the dynamics-consistent fit.
 
 Algorithm 1 acts through the learned alignment of the most similar source. Between two tasks
 whose state spaces and action spaces have the same sizes, the identity in the environment's
@@ -12,12 +12,22 @@ identity, the source policy acts on its twin exactly as on its own task. The see
 ``docs/simknot-core.md``: between two runs of one task ReBA's map carries none of the source's
 skill (a HalfCheetah source that runs at 1,187 acts at −256 through it).
 
-Eq. 5.12 stays the only judge: where the spaces only happen to have the same sizes (Walker2d
-and HalfCheetah: 17 state and 6 action variables each), the identity competes like any map.
+Where the spaces only happen to have the same sizes (Walker2d and HalfCheetah: 17 state and 6
+action variables each), the identity competes like any map.
+
+Eq. 5.12 alone cannot tell a right map from a wrong one: on a twin with its observation
+reordered and rescaled, ReBA's map scored as the identity does (0.88) and the source acted
+through it as a random policy. With the budget's ``dynamics_map`` on, a pair also fits the
+dynamics-consistent affine maps (:mod:`workers.core.correspondence`) and records every
+candidate's dynamics error; the map whose transitions agree best with the source's model then
+wins (:func:`map_by_dynamics`), and the pair's similarity is Eq. 5.12 through it. Without
+dynamics errors (the ``seed`` mode, the seed-literal variant, results recorded before), the
+best Eq. 5.12 score wins, as before.
 """
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import replace
 
 from workers.core.dataset import DatasetBounds
@@ -26,49 +36,96 @@ from workers.core.similarity.references import IdentityMap, env_identity_maps
 from workers.core.transfer.mapping import SpaceMap
 from workers.core.transfer.pairwise import PairResult
 
-CANDIDATES = ("identity_env",)
-"""The reference maps that may stand in for the learned one (``SimilarityResult.mapping``).
+CANDIDATES = ("identity_env", "dynamics")
+"""The maps that may stand in for the learned one (``SimilarityResult.mapping``): the env-unit
+identity (where the sizes match and ``identity_candidate`` is on) and the dynamics-consistent
+affine maps (:mod:`workers.core.correspondence`, where the budget's ``dynamics_map`` is on).
 
 The normalised ``identity`` competed too at first (``bd8a71a``); it was dropped because it can
 win Eq. 5.12 and carry no skill: on Fig. 5.6's HalfCheetah twin (a 200,000-step source at
 5,018) it took every seed and its transferred policy beat the trivial policies on none
 (``docs/results.md``), whereas the env-unit identity *is* the source policy. A result recorded
 with it still acts through it (:func:`transfer_maps`)."""
+IDENTITY_PREFERENCE = 1.25
+"""Where dynamics errors decide, the env-unit identity wins unless another map's ratio is
+below the identity's by more than this factor: an exact identity lets a warm start copy the
+source actor's weights, and a fitted map of a true twin only approaches it."""
 
 
-def best_map(similarity: SimilarityResult) -> SimilarityResult:
-    """``similarity`` with the best-scoring candidate map's score (the learned map keeps ties).
+def map_by_dynamics(similarity: SimilarityResult, allowed: Collection[str]) -> str:
+    """The candidate whose transitions agree best with the source's model (lowest ratio).
 
-    The candidates' scores are their references, so nothing is recomputed; a result without
-    them (spaces of other sizes) is returned as it is, and so is one already decided.
+    Collapsed maps (``None``) never win; where every map collapsed, the learned one stays.
+    """
+    errors = {
+        name: error
+        for name, error in similarity.dynamics_errors.items()
+        if error is not None
+        and (name == "reba" or (name in allowed and name in similarity.reference_scores))
+    }
+    if not errors:
+        return "reba"
+    best = min(errors, key=lambda name: errors[name])
+    identity = errors.get("identity_env")
+    if identity is not None and identity <= IDENTITY_PREFERENCE * errors[best]:
+        return "identity_env"
+    return best
+
+
+def map_by_score(similarity: SimilarityResult, allowed: Collection[str]) -> str:
+    """The candidate with the best Eq. 5.12 score (the learned map keeps ties)."""
+    scored = {
+        n: similarity.reference_scores[n]
+        for n in CANDIDATES
+        if n in allowed and n in similarity.reference_scores
+    }
+    if not scored:
+        return "reba"
+    name = max(scored, key=lambda n: scored[n])
+    return name if scored[name] > similarity.score else "reba"
+
+
+def best_map(
+    similarity: SimilarityResult, allowed: Collection[str] = ("identity_env",)
+) -> SimilarityResult:
+    """``similarity`` scored through its winning map, among the learned one and ``allowed``.
+
+    Where the pair has dynamics errors, the map whose transitions agree best with the
+    source's model wins (:func:`map_by_dynamics`); else the best Eq. 5.12 score
+    (:func:`map_by_score`). The candidates' scores are their references, so nothing is
+    recomputed; a result without candidates is returned as it is, and so is one already
+    decided.
     """
     if similarity.mapping != "reba":
         return similarity
-    scored = {
-        n: similarity.reference_scores[n] for n in CANDIDATES if n in similarity.reference_scores
-    }
-    if not scored:
+    if similarity.dynamics_errors:
+        name = map_by_dynamics(similarity, allowed)
+    else:
+        name = map_by_score(similarity, allowed)
+    if name == "reba":
         return similarity
-    name = max(scored, key=lambda n: scored[n])
-    if scored[name] <= similarity.score:
-        return similarity
+    score = similarity.reference_scores[name]
     return replace(
         similarity,
-        score=scored[name],
-        mean_reward_gap=1.0 - scored[name],
+        score=score,
+        mean_reward_gap=1.0 - score,
         mapping=name,
         learned_score=similarity.score,
     )
 
 
-def prefer_best_map(pair: PairResult) -> PairResult:
-    """``pair`` scored (and acting) with its best-scoring map."""
-    return replace(pair, similarity=best_map(pair.similarity))
+def prefer_best_map(pair: PairResult, allowed: Collection[str] = ("identity_env",)) -> PairResult:
+    """``pair`` scored (and acting) with its winning map."""
+    return replace(pair, similarity=best_map(pair.similarity, allowed))
 
 
-def prefer_best_maps(rows: list[dict[str, PairResult]]) -> list[dict[str, PairResult]]:
+def prefer_best_maps(
+    rows: list[dict[str, PairResult]], allowed: Collection[str] = ("identity_env",)
+) -> list[dict[str, PairResult]]:
     """:func:`prefer_best_map` on every pair of per-seed rows (entry id → pair)."""
-    return [{entry_id: prefer_best_map(pair) for entry_id, pair in row.items()} for row in rows]
+    return [
+        {entry_id: prefer_best_map(pair, allowed) for entry_id, pair in row.items()} for row in rows
+    ]
 
 
 def transfer_maps(
@@ -87,6 +144,10 @@ def transfer_maps(
         if env_identity is None:
             raise ValueError("an identity_env result between spaces of other sizes")
         return env_identity
+    if mapping == "dynamics":
+        if pair.alignment.dynamics is None:
+            raise ValueError("a result scored through dynamics maps that its alignment lacks")
+        return pair.alignment.dynamics.states, pair.alignment.dynamics.actions
     if mapping != "reba":
         raise ValueError(f"unknown mapping {mapping!r}; use reba or one of {', '.join(CANDIDATES)}")
     return pair.alignment.states, pair.alignment.actions

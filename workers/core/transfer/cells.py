@@ -72,8 +72,13 @@ def cell_details(pairs: Sequence[PairResult]) -> dict[str, Any]:
         else None,
         "diagnostics": diagnostics or None,
         "collapsed": any(d.get("collapsed", False) for d in learned),
-        "identity_seeds": sum(p.similarity.mapping != "reba" for p in pairs),
+        "identity_seeds": sum(p.similarity.mapping in IDENTITY_MAPPINGS for p in pairs),
+        "dynamics_seeds": sum(p.similarity.mapping == "dynamics" for p in pairs),
     }
+
+
+IDENTITY_MAPPINGS = ("identity", "identity_env")
+"""The mappings that are an identity (the normalised one of ``bd8a71a``, or in env units)."""
 
 
 def row_details(

@@ -30,6 +30,7 @@ from workers.core.sac import Callback, SACTrainer
 from workers.core.sac.events import BehaviourPolicy
 from workers.core.stopping import StopCheck
 from workers.core.transfer.plan import TransferPlan
+from workers.core.transfer.skill_ratio import SkillRatio, random_return, window_source_return
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,10 @@ class JudgedCandidate:
     mapping: str
     score: float
     episode_return: float
+    skill_ratio: float | None = None
+    """``(episode_return − R_random) / (R_source − R_random)`` with the random policy's
+    and the source's own returns cut to the same window
+    (:mod:`workers.core.transfer.skill_ratio`); ``None``: not measured."""
 
 
 @dataclass(frozen=True)
@@ -71,6 +76,23 @@ class Verdict:
             "chosen": self.chosen,
             "refused": self.refused,
         }
+
+
+def _random_reference(trainer: SACTrainer, window_steps: int) -> float:
+    """``R_random`` on the target, episodes cut at the window (seeded by the first seed)."""
+    return random_return(trainer.task, trainer.seeds[0], window_steps)
+
+
+def _skill(
+    plan: TransferPlan, episode_return: float, random: float, window: int, trainer: SACTrainer
+) -> float | None:
+    """A judged candidate's skill ratio (``None``: the entry records no return of its own)."""
+    own = plan.entry.meta.get("final_return")
+    if own is None:
+        return None
+    limit = trainer.env_info.max_episode_steps
+    source = window_source_return(float(own), window, limit)
+    return SkillRatio(episode_return, random, source).ratio
 
 
 def first_return_since(episodes: Sequence[tuple[int, float, int]], start: int) -> float:
@@ -139,11 +161,15 @@ def judge(
         if on_window is not None:
             on_window(window + 1, n_windows)
     verdicts = []
+    reference = _random_reference(trainer, window_steps)
     for i, cands in enumerate(candidates):
         judged = [
-            JudgedCandidate(plan.entry.id, plan.mapping, plan.score, float(returns[i, j + 1]))
+            JudgedCandidate(
+                plan.entry.id, plan.mapping, plan.score, float(returns[i, j + 1]),
+                _skill(plan, float(returns[i, j + 1]), reference, window_steps, trainer),
+            )
             for j, plan in enumerate(cands)
-        ]
+        ]  # fmt: skip
         best = max(range(len(judged)), key=lambda j: judged[j].episode_return, default=None)
         beats = best is not None and judged[best].episode_return > returns[i, 0]
         verdicts.append(Verdict(float(returns[i, 0]), judged, best if beats else None))

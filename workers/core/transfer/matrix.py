@@ -31,6 +31,7 @@ from workers.core.metrics import total_reward
 from workers.core.metrics.ratios import total_reward_ratio
 from workers.core.stopping import StoppedError
 from workers.core.transfer.budget import TransferBudget, budget_for
+from workers.core.transfer.cells import IDENTITY_MAPPINGS
 from workers.core.transfer.simknot import TransferResult, run_transfer
 
 SCRATCH = "scratch"
@@ -60,8 +61,10 @@ class PairOutcome:
     reference_returns: dict[str, float] | None = None
     """Each trivial policy's mean return on the target (``random``, ``constant``)."""
     mappings: list[str] | None = None
-    """Which map each seed's score is of and acted through: ``"reba"``, ``"identity"`` or
-    ``"identity_env"`` (:mod:`.candidates`)."""
+    """Which map each seed's score is of and acted through: ``"reba"``, ``"identity"``,
+    ``"identity_env"`` or ``"dynamics"`` (:mod:`.candidates`)."""
+    skill_ratios: list[float | None] | None = None
+    """Each seed's skill ratio of the forced source through its maps (:mod:`.skill_ratio`)."""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form."""
@@ -102,6 +105,7 @@ def outcome_of(result: TransferResult) -> PairOutcome:
         if check is None
         else {name: float(np.mean(r)) for name, r in check.references.items()},
         [p.similarity.mapping for p in pairs],
+        [None if r is None else r.ratio for r in result.skill_ratios],
     )
 
 
@@ -182,7 +186,9 @@ def summarise_target(target: str, pairs: dict[str, PairOutcome]) -> dict[str, An
             "seeds_beating_trivial": None
             if pair.beats_trivial is None
             else sum(b is True for b in pair.beats_trivial),
-            "identity_seeds": sum(m != "reba" for m in pair.mappings or []),
+            "identity_seeds": sum(m in IDENTITY_MAPPINGS for m in pair.mappings or []),
+            "dynamics_seeds": sum(m == "dynamics" for m in pair.mappings or []),
+            "skill_ratio": _mean_std(pair.skill_ratios or [])[0],
         }
     chosen = max(sources, key=lambda s: cells[s]["similarity"]) if sources else None
     rated = [s for s in sources if cells[s]["realised"] is not None]

@@ -16,6 +16,8 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from workers.core.correspondence.dynamics_error import dynamics_error
+from workers.core.correspondence.fit import DynamicsMap, DynamicsMapConfig, fit_dynamics_map
 from workers.core.knowledge.prepared import PreparedData
 from workers.core.models.regression import ModelConfig, Regressors, train_models
 from workers.core.nn.device import describe_device
@@ -29,7 +31,7 @@ from workers.core.reba.config import ReBAConfig
 from workers.core.reba.diagnostics import mapping_diagnostics
 from workers.core.reba.pairing import pair_by_nearest_reward
 from workers.core.similarity.dynamics import SimilarityResult, dynamics_similarity
-from workers.core.similarity.references import reference_scores
+from workers.core.similarity.references import env_identity_maps, reference_scores
 from workers.core.stopping import StopCheck, StoppedError
 
 
@@ -45,11 +47,15 @@ class PairAlignment:
     diagnostics: dict[str, Any] = field(default_factory=dict)
     """How much the mappings keep: ``{"states": {...}, "actions": {...}, "collapsed": bool}``
     (:mod:`workers.core.reba.diagnostics`)."""
+    dynamics: DynamicsMap | None = None
+    """The dynamics-consistent affine maps beside ReBA's (``None``: the budget fits none)."""
 
     def save(self, directory: str | Path) -> Path:
-        """Write ``states.{pt,json}`` and ``actions.{pt,json}``."""
+        """Write ``states.{pt,json}``, ``actions.{pt,json}`` and the dynamics maps, if any."""
         self.states.save(directory, "states")
         self.actions.save(directory, "actions")
+        if self.dynamics is not None:
+            self.dynamics.save(directory)
         return Path(directory)
 
     @classmethod
@@ -61,6 +67,7 @@ class PairAlignment:
             AlignmentHistory(),
             AlignmentHistory(),
             0.0,
+            dynamics=DynamicsMap.load(directory) if DynamicsMap.exists(directory) else None,
         )
 
     def summary(self) -> dict[str, Any]:
@@ -78,6 +85,7 @@ class PairAlignment:
                 "final_losses": self.action_history.final(),
             },
             "diagnostics": self.diagnostics,
+            "dynamics_map": None if self.dynamics is None else self.dynamics.summary(),
         }
 
 
@@ -218,6 +226,7 @@ def align_and_score(
     n_actions: int = 10,
     seed: int = 0,
     should_stop: StopCheck | None = None,
+    dynamics: DynamicsMapConfig | None = None,
 ) -> PairResult:
     """Align the target with one source and score them with Eq. 5.12, beside its references.
 
@@ -227,7 +236,7 @@ def align_and_score(
     alignment = align(source, target, config, seed, should_stop=should_stop)
     return score_pair(
         entry_id, alignment, source, source_models, target, target_models, n_actions, seed,
-        should_stop,
+        should_stop, dynamics,
     )  # fmt: skip
 
 
@@ -241,8 +250,13 @@ def score_pair(
     n_actions: int = 10,
     seed: int = 0,
     should_stop: StopCheck | None = None,
+    dynamics: DynamicsMapConfig | None = None,
 ) -> PairResult:
     """Eq. 5.12 of an aligned pair, beside its reference scores (the end of a pair's work).
+
+    With ``dynamics``, the dynamics-consistent maps are fitted too (once: an alignment that
+    has them keeps them), scored with Eq. 5.12 as the ``"dynamics"`` candidate, and every
+    candidate's dynamics error is recorded (:func:`candidate_dynamics_errors`).
 
     Raises:
         StoppedError: ``should_stop`` said so.
@@ -254,4 +268,33 @@ def score_pair(
     references = reference_scores(
         source, target, source_models, target_models, n_actions, seed, should_stop
     )
-    return PairResult(entry_id, replace(score, reference_scores=references), alignment)
+    errors: dict[str, float | None] = {}
+    if dynamics is not None:
+        if alignment.dynamics is None:
+            fitted = fit_dynamics_map(source, source_models, target, dynamics, seed, should_stop)
+            alignment = replace(alignment, dynamics=fitted)
+        assert alignment.dynamics is not None
+        references["dynamics"] = dynamics_similarity(
+            target, alignment.dynamics.states, alignment.dynamics.actions, source_models,
+            target_models, n_actions, seed, should_stop,
+        ).score  # fmt: skip
+        errors = candidate_dynamics_errors(alignment, source, target, source_models)
+    similarity = replace(score, reference_scores=references, dynamics_errors=errors)
+    return PairResult(entry_id, similarity, alignment)
+
+
+def candidate_dynamics_errors(
+    alignment: PairAlignment, source: PreparedData, target: PreparedData, models: Regressors
+) -> dict[str, float | None]:
+    """The dynamics error ratio of each candidate map (``None``: collapsed)."""
+    maps: dict[str, tuple[Any, Any]] = {"reba": (alignment.states, alignment.actions)}
+    identity = env_identity_maps(source.bounds, target.bounds)
+    if identity is not None:
+        maps["identity_env"] = identity
+    if alignment.dynamics is not None:
+        maps["dynamics"] = (alignment.dynamics.states, alignment.dynamics.actions)
+    errors: dict[str, float | None] = {}
+    for name, (states, actions) in maps.items():
+        error = dynamics_error(target, states, actions, models)
+        errors[name] = None if error.collapsed else error.ratio
+    return errors

@@ -151,6 +151,7 @@ class _PairsInProgress:
         self.rows[index][entry_id] = score_pair(
             entry_id, aligned, source, source_models, target, request.target_models[index],
             request.budget.similarity_actions, request.seeds[index], self.stop,
+            request.budget.dynamics_map_config(),
         )  # fmt: skip
         self.done += 1
         return True

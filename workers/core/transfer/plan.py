@@ -10,7 +10,7 @@ keeps, if any, is the seed's :class:`TransferPlan`, which a transfer mode
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -32,7 +32,8 @@ class TransferPlan:
 
     entry: KnowledgeEntry
     mapping: str
-    """``"reba"`` (the learned alignment) or ``"identity_env"`` (the same point in env units)."""
+    """``"reba"`` (the learned alignment), ``"identity_env"`` (the same point in env units) or
+    ``"dynamics"`` (the dynamics-consistent affine maps)."""
     score: float
     """Eq. 5.12 of this map."""
     states: SpaceMap
@@ -94,33 +95,46 @@ def candidates(
     row: Mapping[str, PairResult],
     entries: Mapping[str, KnowledgeEntry],
     target_bounds: DatasetBounds,
-    identity_candidate: bool,
+    allowed_maps: Collection[str],
     method: str,
 ) -> list[TransferPlan]:
-    """Every (entry, map) candidate of one seed's row, best Eq. 5.12 score first.
+    """Every (entry, map) candidate of one seed's row: each entry's winning map first.
 
-    ``simknot-lss`` ranks the least similar first (its control). Ties keep the learned map
-    first, then the entries' order.
+    Each entry's candidates are its learned map and those of ``allowed_maps`` it has
+    (:data:`~workers.core.transfer.candidates.CANDIDATES`). The map each pair was scored
+    through (its winner: :func:`~workers.core.transfer.candidates.best_map`) comes first, the
+    winners ordered by their Eq. 5.12 score, then the other maps by theirs: so a judge of the
+    first ``k`` tries the best entries through their best maps. ``simknot-lss`` ranks the least
+    similar first (its control). Ties keep the learned map first, then the entries' order.
     """
-    found: list[TransferPlan] = []
+    found: list[tuple[bool, TransferPlan]] = []
     for entry_id, pair in row.items():
-        entry = entries[entry_id]
-        similarity = pair.similarity
+        entry, similarity = entries[entry_id], pair.similarity
         source_bounds = entry.bounds()
         learned = similarity.score if similarity.learned_score is None else similarity.learned_score
-        found.append(TransferPlan(
+        found.append((similarity.mapping == "reba", TransferPlan(
             entry, "reba", float(learned), pair.alignment.states, pair.alignment.actions,
             source_bounds, target_bounds,
-        ))  # fmt: skip
-        if not identity_candidate:
-            continue
+        )))  # fmt: skip
         for name in CANDIDATES:
             score = similarity.reference_scores.get(name)
-            maps = env_identity_maps(source_bounds, target_bounds)
-            if score is None or maps is None:
+            if name not in allowed_maps or score is None:
                 continue
-            found.append(
-                TransferPlan(entry, name, float(score), *maps, source_bounds, target_bounds)
-            )
+            maps = _candidate_maps(name, pair, source_bounds, target_bounds)
+            if maps is None:
+                continue
+            plan = TransferPlan(entry, name, float(score), *maps, source_bounds, target_bounds)
+            found.append((similarity.mapping == name, plan))
     sign = -1.0 if method == "simknot-lss" else 1.0
-    return sorted(found, key=lambda plan: -sign * plan.score)
+    ranked = sorted(found, key=lambda item: (not item[0], -sign * item[1].score))
+    return [plan for _, plan in ranked]
+
+
+def _candidate_maps(
+    name: str, pair: PairResult, source: DatasetBounds, target: DatasetBounds
+) -> tuple[SpaceMap, SpaceMap] | None:
+    """The (states, actions) maps of candidate ``name`` (``None``: this pair has none)."""
+    if name == "dynamics":
+        fitted = pair.alignment.dynamics
+        return None if fitted is None else (fitted.states, fitted.actions)
+    return env_identity_maps(source, target)

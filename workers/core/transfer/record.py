@@ -15,7 +15,7 @@ from workers.core.transfer.simknot import TransferResult
 
 
 def transfer_slot_record(result: TransferResult, to_public: Mapping[str, Any]) -> dict[str, Any]:
-    """``transfer_mode``, ``judge``, ``plans`` and ``warm_start`` of ``result`` (JSON)."""
+    """``transfer_mode``, ``judge``, ``plans``, ``warm_start`` and ``skill_ratios`` (JSON)."""
 
     def public(entry_id: Any) -> Any:
         return to_public.get(entry_id, entry_id)
@@ -38,4 +38,5 @@ def transfer_slot_record(result: TransferResult, to_public: Mapping[str, Any]) -
         "judge": verdicts,
         "plans": plans,
         "warm_start": list(result.warm_start),
+        "skill_ratios": [None if r is None else r.to_dict() for r in result.skill_ratios],
     }

@@ -55,6 +55,7 @@ from workers.core.transfer.pairwise import PairResult, align_and_score, train_ta
 from workers.core.transfer.plan import TransferPlan, candidates, chosen_plan
 from workers.core.transfer.shortlist import Screening, screen
 from workers.core.transfer.skill_check import SkillCheck, check_transferred_skill
+from workers.core.transfer.skill_ratio import SkillRatio, measure_skill_ratio
 
 Method = Literal["simknot", "simknot-lss", "sac", "sac-fbo"]
 METHODS: tuple[str, ...] = get_args(Method)
@@ -112,6 +113,9 @@ class TransferResult:
     warm_start: list[dict[str, object] | None] = field(default_factory=list)
     """Per seed: how a ``warm-start`` began its learner (actor copied or cloned; critics
     the source's or warmed up)."""
+    skill_ratios: list[SkillRatio | None] = field(default_factory=list)
+    """Per seed: the kept source policy's skill ratio through its maps on the target
+    (``None``: nothing kept, or ``budget.skill_episodes`` = 0)."""
 
     @property
     def transferred(self) -> bool:
@@ -144,6 +148,7 @@ class TransferResult:
             "plans": [None if p is None else p.describe() for p in self.plans],
             "judge": None if self.verdicts is None else [v.to_dict() for v in self.verdicts],
             "warm_start": self.warm_start,
+            "skill_ratios": [None if r is None else r.to_dict() for r in self.skill_ratios],
         }
 
 
@@ -197,6 +202,7 @@ def score_locally(
                 request.budget.similarity_actions,
                 seed,
                 stop,
+                request.budget.dynamics_map_config(),
             )
     return rows
 
@@ -285,6 +291,7 @@ def _transfer_period(run: _TransferRun, kept: list[TransferPlan | None], task: T
     if not any(plan is not None for plan in kept) or result.stopped:
         run.phase("training", budget.transfer_steps)
         return False
+    result.skill_ratios = _skill_ratios(task, kept, budget.skill_episodes, trainer.seeds)
     guide_returns = None
     if result.verdicts is not None:
         guide_returns = [v.chosen_return for v in result.verdicts]
@@ -298,6 +305,20 @@ def _transfer_period(run: _TransferRun, kept: list[TransferPlan | None], task: T
             task, trainer.episodes, (window.start_step, window.end_step), trainer.seeds[0]
         )
     return True
+
+
+def _skill_ratios(
+    task: TaskSpec, kept: Sequence[TransferPlan | None], episodes: int, seeds: Sequence[int]
+) -> list[SkillRatio | None]:
+    """Each kept plan's skill ratio on ``task`` (where its entry records its own return)."""
+    ratios: list[SkillRatio | None] = []
+    for plan, seed in zip(kept, seeds, strict=True):
+        own = None if plan is None else plan.entry.meta.get("final_return")
+        if plan is None or own is None or episodes == 0:
+            ratios.append(None)
+            continue
+        ratios.append(measure_skill_ratio(task, plan.guide, float(own), episodes, seed))
+    return ratios
 
 
 def _judged(run: _TransferRun, plans: list[list[TransferPlan]]) -> list[TransferPlan | None]:
@@ -424,8 +445,8 @@ def _choose_sources(
     rows = scorer(request, run.report, run.stop)
     if run.stop():  # a scorer may end early on a stop and hand back what it had
         raise StoppedError("stopped while scoring the entries")
-    if run.budget.identity_candidate:
-        rows = prefer_best_maps(rows)
+    if run.budget.candidate_maps():
+        rows = prefer_best_maps(rows, run.budget.candidate_maps())
     result, n_seeds = run.result, len(request.seeds)
     if guard:
         run.report("guard", 0, n_seeds)
@@ -447,7 +468,7 @@ def _choose_sources(
     for row, target in zip(rows, request.targets, strict=True):
         if judging:
             plans.append(
-                candidates(row, by_id, target.bounds, run.budget.identity_candidate, result.method)
+                candidates(row, by_id, target.bounds, run.budget.candidate_maps(), result.method)
             )
             continue
         chosen = choose_entry({k: r.similarity.score for k, r in row.items()}, result.method)

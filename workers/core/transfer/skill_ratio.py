@@ -26,8 +26,17 @@ ObsPolicy = Callable[[NDArray[np.floating]], NDArray[np.floating]]
 """Actions ``(1, |A|)`` for observations ``(1, |S|)`` (env units)."""
 
 
-def policy_returns(task: TaskSpec, act: ObsPolicy | None, episodes: int, seed: int) -> list[float]:
-    """Undiscounted returns of ``act`` on ``task`` (``None``: uniform-random actions)."""
+def policy_returns(
+    task: TaskSpec,
+    act: ObsPolicy | None,
+    episodes: int,
+    seed: int,
+    max_steps: int | None = None,
+) -> list[float]:
+    """Undiscounted returns of ``act`` on ``task`` (``None``: uniform-random actions).
+
+    ``max_steps`` cuts each episode there (as the judge's windows do).
+    """
     env = make_env(task)
     returns = []
     try:
@@ -35,8 +44,9 @@ def policy_returns(task: TaskSpec, act: ObsPolicy | None, episodes: int, seed: i
             episode_seed = derive_seed(seed, Stream.EVALUATION, SKILL_RATIO_KEY, episode)
             env.action_space.seed(episode_seed)
             obs, _ = env.reset(seed=episode_seed)
-            total, done = 0.0, False
-            while not done:
+            total, done, steps = 0.0, False, 0
+            while not done and (max_steps is None or steps < max_steps):
+                steps += 1
                 action = env.action_space.sample() if act is None else act(obs[None])[0]
                 obs, reward, terminated, truncated, _ = env.step(action)
                 total += float(reward)
@@ -77,3 +87,38 @@ class SkillRatio:
 def skill_ratio(mapped: list[float], random: list[float], source: list[float]) -> SkillRatio:
     """The :class:`SkillRatio` of three sets of episode returns."""
     return SkillRatio(float(np.mean(mapped)), float(np.mean(random)), float(np.mean(source)))
+
+
+REFERENCE_EPISODES = 5
+"""Uniform-random episodes behind a recorded transfer's ``R_random``."""
+
+
+def window_source_return(source_return: float, window: int, max_episode_steps: int | None) -> float:
+    """The source's own return, scaled to an episode cut at ``window`` steps.
+
+    A judged candidate's episode is cut at the judge's window, the source's stored return is
+    of whole episodes: the scale assumes the reward is spread evenly over an episode (true of
+    a balancing pendulum, and of a gait once running), and is 1 where the window is longer.
+    """
+    if max_episode_steps is None or window >= max_episode_steps:
+        return source_return
+    return source_return * window / max_episode_steps
+
+
+def random_return(task: TaskSpec, seed: int, max_steps: int | None = None) -> float:
+    """``R_random``: the mean of :data:`REFERENCE_EPISODES` uniform-random episodes."""
+    return float(np.mean(policy_returns(task, None, REFERENCE_EPISODES, seed, max_steps)))
+
+
+def measure_skill_ratio(
+    task: TaskSpec, guide: ObsPolicy, source_return: float, episodes: int, seed: int
+) -> SkillRatio:
+    """A source policy's skill ratio through its maps (``guide``) on ``task``.
+
+    ``R_source`` is the source's own stored return (its entry's final evaluation), so its
+    task is not run again; the guide and the random policy act ``episodes`` whole episodes
+    each on a fresh copy of ``task``.
+    """
+    mapped = policy_returns(task, guide, episodes, seed)
+    random = policy_returns(task, None, max(episodes, REFERENCE_EPISODES), seed)
+    return SkillRatio(float(np.mean(mapped)), float(np.mean(random)), float(source_return))

@@ -151,10 +151,21 @@ function transferCell(m) {
   const kept = verdicts.filter((v) => !v.refused).length;
   const title = verdicts.map((v, seed) => [`seed ${seed}: own policy ${fmt(v.own_return)}`,
     ...v.candidates.map((c, i) => `  ${i === v.chosen ? "▶" : " "} entry ${c.entry_id} (${c.mapping}): ` +
-      `score ${fmt(c.score)}, return ${fmt(c.episode_return)}`)].join("\n")).join("\n");
+      `score ${fmt(c.score)}, return ${fmt(c.episode_return)}` +
+      (c.skill_ratio == null ? "" : `, skill ratio ${fmt(c.skill_ratio)}`))].join("\n")).join("\n");
   return h("td", { class: "small", testid: "step-transfer-mode", title },
     `${mode} · judge kept ${kept}/${verdicts.length}`,
-    kept ? null : h("span", { class: "badge" }, "refused"));
+    kept ? null : h("span", { class: "badge" }, "refused"), skillRatioText(m.skill_ratios));
+}
+
+/** The kept sources' skill ratios through their maps (1: acts as on its own task; 0: random). */
+function skillRatioText(ratios) {
+  const measured = (ratios || []).filter((r) => r && r.ratio != null);
+  if (!measured.length) return null;
+  const mean = measured.reduce((sum, r) => sum + r.ratio, 0) / measured.length;
+  const title = measured.map((r) => `through its maps ${fmt(r.mapped)}, random ${fmt(r.random)}, ` +
+    `its own ${fmt(r.source)}`).join("\n");
+  return h("div", { class: "small", testid: "step-skill-ratio", title }, `skill ratio ${fmt(mean)}`);
 }
 
 function guardText(guard) {
@@ -239,6 +250,7 @@ async function drawSimilarity(el, state) {
     if (detail) {
       lines.push(`± ${fmt(detail.score_std)} over ${detail.seeds} seeds`, `margin over collapse: ${signed(detail.margin)}`);
       if (detail.identity_seeds) lines.push(`an identity map scored higher for ${detail.identity_seeds} of ${detail.seeds} seeds`);
+      if (detail.dynamics_seeds) lines.push(`the dynamics-consistent map won for ${detail.dynamics_seeds} of ${detail.seeds} seeds`);
       for (const [space, d] of Object.entries(detail.diagnostics || {})) {
         if (d?.collapsed) lines.push(`${space}: alignment collapsed${detail.collapsed ? "" : " (not acted through)"}`);
       }

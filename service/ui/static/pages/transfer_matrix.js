@@ -26,7 +26,8 @@ function skillCarried(row) {
   const checked = Object.entries(row.cells).filter(([, c]) => c.seeds_beating_trivial != null);
   if (!checked.length) return h("td", { class: "small muted", testid: "matrix-skill" }, "—");
   const carried = checked.filter(([, c]) => c.seeds_beating_trivial > 0).map(([s]) => s);
-  const title = checked.map(([s, c]) => `${s}: ${c.seeds_beating_trivial} seed(s) > trivial`).join("\n");
+  const title = checked.map(([s, c]) => `${s}: ${c.seeds_beating_trivial} seed(s) > trivial` +
+    (c.skill_ratio == null ? "" : `, skill ratio ${c.skill_ratio.toFixed(2)}`)).join("\n");
   return h("td", { class: "small", testid: "matrix-skill", title },
     `${carried.length} of ${checked.length} sources`);
 }

@@ -87,8 +87,11 @@ def test_result_fields(world: World) -> None:
         "margin": None,
         "mapping": "reba",
         "learned_score": result.score,
+        "dynamics_errors": {},
     }
     assert SimilarityResult.from_dict(result.to_dict()) == result
+    with_errors = dataclasses.replace(result, dynamics_errors={"reba": 0.9, "dynamics": None})
+    assert SimilarityResult.from_dict(with_errors.to_dict()) == with_errors
     with_references = dataclasses.replace(result, reference_scores={"collapse": 0.25})
     assert with_references.margin == pytest.approx(result.score - 0.25)
     assert SimilarityResult.from_dict(with_references.to_dict()) == with_references

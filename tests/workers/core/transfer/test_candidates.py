@@ -113,9 +113,11 @@ def test_algorithm_2_acts_through_the_map_that_won(pendulum_kb: KnowledgeBase) -
 
 
 def test_a_transfer_run_scores_each_pair_with_the_better_map(pendulum_kb: KnowledgeBase) -> None:
-    both = run_transfer(TARGET, pendulum_kb.entries(), "simknot", "smoke", [0, 1])
+    """Without dynamics maps, Eq. 5.12 picks between the learned map and the identity."""
+    by_score = {"profile": "smoke", "dynamics_map": False}
+    both = run_transfer(TARGET, pendulum_kb.entries(), "simknot", by_score, [0, 1])
     learned = run_transfer(
-        TARGET, pendulum_kb.entries(), "simknot", {"profile": "smoke", "identity_candidate": False},
+        TARGET, pendulum_kb.entries(), "simknot", {**by_score, "identity_candidate": False},
         [0, 1],
     )  # fmt: skip
     twin, other = (e.id for e in pendulum_kb.entries())  # IP (4 / 1 variables), IDP (9 / 1)
@@ -135,3 +137,29 @@ def test_a_transfer_run_scores_each_pair_with_the_better_map(pendulum_kb: Knowle
     assert summary["mapping"] in ("reba", "identity_env")
     assert "learned_score" in summary
     assert both.budget.identity_candidate and not learned.budget.identity_candidate
+
+
+def test_with_dynamics_maps_the_map_that_respects_the_dynamics_wins(
+    pendulum_kb: KnowledgeBase,
+) -> None:
+    result = run_transfer(TARGET, pendulum_kb.entries(), "simknot", "smoke", [0, 1])
+    assert result.budget.dynamics_map
+    twin = pendulum_kb.entries()[0].id  # IP, the target's own task
+    for row in result.similarity:
+        for entry_id, pair in row.items():
+            similarity = pair.similarity
+            expected_maps = {"reba", "dynamics"} | ({"identity_env"} if entry_id == twin else set())
+            assert set(similarity.dynamics_errors) == expected_maps
+            assert pair.alignment.dynamics is not None
+            assert "dynamics" in similarity.reference_scores
+            errors = {k: v for k, v in similarity.dynamics_errors.items() if v is not None}
+            winner = similarity.mapping
+            assert winner == "identity_env" or errors[winner] == min(errors.values())
+            if winner != "reba":
+                assert similarity.score == similarity.reference_scores[winner]
+    summary = result.summary()["similarity"][0][twin]
+    assert "dynamics_errors" in summary and summary["mapping"] in (
+        "reba",
+        "identity_env",
+        "dynamics",
+    )

@@ -11,6 +11,7 @@ from workers.core.transfer import budget_for, run_transfer
 from workers.core.transfer.modes import RollIn, clone_actor, seed_mode, warm_start_mode
 from workers.core.transfer.plan import TransferPlan, candidates
 from workers.core.transfer.simknot import _scoring_request, score_locally
+from workers.core.transfer.skill_ratio import SkillRatio, random_return, window_source_return
 
 IP = TaskSpec("InvertedPendulum-v5", reward="dense")
 IDP = TaskSpec("InvertedDoublePendulum-v5")
@@ -46,7 +47,7 @@ def _learned_plans(kb: KnowledgeBase, trainer: SACTrainer, task: TaskSpec) -> li
     request = _scoring_request(run, kb.entries())
     rows = score_locally(request, lambda *_: None, NEVER)
     by_id = {e.id: e for e in kb.entries()}
-    return candidates(rows[0], by_id, request.targets[0].bounds, True, "simknot")
+    return candidates(rows[0], by_id, request.targets[0].bounds, ("identity_env",), "simknot")
 
 
 def test_an_identity_warm_start_acts_exactly_as_the_source(ip_kb: KnowledgeBase) -> None:
@@ -162,10 +163,22 @@ def test_the_judge_tries_the_candidates_and_records_their_returns(
     assert names[:3] == [("sampling", 0, 300), ("judging", 300, 400), ("transfer", 400, 600)]
     assert names[-1] == ("training", 600, 1000)
     assert result.verdicts is not None and len(result.verdicts) == 2
-    for verdict, plan in zip(result.verdicts, result.plans, strict=True):
+    random_25 = random_return(IP, 0, 25)
+    returns = {e.id: e.meta["final_return"] for e in pendulum_kb.entries()}
+    for verdict in result.verdicts:
+        for c in verdict.candidates:  # R_random and R_source cut to the 25-step window
+            own = returns[c.entry_id]
+            source = window_source_return(own, 25, 1000)
+            assert c.skill_ratio == SkillRatio(c.episode_return, random_25, source).ratio
         assert len(verdict.candidates) == 3
-        scores = [c.score for c in verdict.candidates]
-        assert scores == sorted(scores, reverse=True)  # best Eq. 5.12 first
+    for verdict, row in zip(result.verdicts, result.similarity, strict=True):
+        # Each entry's winning map first, the winners by Eq. 5.12, then the other maps.
+        winners = [(c.entry_id, c.mapping) for c in verdict.candidates]
+        is_winner = [row[entry].similarity.mapping == mapping for entry, mapping in winners]
+        assert is_winner == sorted(is_winner, reverse=True)
+        first = [c.score for c, won in zip(verdict.candidates, is_winner, strict=True) if won]
+        assert first == sorted(first, reverse=True)
+    for verdict, plan in zip(result.verdicts, result.plans, strict=True):
         best = max(verdict.candidates, key=lambda c: c.episode_return)
         if best.episode_return > verdict.own_return:
             assert plan is not None and (plan.entry.id, plan.mapping) == (
@@ -174,6 +187,11 @@ def test_the_judge_tries_the_candidates_and_records_their_returns(
         else:
             assert plan is None
     summary = result.summary()
+    assert len(summary["skill_ratios"]) == 2
+    for ratio, plan in zip(summary["skill_ratios"], result.plans, strict=True):
+        assert (ratio is None) == (plan is None)
+        if ratio is not None:
+            assert ratio["source"] == plan.entry.meta["final_return"]
     assert summary["transfer_mode"] == mode
     assert summary["judge"] == [v.to_dict() for v in result.verdicts]
     assert result.trainer.curve.steps[-1] == 1000  # the judge's steps count in the total

@@ -1,0 +1,41 @@
+import numpy as np
+
+from tests.workers.core.correspondence.conftest import TwinData
+from workers.core.correspondence.matching import (
+    fit_linear_dynamics,
+    match_states,
+    matched_maps,
+    relative_signs,
+)
+from workers.core.envs.twins import twin_transform
+
+TWINS = "workers.core.envs.twins"
+
+
+def test_linear_dynamics_fit_the_data(pendulum_twins: TwinData) -> None:
+    data = pendulum_twins.source
+    fit = fit_linear_dynamics(data)
+    predicted = data.obs @ fit.A.T + data.actions @ fit.B.T + fit.c
+    residual = np.mean((predicted - data.next_obs) ** 2)
+    assert residual < 0.2 * np.mean((data.obs - data.next_obs) ** 2)  # beats "nothing moves"
+    assert fit.A.shape == (4, 4) and fit.B.shape == (4, 1)
+
+
+def test_the_shuffled_twins_variables_are_matched_with_their_signs(
+    pendulum_twins: TwinData,
+) -> None:
+    transform = twin_transform(f"{TWINS}:InvertedPendulum-shuffled-v0")
+    truth = np.argmax(np.abs(transform.obs_matrix), axis=0)  # source variable → twin variable
+    true_signs = np.sign(transform.obs_matrix[truth, np.arange(4)])
+    lx = fit_linear_dynamics(pendulum_twins.source)
+    ly = fit_linear_dynamics(pendulum_twins.targets["shuffled"])
+    order = match_states(lx, ly)
+    np.testing.assert_array_equal(order, truth)
+    relative = relative_signs(order, lx, ly) * true_signs
+    assert np.all(relative == relative[0])  # right up to one flip of them all
+
+
+def test_padded_noise_is_left_unmatched(pendulum_twins: TwinData) -> None:
+    states, actions = matched_maps(pendulum_twins.source, pendulum_twins.targets["padded"])
+    assert states.matrix.shape == (4, 6) and actions.matrix.shape == (1, 1)
+    np.testing.assert_array_equal(states.matrix[:, 4:], 0.0)  # the noise feeds nothing
