@@ -143,16 +143,36 @@ def map_error(
     return float(np.mean(np.abs(mapped.x_to_y(points) - true.x_to_y(points))))
 
 
+def mirror_error(
+    mapped: SpaceMap, true: SpaceMap, points: np.ndarray, source: PreparedData
+) -> float:
+    """:func:`map_error` against the true map's mirror image (every state negated).
+
+    InvertedPendulum is the same task with every state and the action negated, so the mirror
+    of its true map respects the dynamics as well and carries the skill.
+    """
+    bounds = source.bounds.obs
+    mirrored = bounds.normalise(-bounds.denormalise(true.y_to_x(points)))
+    return float(np.mean(np.abs(mapped.y_to_x(points) - mirrored)))
+
+
 def candidate_maps(
-    entry: KnowledgeEntry, source: PreparedData, target: PreparedData, seed: int, budget: Any
+    entry: KnowledgeEntry,
+    source: PreparedData,
+    target: PreparedData,
+    seed: int,
+    budget: Any,
+    with_reba: bool = True,
 ) -> tuple[dict[str, tuple[SpaceMap, SpaceMap]], dict[str, Any]]:
     """Every map of the benchmark, and what fitting the learned ones cost."""
     models = entry.source_models()
     maps: dict[str, tuple[SpaceMap, SpaceMap]] = {}
-    started = time.perf_counter()
-    reba = align(source, target, budget.reba_config(None), seed)
-    reba_seconds = time.perf_counter() - started
-    maps["reba"] = (reba.states, reba.actions)
+    reba_seconds = None
+    if with_reba:
+        started = time.perf_counter()
+        reba = align(source, target, budget.reba_config(None), seed)
+        reba_seconds = time.perf_counter() - started
+        maps["reba"] = (reba.states, reba.actions)
     fitted = fit_dynamics_map(source, models, target, seed=seed)
     maps["dynamics"] = (fitted.states, fitted.actions)
     identity = env_identity_maps(source.bounds, target.bounds)
@@ -171,7 +191,12 @@ def candidate_maps(
 
 
 def measure_seed(
-    entry: KnowledgeEntry, target_id: str, seed: int, profile: str, episodes: int
+    entry: KnowledgeEntry,
+    target_id: str,
+    seed: int,
+    profile: str,
+    episodes: int,
+    with_reba: bool = True,
 ) -> dict[str, Any]:
     """One (target, seed) row: every map's skill ratio, dynamics error and true-map error."""
     torch.manual_seed(seed)
@@ -179,7 +204,7 @@ def measure_seed(
     budget = budget_for(profile, task_family(task))
     source = entry.prepared(neighbours=False)
     target, sampling_seconds = target_data(task, seed, budget)
-    maps, costs = candidate_maps(entry, source, target, seed, budget)
+    maps, costs = candidate_maps(entry, source, target, seed, budget, with_reba)
     twin = twin_of(target_id)
     source_task = TaskSpec.from_dict(entry.meta["task"])
     if twin is not None and twin[0] == source_task.env_id:
@@ -200,6 +225,7 @@ def measure_seed(
         if "true" in maps:
             true_states, true_actions = maps["true"]
             row["state_error"] = map_error(states, true_states, target.obs)
+            row["mirror_state_error"] = mirror_error(states, true_states, target.obs, source)
             row["action_error"] = map_error(actions, true_actions, target.actions)
         rows[name] = row
     return {
@@ -220,12 +246,14 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
     for target in sorted({r["target"] for r in records}):
         rows = [r for r in records if r["target"] == target]
         per_map: dict[str, Any] = {}
-        for name in rows[0]["maps"]:
+        for name in sorted({name for r in rows for name in r["maps"]}):
+            found = [r["maps"][name] for r in rows if name in r["maps"]]
             values = {
-                "skill_ratio": [r["maps"][name]["skill"]["ratio"] for r in rows],
-                "dynamics_ratio": [r["maps"][name]["dynamics_error"]["ratio"] for r in rows],
-                "state_error": [r["maps"][name].get("state_error") for r in rows],
-                "action_error": [r["maps"][name].get("action_error") for r in rows],
+                "skill_ratio": [m["skill"]["ratio"] for m in found],
+                "dynamics_ratio": [m["dynamics_error"]["ratio"] for m in found],
+                "state_error": [m.get("state_error") for m in found],
+                "mirror_state_error": [m.get("mirror_state_error") for m in found],
+                "action_error": [m.get("action_error") for m in found],
             }
             per_map[name] = {k: _spread(v) for k, v in values.items()}
         starts = [r["dynamics"]["start"] for r in rows]
@@ -233,7 +261,7 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
         out[target] = {
             "seeds": [r["seed"] for r in rows],
             "maps": per_map,
-            "reba_seconds": _spread([r["reba_seconds"] for r in rows]),
+            "reba_seconds": _spread([r.get("reba_seconds") for r in rows]),
             "dynamics_seconds": _spread([r["dynamics"]["seconds"] for r in rows]),
         }
     return out
@@ -255,6 +283,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--budget", default="cpu")
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--out", required=True, type=Path)
+    parser.add_argument(
+        "--no-reba", action="store_true", help="leave ReBA's map out (its alignment dominates)"
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     entry = next(e for e in KnowledgeBase(args.kb).entries() if e.id == args.entry)
@@ -265,7 +296,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         for seed in (int(s) for s in args.seeds.split(",")):
             path = folder / f"seed-{seed}.json"
             if not path.exists():
-                record = measure_seed(entry, target_id, seed, args.budget, args.episodes)
+                record = measure_seed(
+                    entry, target_id, seed, args.budget, args.episodes, not args.no_reba
+                )
                 path.write_text(json.dumps(record, indent=1))
             records.append(json.loads(path.read_text()))
     summary = {

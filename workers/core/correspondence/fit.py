@@ -1,23 +1,34 @@
-"""Affine state and action maps fitted through the source's transition model, from restarts.
+"""Affine state and action maps that respect the source's transition model.
 
-Minimises, over target transitions ``(s, a, s')`` and affine ``m_S``, ``m_A`` into the source::
+1. **Like with like.** The target's data is its sampling phase: a fresh learner's first
+   steps. The source's entry stores its own run oldest first, so its first ``len(D_Y)``
+   transitions are the same kind of data (its own sampling phase); the variable matching and
+   each variable's scale and offset are taken against those (:func:`sampling_phase_of`). Against
+   the source's whole data (a trained policy's states) the same matching found 13 of
+   HalfCheetah's 17 variables and the right permutation with the moments of all the data
+   carried no skill (``docs/results.md``).
+2. **Starts**: the variable matching of :mod:`~workers.core.correspondence.matching` (both
+   sign flips), the identity where the spaces have one size, and random affine maps; each
+   variable's mean and spread matched.
+3. **Refinement** (``updates`` > 0; off by default): Adam on, over target transitions
+   ``(s, a, s')`` and affine ``m_S``, ``m_A`` into the source::
 
-    L = ‖Φ̂_X(m_S(s), m_A(a)) − m_S(s')‖² / ‖m_S(s) − m_S(s')‖²            (dynamics, scale-free)
-        + λ_support · mean(relu(−x)² + relu(x − 1)²)  over m_S(s), m_A(a)   (stay in Φ̂_X's data)
+       L = ‖Φ̂_X(m_S(s), m_A(a)) − m_S(s')‖² / ‖m_S(s) − m_S(s')‖²        (dynamics, scale-free)
+           + λ_support · mean(relu(−x)² + relu(x − 1)²)  over m_S(s), m_A(a)
 
-with Adam, from several starts: the variable matching of
-:mod:`~workers.core.correspondence.matching` (both sign flips), the identity where the spaces
-have one size, and random maps. The starts are ranked by the dynamics ratio on held-out target
-transitions (:mod:`~workers.core.correspondence.dynamics_error`), and the best one is kept.
-The ratio's denominator keeps a map from collapsing: a map that moves nothing has nothing to
-predict, and its ratio is infinite.
+   It is off because the measurements say so: on the HalfCheetah twin every start refined to a
+   ratio *below* the true map's (0.02 against 0.04) and none carried the skill. ``Φ̂_X`` is
+   accurate where the source's data lies, and a free map can move the target's states there.
+4. **Ranking**: each start by its dynamics ratio on held-out target transitions
+   (:mod:`~workers.core.correspondence.dynamics_error`); the best one is kept. The ratio's
+   denominator keeps a map from collapsing: a map that moves nothing has nothing to predict.
 """
 
 from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -42,14 +53,14 @@ SUMMARY_FILE = "dynamics.json"
 class DynamicsMapConfig:
     """Settings of the dynamics-consistent affine fit."""
 
-    updates: int = 600
-    """Adam updates per start."""
+    updates: int = 0
+    """Adam updates of each start through ``Φ̂_X`` (0: none; see the module docstring)."""
     lr: float = 0.01
     """Adam learning rate."""
     batch_size: int = 512
     """Target transitions per update."""
-    random_starts: int = 2
-    """Random starts beside the matched ones and the identity."""
+    random_starts: int = 0
+    """Random starts beside the matched ones and the identity (only of use when refined)."""
     support_weight: float = 1.0
     """λ_support: how hard mapped points are kept inside the source's [0, 1] data box."""
     holdout: float = 0.2
@@ -128,10 +139,29 @@ def _random_map(rng: np.random.Generator, x_dim: int, y_dim: int) -> AffineMap:
     return AffineMap(matrix, 0.5 - matrix @ np.full(y_dim, 0.5))
 
 
+def sampling_phase_of(source: PreparedData, n_rows: int) -> PreparedData:
+    """The source's first ``n_rows`` transitions: its own sampling phase (data oldest first).
+
+    All of the source's data where it holds no more than ``2 · n_rows`` (a short run's whole
+    data is its early phase anyway).
+    """
+    if len(source) <= 2 * n_rows:
+        return source
+    return replace(
+        source,
+        obs=source.obs[:n_rows],
+        actions=source.actions[:n_rows],
+        rewards=source.rewards[:n_rows],
+        next_obs=source.next_obs[:n_rows],
+        state_neighbours=None,
+        action_neighbours=None,
+    )
+
+
 def starting_maps(
     source: PreparedData, target: PreparedData, config: DynamicsMapConfig, seed: int
 ) -> dict[str, tuple[AffineMap, AffineMap]]:
-    """Every start of the fit, by name."""
+    """Every start of the fit, by name (``source``: the data to match, its sampling phase)."""
     starts = {
         "matched": matched_maps(source, target),
         "matched-flipped": matched_maps(source, target, flip=True),
@@ -223,10 +253,13 @@ def fit_dynamics_map(
     held, fitted = order[:n_held], order[n_held:]
     generator = torch_generator(seed, Stream.UPDATE_NOISE)
     results: dict[str, tuple[AffineMap, AffineMap, DynamicsError]] = {}
-    for name, start in starting_maps(source, target, config, seed).items():
+    like = sampling_phase_of(source, len(target))
+    for name, start in starting_maps(like, target, config, seed).items():
         if should_stop is not None and should_stop():
             raise StoppedError("fitting the dynamics map was stopped")
-        states, actions = refine(start, target, fitted, models, config, generator)
+        states, actions = (
+            refine(start, target, fitted, models, config, generator) if config.updates else start
+        )
         results[name] = (states, actions, dynamics_error(target, states, actions, models, held))
     best = min(results, key=lambda n: results[n][2].ratio)
     states, actions, error = results[best]

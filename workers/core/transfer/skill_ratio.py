@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
@@ -38,6 +39,8 @@ def policy_returns(
     ``max_steps`` cuts each episode there (as the judge's windows do).
     """
     env = make_env(task)
+    space = env.action_space
+    assert isinstance(space, gym.spaces.Box), "a skill ratio needs continuous actions"
     returns = []
     try:
         for episode in range(episodes):
@@ -47,7 +50,10 @@ def policy_returns(
             total, done, steps = 0.0, False, 0
             while not done and (max_steps is None or steps < max_steps):
                 steps += 1
-                action = env.action_space.sample() if act is None else act(obs[None])[0]
+                if act is None:
+                    action = env.action_space.sample()
+                else:  # clipped to the box, as the trainer clips what a behaviour policy asks
+                    action = np.clip(act(obs[None])[0], space.low, space.high)
                 obs, reward, terminated, truncated, _ = env.step(action)
                 total += float(reward)
                 done = bool(terminated or truncated)

@@ -4,7 +4,11 @@ import pytest
 from tests.workers.core.correspondence.conftest import TwinData
 from workers.core.correspondence.affine import AffineMap
 from workers.core.correspondence.dynamics_error import dynamics_error
-from workers.core.correspondence.fit import DynamicsMapConfig, fit_dynamics_map
+from workers.core.correspondence.fit import (
+    DynamicsMapConfig,
+    fit_dynamics_map,
+    sampling_phase_of,
+)
 from workers.core.envs.twins import twin_transform
 from workers.core.stopping import StoppedError
 
@@ -52,6 +56,22 @@ def test_the_fit_stops_when_asked(pendulum_twins: TwinData) -> None:
             pendulum_twins.source, pendulum_twins.models, pendulum_twins.targets["shuffled"],
             QUICK, 0, should_stop=lambda: True,
         )  # fmt: skip
+
+
+def test_the_source_is_matched_on_its_own_sampling_phase(pendulum_twins: TwinData) -> None:
+    source = pendulum_twins.source  # 4,000 rows, oldest first
+    head = sampling_phase_of(source, 1000)
+    np.testing.assert_array_equal(head.obs, source.obs[:1000])
+    np.testing.assert_array_equal(head.next_obs, source.next_obs[:1000])
+    assert sampling_phase_of(source, 2000) is source  # a short run is all early data
+
+
+def test_a_refined_fit_still_runs_and_ranks_its_starts(pendulum_twins: TwinData) -> None:
+    refined = DynamicsMapConfig(updates=20, random_starts=1)
+    target = pendulum_twins.targets["shuffled"]
+    fitted = fit_dynamics_map(pendulum_twins.source, pendulum_twins.models, target, refined, 0)
+    assert set(fitted.starts) == {"matched", "matched-flipped", "identity", "random-0"}
+    assert fitted.error.ratio == min(s["ratio"] for s in fitted.starts.values())
 
 
 def test_bad_settings_are_refused() -> None:
