@@ -1,0 +1,38 @@
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bench.map_quality import main
+from workers.core.knowledge import KnowledgeBase
+
+TWIN = "workers.core.envs.twins:InvertedPendulum-shuffled-v0"
+
+
+def test_every_map_is_measured_beside_the_true_one_and_a_seed_is_not_run_twice(
+    kb_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    entry = KnowledgeBase(kb_path).entries()[0].id
+    out = tmp_path / "out"
+    argv = ["--kb", str(kb_path), "--entry", entry, "--targets", TWIN, "--seeds", "0",
+            "--budget", "smoke", "--episodes", "1", "--out", str(out)]  # fmt: skip
+    summary = main(argv)
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1]) == summary
+    record = json.loads((out / "InvertedPendulum-shuffled-v0" / "seed-0.json").read_text())
+    assert set(record["maps"]) == {"reba", "dynamics", "identity", "constant", "random", "true"}
+    true = record["maps"]["true"]
+    assert true["state_error"] == 0.0 and true["action_error"] == 0.0
+    assert true["dynamics_error"]["ratio"] > 0  # a smoke model (1 epoch) ranks nothing yet
+    assert record["maps"]["constant"]["dynamics_error"]["collapsed"]
+    for row in record["maps"].values():
+        assert len(row["returns"]) == 1
+        assert set(row["skill"]) == {"ratio", "mapped", "random", "source"}
+    assert record["dynamics"]["start"] in record["dynamics"]["starts"]
+    maps = summary["targets"][TWIN]["maps"]
+    assert maps["true"]["state_error"]["mean"] == 0.0
+    assert np.isfinite(maps["dynamics"]["dynamics_ratio"]["mean"])
+    before = (out / "InvertedPendulum-shuffled-v0" / "seed-0.json").stat().st_mtime_ns
+    again = main([*argv, "--no-reba"])  # the finished seed is read back, not run again
+    assert again["targets"] == summary["targets"]
+    assert (out / "InvertedPendulum-shuffled-v0" / "seed-0.json").stat().st_mtime_ns == before
