@@ -1,27 +1,24 @@
-"""Affine state and action maps that respect the source's transition model.
+"""Affine state and action maps that respect the dynamics: match, refine both ways, rank.
 
 1. **Like with like.** The target's data is its sampling phase: a fresh learner's first
    steps. The source's entry stores its own run oldest first, so its first ``len(D_Y)``
    transitions are the same kind of data (its own sampling phase); the variable matching and
-   each variable's scale and offset are taken against those (:func:`sampling_phase_of`). Against
-   the source's whole data (a trained policy's states) the same matching found 13 of
-   HalfCheetah's 17 variables and the right permutation with the moments of all the data
+   each variable's scale and offset are taken against those (:func:`sampling_phase_of`).
+   Against the source's whole data (a trained policy's states) the same matching found 13 of
+   HalfCheetah's 17 variables, and the right permutation with the moments of all the data
    carried no skill (``docs/results.md``).
 2. **Starts**: the variable matching of :mod:`~workers.core.correspondence.matching` (both
    sign flips), the identity where the spaces have one size, and random affine maps; each
    variable's mean and spread matched.
-3. **Refinement** (``updates`` > 0; off by default): Adam on, over target transitions
-   ``(s, a, s')`` and affine ``m_S``, ``m_A`` into the source::
-
-       L = ‖Φ̂_X(m_S(s), m_A(a)) − m_S(s')‖² / ‖m_S(s) − m_S(s')‖²        (dynamics, scale-free)
-           + λ_support · mean(relu(−x)² + relu(x − 1)²)  over m_S(s), m_A(a)
-
-   It is off because the measurements say so: on the HalfCheetah twin every start refined to a
-   ratio *below* the true map's (0.02 against 0.04) and none carried the skill. ``Φ̂_X`` is
-   accurate where the source's data lies, and a free map can move the target's states there.
-4. **Ranking**: each start by its dynamics ratio on held-out target transitions
-   (:mod:`~workers.core.correspondence.dynamics_error`); the best one is kept. The ratio's
-   denominator keeps a map from collapsing: a map that moves nothing has nothing to predict.
+3. **Refinement** (``updates``): each start's state scales and offsets, by the dynamics both
+   ways (:mod:`~workers.core.correspondence.refine`), the structure and the action map kept.
+   A free map refined one way through ``Φ̂_X`` games the model (its ratio fell below the
+   true map's and the skill was lost); both ways it does not.
+4. **Ranking**: each start by its two-way ratio on held-out rows of both sampling phases; the
+   best one is kept. Where no start has an invertible state map (a target with fewer state
+   variables than the source), by the forward ratio alone
+   (:mod:`~workers.core.correspondence.dynamics_error`). A map that moves nothing has nothing
+   to predict: its ratio is infinite.
 """
 
 from __future__ import annotations
@@ -33,16 +30,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 from numpy.typing import NDArray
-from torch import Tensor
 
 from workers.core.configs import config_from_dict, config_to_dict
 from workers.core.correspondence.affine import AffineMap
 from workers.core.correspondence.dynamics_error import DynamicsError, dynamics_error
 from workers.core.correspondence.matching import matched_maps
+from workers.core.correspondence.refine import refine_scales, target_transition_model, two_way_error
 from workers.core.knowledge.prepared import PreparedData
-from workers.core.models.regression import Regressors
+from workers.core.models.regression import ModelConfig, Regressors
 from workers.core.seeding import Stream, numpy_generator, torch_generator
 from workers.core.stopping import StopCheck, StoppedError
 
@@ -53,24 +49,24 @@ SUMMARY_FILE = "dynamics.json"
 class DynamicsMapConfig:
     """Settings of the dynamics-consistent affine fit."""
 
-    updates: int = 0
-    """Adam updates of each start through ``Φ̂_X`` (0: none; see the module docstring)."""
-    lr: float = 0.01
+    updates: int = 400
+    """Adam updates of each start's state scales and offsets (0: the matched moments)."""
+    lr: float = 0.005
     """Adam learning rate."""
     batch_size: int = 512
-    """Target transitions per update."""
+    """Transitions of each side per update."""
     random_starts: int = 0
-    """Random starts beside the matched ones and the identity (only of use when refined)."""
-    support_weight: float = 1.0
-    """λ_support: how hard mapped points are kept inside the source's [0, 1] data box."""
+    """Random starts beside the matched ones and the identity."""
     holdout: float = 0.2
-    """Share of the target transitions kept out of the fit to rank the starts."""
+    """Share of each side's transitions kept out of the fit to rank the starts."""
+    model_epochs: int = 50
+    """Epochs of the target's transition model ``Φ̂_Y`` (the backward direction)."""
 
     def __post_init__(self) -> None:
         if self.updates < 0 or self.batch_size < 1 or self.random_starts < 0:
             raise ValueError("updates and random_starts must be >= 0, batch_size >= 1")
-        if self.lr <= 0 or self.support_weight < 0 or not 0 < self.holdout < 1:
-            raise ValueError("lr must be positive, support_weight >= 0, holdout in (0, 1)")
+        if self.lr <= 0 or not 0 < self.holdout < 1 or self.model_epochs < 1:
+            raise ValueError("lr must be positive, holdout in (0, 1), model_epochs >= 1")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form."""
@@ -180,56 +176,11 @@ def starting_maps(
     return starts
 
 
-def _outside(points: Tensor) -> Tensor:
-    return (torch.relu(-points).square() + torch.relu(points - 1.0).square()).sum(dim=1).mean()
-
-
-def dynamics_loss(
-    parameters: list[Tensor],
-    batch: tuple[Tensor, Tensor, Tensor],
-    models: Regressors,
-    support: float,
-) -> Tensor:
-    """The fit's loss (module docstring) of affine maps ``[M_S, b_S, M_A, b_A]`` on a batch."""
-    m_s, b_s, m_a, b_a = parameters
-    s, a, s_next = batch
-    x, x_next, u = s @ m_s.T + b_s, s_next @ m_s.T + b_s, a @ m_a.T + b_a
-    predicted = models.nets.forward("transition", torch.cat([x, u], dim=1))
-    error = (predicted - x_next).square().sum(dim=1).mean()
-    change = (x - x_next).square().sum(dim=1).mean()
-    return error / (change + 1e-12) + support * (_outside(x) + _outside(u))
-
-
-def refine(
-    start: tuple[AffineMap, AffineMap],
-    target: PreparedData,
-    rows: NDArray[np.int64],
-    models: Regressors,
-    config: DynamicsMapConfig,
-    generator: torch.Generator,
-) -> tuple[AffineMap, AffineMap]:
-    """``start`` after ``config.updates`` Adam steps of :func:`dynamics_loss` on ``rows``."""
-    states, actions = start
-    parameters = [
-        torch.tensor(v, dtype=torch.float32, requires_grad=True)
-        for v in (states.matrix, states.bias, actions.matrix, actions.bias)
-    ]
-    data = [torch.from_numpy(v[rows]) for v in (target.obs, target.actions, target.next_obs)]
-    optimizer = torch.optim.Adam(parameters, lr=config.lr)
-    for _ in range(config.updates):
-        chosen = torch.randint(len(rows), (min(config.batch_size, len(rows)),), generator=generator)
-        loss = dynamics_loss(
-            parameters,
-            (data[0][chosen], data[1][chosen], data[2][chosen]),
-            models,
-            config.support_weight,
-        )
-        grads = torch.autograd.grad(loss, parameters)
-        for p, g in zip(parameters, grads, strict=True):
-            p.grad = g
-        optimizer.step()
-    m_s, b_s, m_a, b_a = (p.detach().double().numpy() for p in parameters)
-    return AffineMap(m_s, b_s), AffineMap(m_a, b_a)
+def _split(n: int, holdout: float, rng: np.random.Generator) -> tuple[NDArray[np.int64], ...]:
+    """(held-out rows, fitted rows) of ``n``."""
+    order = rng.permutation(n)
+    n_held = max(1, round(holdout * n))
+    return order[:n_held], order[n_held:]
 
 
 def fit_dynamics_map(
@@ -240,30 +191,42 @@ def fit_dynamics_map(
     seed: int = 0,
     should_stop: StopCheck | None = None,
 ) -> DynamicsMap:
-    """Affine target → source maps of states and actions that respect ``Φ̂_X`` (see above).
+    """Affine target → source maps of states and actions that respect the dynamics.
 
     Raises:
-        StoppedError: ``should_stop`` said so between starts.
+        StoppedError: ``should_stop`` said so between starts or fitting ``Φ̂_Y``.
     """
     config = config or DynamicsMapConfig()
     started = time.perf_counter()
-    models = source_models.to("cpu")
-    order = numpy_generator(seed, Stream.UPDATE_NOISE).permutation(len(target))
-    n_held = max(1, round(config.holdout * len(target)))
-    held, fitted = order[:n_held], order[n_held:]
-    generator = torch_generator(seed, Stream.UPDATE_NOISE)
-    results: dict[str, tuple[AffineMap, AffineMap, DynamicsError]] = {}
     like = sampling_phase_of(source, len(target))
+    models = (source_models.to("cpu"), target_transition_model(
+        target, ModelConfig(epochs=config.model_epochs, patience=5), seed, should_stop
+    ))  # fmt: skip
+    rng = numpy_generator(seed, Stream.UPDATE_NOISE)
+    (held_y, fit_y), (held_x, fit_x) = (
+        _split(len(target), config.holdout, rng),
+        _split(len(like), config.holdout, rng),
+    )
+    generator = torch_generator(seed, Stream.UPDATE_NOISE)
+    steps = (config.updates, config.batch_size, config.lr)
+    results: dict[str, tuple[AffineMap, AffineMap, DynamicsError, float]] = {}
     for name, start in starting_maps(like, target, config, seed).items():
         if should_stop is not None and should_stop():
             raise StoppedError("fitting the dynamics map was stopped")
-        states, actions = (
-            refine(start, target, fitted, models, config, generator) if config.updates else start
+        invertible = np.isfinite(two_way_error(start, (target, like), (fit_y, fit_x), models))
+        if config.updates and invertible:
+            start = refine_scales(start, (target, like), (fit_y, fit_x), models, steps, generator)
+        forward = dynamics_error(target, *start, models[0], held_y)
+        results[name] = (
+            *start,
+            forward,
+            two_way_error(start, (target, like), (held_y, held_x), models),
         )
-        results[name] = (states, actions, dynamics_error(target, states, actions, models, held))
-    best = min(results, key=lambda n: results[n][2].ratio)
-    states, actions, error = results[best]
-    return DynamicsMap(
-        states, actions, error, best,
-        {name: r[2].to_dict() for name, r in results.items()}, time.perf_counter() - started,
-    )  # fmt: skip
+    two_way = any(np.isfinite(r[3]) for r in results.values())
+    best = min(results, key=lambda n: results[n][3] if two_way else results[n][2].ratio)
+    states, actions, error, _ = results[best]
+    starts = {
+        name: {**r[2].to_dict(), "two_way_ratio": r[3] if np.isfinite(r[3]) else None}
+        for name, r in results.items()
+    }
+    return DynamicsMap(states, actions, error, best, starts, time.perf_counter() - started)
