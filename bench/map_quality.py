@@ -39,7 +39,7 @@ import torch
 
 from workers.core.correspondence.affine import AffineMap
 from workers.core.correspondence.dynamics_error import dynamics_error, model_floor
-from workers.core.correspondence.fit import fit_dynamics_map
+from workers.core.correspondence.fit import DynamicsMapConfig, fit_dynamics_map
 from workers.core.dataset import DatasetBounds
 from workers.core.envs import TaskSpec, task_family
 from workers.core.envs.twins import TwinTransform, twin_of, twin_transform
@@ -163,6 +163,7 @@ def candidate_maps(
     seed: int,
     budget: Any,
     with_reba: bool = True,
+    dynamics_updates: int = 0,
 ) -> tuple[dict[str, tuple[SpaceMap, SpaceMap]], dict[str, Any]]:
     """Every map of the benchmark, and what fitting the learned ones cost."""
     models = entry.source_models()
@@ -173,7 +174,8 @@ def candidate_maps(
         reba = align(source, target, budget.reba_config(None), seed)
         reba_seconds = time.perf_counter() - started
         maps["reba"] = (reba.states, reba.actions)
-    fitted = fit_dynamics_map(source, models, target, seed=seed)
+    config = DynamicsMapConfig(updates=dynamics_updates, model_epochs=budget.model_epochs)
+    fitted = fit_dynamics_map(source, models, target, config, seed)
     maps["dynamics"] = (fitted.states, fitted.actions)
     identity = env_identity_maps(source.bounds, target.bounds)
     if identity is not None:
@@ -197,6 +199,7 @@ def measure_seed(
     profile: str,
     episodes: int,
     with_reba: bool = True,
+    dynamics_updates: int = 0,
 ) -> dict[str, Any]:
     """One (target, seed) row: every map's skill ratio, dynamics error and true-map error."""
     torch.manual_seed(seed)
@@ -204,7 +207,7 @@ def measure_seed(
     budget = budget_for(profile, task_family(task))
     source = entry.prepared(neighbours=False)
     target, sampling_seconds = target_data(task, seed, budget)
-    maps, costs = candidate_maps(entry, source, target, seed, budget, with_reba)
+    maps, costs = candidate_maps(entry, source, target, seed, budget, with_reba, dynamics_updates)
     twin = twin_of(target_id)
     source_task = TaskSpec.from_dict(entry.meta["task"])
     if twin is not None and twin[0] == source_task.env_id:
@@ -284,6 +287,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--out", required=True, type=Path)
     parser.add_argument(
+        "--dynamics-updates", type=int, default=0, help="the fit's refinement (0: none)"
+    )
+    parser.add_argument(
         "--no-reba", action="store_true", help="leave ReBA's map out (its alignment dominates)"
     )
     args = parser.parse_args(argv)
@@ -297,8 +303,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             path = folder / f"seed-{seed}.json"
             if not path.exists():
                 record = measure_seed(
-                    entry, target_id, seed, args.budget, args.episodes, not args.no_reba
-                )
+                    entry, target_id, seed, args.budget, args.episodes, not args.no_reba,
+                    args.dynamics_updates,
+                )  # fmt: skip
                 path.write_text(json.dumps(record, indent=1))
             records.append(json.loads(path.read_text()))
     summary = {

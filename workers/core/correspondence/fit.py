@@ -10,15 +10,18 @@
 2. **Starts**: the variable matching of :mod:`~workers.core.correspondence.matching` (both
    sign flips), the identity where the spaces have one size, and random affine maps; each
    variable's mean and spread matched.
-3. **Refinement** (``updates``): each start's state scales and offsets, by the dynamics both
-   ways (:mod:`~workers.core.correspondence.refine`), the structure and the action map kept.
-   A free map refined one way through ``Φ̂_X`` games the model (its ratio fell below the
-   true map's and the skill was lost); both ways it does not.
-4. **Ranking**: each start by its two-way ratio on held-out rows of both sampling phases; the
-   best one is kept. Where no start has an invertible state map (a target with fewer state
-   variables than the source), by the forward ratio alone
-   (:mod:`~workers.core.correspondence.dynamics_error`). A map that moves nothing has nothing
-   to predict: its ratio is infinite.
+3. **Refinement** (``updates`` > 0; off by default): each start's state scales and offsets,
+   by the dynamics both ways (:mod:`~workers.core.correspondence.refine`), the structure and
+   the action map kept. A free map refined one way through ``Φ̂_X`` games the model (its
+   ratio fell below the true map's and the skill was lost); both ways it does not, and it
+   cut the HalfCheetah twin's state error from 0.017–0.030 to 0.007–0.008 of the range, yet
+   the source acted *worse* through the refined maps (skill ratio 0.08–0.15 against 0.0–0.68),
+   and on InvertedPendulum it kept no more seeds: so it is off.
+4. **Ranking**: each start by its forward dynamics ratio on held-out target transitions
+   (:mod:`~workers.core.correspondence.dynamics_error`), or, when refined, by its two-way
+   ratio on held-out rows of both sampling phases (where a start's state map is invertible);
+   the best one is kept. A map that moves nothing has nothing to predict: its ratio is
+   infinite.
 """
 
 from __future__ import annotations
@@ -49,8 +52,10 @@ SUMMARY_FILE = "dynamics.json"
 class DynamicsMapConfig:
     """Settings of the dynamics-consistent affine fit."""
 
-    updates: int = 400
-    """Adam updates of each start's state scales and offsets (0: the matched moments)."""
+    updates: int = 0
+    """Adam updates of each start's state scales and offsets by the dynamics both ways
+    (0, the default: the matched moments, ranked by the forward ratio; see the module
+    docstring for why)."""
     lr: float = 0.005
     """Adam learning rate."""
     batch_size: int = 512
@@ -199,31 +204,34 @@ def fit_dynamics_map(
     config = config or DynamicsMapConfig()
     started = time.perf_counter()
     like = sampling_phase_of(source, len(target))
-    models = (source_models.to("cpu"), target_transition_model(
-        target, ModelConfig(epochs=config.model_epochs, patience=5), seed, should_stop
-    ))  # fmt: skip
     rng = numpy_generator(seed, Stream.UPDATE_NOISE)
     (held_y, fit_y), (held_x, fit_x) = (
         _split(len(target), config.holdout, rng),
         _split(len(like), config.holdout, rng),
     )
+    models = None
+    if config.updates:  # Φ̂_Y is needed for the backward direction only
+        target_model = target_transition_model(
+            target, ModelConfig(epochs=config.model_epochs, patience=5), seed, should_stop
+        )
+        models = (source_models.to("cpu"), target_model)
     generator = torch_generator(seed, Stream.UPDATE_NOISE)
     steps = (config.updates, config.batch_size, config.lr)
     results: dict[str, tuple[AffineMap, AffineMap, DynamicsError, float]] = {}
     for name, start in starting_maps(like, target, config, seed).items():
         if should_stop is not None and should_stop():
             raise StoppedError("fitting the dynamics map was stopped")
-        invertible = np.isfinite(two_way_error(start, (target, like), (fit_y, fit_x), models))
-        if config.updates and invertible:
-            start = refine_scales(start, (target, like), (fit_y, fit_x), models, steps, generator)
-        forward = dynamics_error(target, *start, models[0], held_y)
-        results[name] = (
-            *start,
-            forward,
-            two_way_error(start, (target, like), (held_y, held_x), models),
-        )
-    two_way = any(np.isfinite(r[3]) for r in results.values())
-    best = min(results, key=lambda n: results[n][3] if two_way else results[n][2].ratio)
+        two_way = float("inf")
+        fit_rows = (fit_y, fit_x)
+        if models is not None and np.isfinite(
+            two_way_error(start, (target, like), fit_rows, models)
+        ):
+            start = refine_scales(start, (target, like), fit_rows, models, steps, generator)
+            two_way = two_way_error(start, (target, like), (held_y, held_x), models)
+        forward = dynamics_error(target, *start, source_models, held_y)
+        results[name] = (*start, forward, two_way)
+    ranked_two_way = any(np.isfinite(r[3]) for r in results.values())
+    best = min(results, key=lambda n: results[n][3] if ranked_two_way else results[n][2].ratio)
     states, actions, error, _ = results[best]
     starts = {
         name: {**r[2].to_dict(), "two_way_ratio": r[3] if np.isfinite(r[3]) else None}

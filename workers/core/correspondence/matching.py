@@ -13,9 +13,9 @@ persistence and the sorted couplings), then refined by pairwise swaps that raise
 of the coupling graphs (a small quadratic-assignment search, in the spirit of a
 Gromov-Wasserstein match). Signs follow from the signs of the strong couplings
 (``sign A_Y[j, k] = σ_j σ_k sign A_X[πj, πk]``), propagated over a maximum spanning tree.
-Each variable's scale and offset match its data's mean and spread. The actions are matched
-by their columns of ``B`` once the states are. What is returned is a *start*: the fit through
-the source's nonlinear model (:mod:`~workers.core.correspondence.fit`) refines it.
+Each variable's scale matches its data's spread, its offset the mean episode start. The
+actions are matched by their columns of ``B`` once the states are. What is returned is a
+*start*: :mod:`~workers.core.correspondence.fit` ranks the starts by the dynamics.
 """
 
 from __future__ import annotations
@@ -149,17 +149,41 @@ def relative_signs(
     return signs
 
 
+MIN_EPISODE_STARTS = 2
+"""Episode starts each side needs before offsets are anchored at them."""
+
+
+def episode_starts(data: PreparedData) -> NDArray[np.float32]:
+    """The first state of every episode in ``data`` (rows oldest first).
+
+    A row starts an episode where its state is not the previous row's next state (a reset),
+    and the first row does.
+    """
+    starts = np.ones(len(data.obs), dtype=bool)
+    starts[1:] = np.any(data.obs[1:] != data.next_obs[:-1], axis=1)
+    return data.obs[starts]
+
+
 def moment_map(
     order: NDArray[np.int64],
     signs: NDArray[np.float64],
-    source_points: NDArray[np.floating],
-    target_points: NDArray[np.floating],
+    source: tuple[NDArray[np.floating], NDArray[np.floating] | None],
+    target: tuple[NDArray[np.floating], NDArray[np.floating] | None],
 ) -> AffineMap:
-    """Each source variable from its matched target variable, mean and spread matched.
+    """Each source variable from its matched target variable: spread and anchor matched.
 
-    A source variable without a match is held at its mean.
+    ``source`` and ``target`` are each ``(points, episode starts)``. The scale is the ratio of
+    the two spreads over all points. The offset puts the mean episode start of one side on the
+    other's: the reset distribution is the one both tasks share whatever their learners did
+    (on the HalfCheetah twin, offsets from the sampling phases' means left the joint angles
+    off by up to 0.1 of their range and the source at 0–0.68 of its skill; anchored at the
+    resets, 0.89–0.99). Without ``MIN_EPISODE_STARTS`` starts on both sides, the means of all
+    points anchor instead. A source variable without a match is held at its mean.
     """
-    x, y = np.asarray(source_points, np.float64), np.asarray(target_points, np.float64)
+    x, y = np.asarray(source[0], np.float64), np.asarray(target[0], np.float64)
+    anchored = all(s is not None and len(s) >= MIN_EPISODE_STARTS for s in (source[1], target[1]))
+    x_anchor = np.asarray(source[1], np.float64).mean(axis=0) if anchored else x.mean(axis=0)
+    y_anchor = np.asarray(target[1], np.float64).mean(axis=0) if anchored else y.mean(axis=0)
     matrix = np.zeros((x.shape[1], y.shape[1]))
     bias = x.mean(axis=0).copy()
     for i, j in enumerate(order):
@@ -168,7 +192,7 @@ def moment_map(
         spread_y = y[:, j].std()
         scale = x[:, i].std() / spread_y if spread_y > 0 else 0.0
         matrix[i, j] = signs[i] * scale
-        bias[i] = x[:, i].mean() - matrix[i, j] * y[:, j].mean()
+        bias[i] = x_anchor[i] - matrix[i, j] * y_anchor[j]
     return AffineMap(matrix, bias)
 
 
@@ -215,6 +239,8 @@ def matched_maps(
     lx, ly = fit_linear_dynamics(source), fit_linear_dynamics(target)
     order = match_states(lx, ly)
     signs = relative_signs(order, lx, ly) * (-1.0 if flip else 1.0)
-    states = moment_map(order, signs, source.obs, target.obs)
+    states = moment_map(
+        order, signs, (source.obs, episode_starts(source)), (target.obs, episode_starts(target))
+    )
     action_order, action_signs = match_actions(states, lx, ly)
     return states, action_map(action_order, action_signs, source.act_dim, target.act_dim)

@@ -101,10 +101,10 @@ class TransferBudget:
     candidate map's dynamics error, and let the map that agrees best with the source's
     transition model win (:mod:`workers.core.transfer.candidates`). By default on, and off in
     the ``"seed"`` mode and for ``"seed-literal"`` (Eq. 5.12 alone picks the map there)."""
-    dynamics_updates: int = 400
+    dynamics_updates: int = 0
     """Adam updates of each matched start's state scales and offsets, by the dynamics both
-    ways (:mod:`workers.core.correspondence.refine`; 400, 10 at ``smoke``; 0: the matched
-    moments as they are)."""
+    ways (:mod:`workers.core.correspondence.refine`); 0 (every profile's default): the
+    matched moments as they are, which measured no worse (``docs/simknot-core.md``)."""
     skill_episodes: int = 3
     """Episodes the kept source policy acts through its maps on a separate copy of the
     target, for its skill ratio (:mod:`workers.core.transfer.skill_ratio`); ``0``: not
@@ -278,7 +278,7 @@ EFFORT: dict[str, dict[str, Any]] = {
         "judge_steps": 1000,
         "bc_updates": 5000,
         "critic_warmup": 5000,
-        "dynamics_updates": 400,
+        "dynamics_updates": 0,
         "skill_episodes": 5,
     },
     "cpu": {
@@ -294,7 +294,7 @@ EFFORT: dict[str, dict[str, Any]] = {
         "judge_steps": 1000,
         "bc_updates": 2000,
         "critic_warmup": 2000,
-        "dynamics_updates": 400,
+        "dynamics_updates": 0,
         "skill_episodes": 3,
     },
     "smoke": {
@@ -310,7 +310,7 @@ EFFORT: dict[str, dict[str, Any]] = {
         "judge_steps": 25,
         "bc_updates": 50,
         "critic_warmup": 50,
-        "dynamics_updates": 10,
+        "dynamics_updates": 0,
         "skill_episodes": 1,
     },
 }

@@ -71,7 +71,8 @@ def test_a_refined_fit_still_runs_and_ranks_its_starts(pendulum_twins: TwinData)
     target = pendulum_twins.targets["shuffled"]
     fitted = fit_dynamics_map(pendulum_twins.source, pendulum_twins.models, target, refined, 0)
     assert set(fitted.starts) == {"matched", "matched-flipped", "identity", "random-0"}
-    assert fitted.error.ratio == min(s["ratio"] for s in fitted.starts.values())
+    two_way = {name: s["two_way_ratio"] for name, s in fitted.starts.items()}
+    assert two_way[fitted.start] == min(r for r in two_way.values() if r is not None)
 
 
 def test_bad_settings_are_refused() -> None:

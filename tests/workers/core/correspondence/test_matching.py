@@ -39,3 +39,13 @@ def test_padded_noise_is_left_unmatched(pendulum_twins: TwinData) -> None:
     states, actions = matched_maps(pendulum_twins.source, pendulum_twins.targets["padded"])
     assert states.matrix.shape == (4, 6) and actions.matrix.shape == (1, 1)
     np.testing.assert_array_equal(states.matrix[:, 4:], 0.0)  # the noise feeds nothing
+
+
+def test_episode_starts_are_the_breaks_in_continuity(pendulum_twins: TwinData) -> None:
+    from workers.core.correspondence.matching import episode_starts
+
+    data = pendulum_twins.source
+    starts = episode_starts(data)
+    assert 2 <= len(starts) < len(data) and np.array_equal(starts[0], data.obs[0])
+    continuing = np.all(data.obs[1:] == data.next_obs[:-1], axis=1)
+    assert len(starts) == 1 + int((~continuing).sum())
