@@ -138,6 +138,7 @@ class SharedAlignments:
                     self.pairs[key] = self.score_pair(
                         entry.id, *source, request.targets[index], request.target_models[index],
                         request.reba, request.budget.similarity_actions, seed, stop,
+                        request.budget.dynamics_map_config(),
                     )  # fmt: skip
                     if not stop():  # a stopped pair is not a result
                         self._store(key, self.pairs[key])
@@ -152,8 +153,10 @@ class SharedAlignments:
         for array in (target.obs, target.actions, target.rewards, target.next_obs):
             digest.update(np.ascontiguousarray(array).tobytes())
         digest.update(models.nets.flat.detach().cpu().numpy().tobytes())
+        dynamics = request.budget.dynamics_map_config()
         settings = [entry_id, request.seeds[index], request.reba.to_dict(),
-                    request.budget.similarity_actions]  # fmt: skip
+                    request.budget.similarity_actions,
+                    None if dynamics is None else dynamics.to_dict()]  # fmt: skip
         digest.update(json.dumps(settings, sort_keys=True).encode())
         return digest.hexdigest()
 

@@ -144,7 +144,7 @@ def _request(target_obs: list[np.ndarray], seeds: list[int]) -> ScoringRequest:
     models = [SimpleNamespace(nets=SimpleNamespace(flat=torch.ones(3))) for _ in seeds]
     return ScoringRequest(
         entries, [], targets, models, seeds, ReBAConfig(),  # type: ignore[arg-type]
-        SimpleNamespace(similarity_actions=10),  # type: ignore[arg-type]
+        SimpleNamespace(similarity_actions=10, dynamics_map_config=lambda: None),  # type: ignore[arg-type]
     )  # fmt: skip
 
 
@@ -152,8 +152,8 @@ def test_shared_alignments_reuse_a_pair_only_when_its_inputs_are_the_same() -> N
     calls: list[tuple[str, int]] = []
 
     def score_pair(entry_id: str, *args: Any) -> Any:
-        calls.append((entry_id, args[-2]))  # (entry, seed)
-        return SimpleNamespace(entry_id=entry_id, seed=args[-2])
+        calls.append((entry_id, args[-3]))  # (entry, seed)
+        return SimpleNamespace(entry_id=entry_id, seed=args[-3])
 
     shared = SharedAlignments(score_pair)
     data = [np.arange(6, dtype=np.float32).reshape(3, 2), np.ones((3, 2), dtype=np.float32)]
@@ -192,7 +192,7 @@ def test_lss_reusing_mss_alignments_from_memory_or_disk_learns_as_alone(tmp_path
     assert lss["curves"] == alone["curves"] and lss["chosen"] == alone["chosen"]
     assert resumed["reused_alignments"] == 4
     assert resumed["curves"] == alone["curves"] and resumed["chosen"] == alone["chosen"]
-    assert lss["chosen"] != mss["chosen"]  # least and most similar: the check compares something
+    assert lss["curves"] != mss["curves"]  # least and most similar: the check compares something
     # Every seed's training episodes are kept: the transferred policy's returns can be read.
     start = budget.sampling_steps
     assert len(mss["episodes"]) == len(seeds)

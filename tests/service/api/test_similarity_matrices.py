@@ -349,6 +349,7 @@ def _details(
         "diagnostics": {"states": space, "actions": {**space, "collapsed": False}},
         "collapsed": collapsed,
         "identity_seeds": identity_seeds,
+        "dynamics_seeds": 0,
     }
 
 
@@ -387,6 +388,7 @@ def test_details_stand_beside_their_scores(
         ({"{e1}": {**_details(), "extra": 1}}, "extra"),
         ({"{e1}": {**_details(), "identity_seeds": -1}}, "identity_seeds"),
         ({"{e1}": {**_details(), "identity_seeds": True}}, "identity_seeds"),
+        ({"{e1}": {**_details(), "dynamics_seeds": -1}}, "dynamics_seeds"),
         ({"{e1}": {k: v for k, v in _details().items() if k != "collapsed"}}, "collapsed"),
     ],
 )

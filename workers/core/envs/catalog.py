@@ -128,10 +128,23 @@ def parameters_of(spec: EnvSpec) -> dict[str, dict[str, Any]] | None:
     return found
 
 
+def _registered_by_gymnasium(spec: EnvSpec) -> bool:
+    """Whether ``spec``'s entry point is one of Gymnasium's own (or an installed plugin's)."""
+    entry = spec.entry_point
+    return not (isinstance(entry, str) and entry.startswith("workers."))
+
+
 def build_catalog() -> dict[str, Any]:
-    """Every registered env id with known parameters, and the Gymnasium version read."""
+    """Every env id Gymnasium itself registers, with known parameters, and its version.
+
+    Ids that a module registered on import (``workers.core.envs.twins``, a user's env module)
+    are left out: the catalog is of the installed Gymnasium, whatever else this process
+    imported.
+    """
     envs = {}
     for env_id in sorted(gymnasium.registry):
+        if not _registered_by_gymnasium(gymnasium.registry[env_id]):
+            continue
         parameters = parameters_of(gymnasium.registry[env_id])
         if parameters is not None:
             envs[env_id] = parameters
