@@ -196,35 +196,53 @@ def moment_map(
     return AffineMap(matrix, bias)
 
 
+DUPLICATE_COSINE = 0.9
+"""A target action left over by the assignment whose effect has at least this |cosine| with a
+source action's drives that action too (a duplicated actuator): the source action is then
+the mean of its inputs."""
+
+ActionGroups = list[list[tuple[int, float]]]
+"""Per source action, the target actions ``(index, sign)`` whose mean it receives."""
+
+
 def match_actions(
     state_map: AffineMap, source: LinearDynamics, target: LinearDynamics
-) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
-    """For each source action, the target action with the same effect, and its sign.
+) -> ActionGroups:
+    """For each source action, the target actions with the same effect, and their signs.
 
     Through the state map, a target action's column of ``B`` becomes ``M B_Y[:, l]``; it is
-    compared with the source's columns by cosine, and matched by assignment on ``|cos|``.
+    compared with the source's columns by cosine, and matched by assignment on ``|cos|``. A
+    target action the assignment leaves over joins the source action its effect is most
+    like, where ``|cos|`` ≥ :data:`DUPLICATE_COSINE`.
     """
     mapped = state_map.matrix @ target.B  # (|X|, |A_Y|): each target action's effect on x
     norm_x = np.linalg.norm(source.B, axis=0) + 1e-12
     norm_y = np.linalg.norm(mapped, axis=0) + 1e-12
     cosine = (source.B.T @ mapped) / (norm_x[:, None] * norm_y[None, :])  # (|A_X|, |A_Y|)
     rows, cols = linear_sum_assignment(-np.abs(cosine))
-    order = np.full(source.B.shape[1], -1, dtype=np.int64)
-    signs = np.ones(source.B.shape[1])
-    order[rows] = cols
-    signs[rows] = np.where(cosine[rows, cols] < 0, -1.0, 1.0)
-    return order, signs
+    groups: ActionGroups = [[] for _ in range(source.B.shape[1])]
+    for i, j in zip(rows, cols, strict=True):
+        groups[i].append((int(j), -1.0 if cosine[i, j] < 0 else 1.0))
+    for left in sorted(set(range(target.B.shape[1])) - {int(c) for c in cols}):
+        i = int(np.argmax(np.abs(cosine[:, left])))
+        if abs(cosine[i, left]) >= DUPLICATE_COSINE:
+            groups[i].append((left, -1.0 if cosine[i, left] < 0 else 1.0))
+    return groups
 
 
-def action_map(
-    order: NDArray[np.int64], signs: NDArray[np.float64], x_dim: int, y_dim: int
-) -> AffineMap:
-    """Source actions from matched target actions, in normalised units (a flip is ``1 - a``)."""
+def action_map(groups: ActionGroups, x_dim: int, y_dim: int) -> AffineMap:
+    """Source actions as the mean of their target actions, in normalised units.
+
+    A sign-flipped input contributes ``1 - a``; a source action without inputs stays at the
+    centre of its box.
+    """
     matrix, bias = np.zeros((x_dim, y_dim)), np.full(x_dim, 0.5)
-    for i, j in enumerate(order):
-        if j >= 0:
-            matrix[i, j] = signs[i]
-            bias[i] = 0.0 if signs[i] > 0 else 1.0
+    for i, group in enumerate(groups):
+        if not group:
+            continue
+        for j, sign in group:
+            matrix[i, j] = sign / len(group)
+        bias[i] = sum(sign < 0 for _, sign in group) / len(group)
     return AffineMap(matrix, bias)
 
 
@@ -242,5 +260,4 @@ def matched_maps(
     states = moment_map(
         order, signs, (source.obs, episode_starts(source)), (target.obs, episode_starts(target))
     )
-    action_order, action_signs = match_actions(states, lx, ly)
-    return states, action_map(action_order, action_signs, source.act_dim, target.act_dim)
+    return states, action_map(match_actions(states, lx, ly), source.act_dim, target.act_dim)

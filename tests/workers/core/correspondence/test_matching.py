@@ -49,3 +49,14 @@ def test_episode_starts_are_the_breaks_in_continuity(pendulum_twins: TwinData) -
     assert 2 <= len(starts) < len(data) and np.array_equal(starts[0], data.obs[0])
     continuing = np.all(data.obs[1:] == data.next_obs[:-1], axis=1)
     assert len(starts) == 1 + int((~continuing).sum())
+
+
+def test_a_duplicated_actuator_receives_the_mean_of_its_two_inputs(
+    pendulum_twins: TwinData,
+) -> None:
+    states, actions = matched_maps(pendulum_twins.source, pendulum_twins.targets["duplicated"])
+    assert actions.matrix.shape == (1, 2)
+    np.testing.assert_allclose(np.abs(actions.matrix), 0.5)  # as the twin averages them
+    both = np.array([[0.8, 0.8]]) if actions.matrix[0, 0] > 0 else np.array([[0.2, 0.2]])
+    np.testing.assert_allclose(actions.y_to_x(both), [[0.8]], atol=1e-6)
+    np.testing.assert_allclose(actions.x_to_y(actions.y_to_x(both)), both, atol=1e-6)
