@@ -36,7 +36,12 @@ from workers.core.transfer.simknot import METHODS as SAC_METHODS
 def test_budget_fields_match_the_transfer_budget() -> None:
     fields = {f.name for f in dataclasses.fields(TransferBudget)}
     others = {
-        "profile", "reba_variant", "identity_candidate", "dynamics_map", "device", "transfer_mode"
+        "profile",
+        "reba_variant",
+        "identity_candidate",
+        "dynamics_map",
+        "device",
+        "transfer_mode",
     }
     assert fields - others - {"bc_weight"} == BUDGET_FIELDS
     assert SERVICE_TRANSFER_MODES == TRANSFER_MODES == get_args(TransferModeName)

@@ -1,6 +1,8 @@
 import json
+import sys
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -101,6 +103,16 @@ def test_train_accepts_a_module_env_id_and_env_modules(
 
     monkeypatch.syspath_prepend(str(tmp_path))
     module, name = write_env_module(tmp_path)
+    try:
+        _train_with_module(tmp_path, capsys, monkeypatch, module, name)
+    finally:  # leave the registry as Gymnasium's own (the catalog test reads it)
+        sys.modules.pop(module, None)
+        gym.registry.pop(f"{name}-v0", None)
+
+
+def _train_with_module(
+    tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch, module: str, name: str
+) -> None:
     common = ["--steps", "60", "--seeds", "0", "--eval-every", "30", "--no-progress"]
     assert (
         main(["train", "--env", f"{module}:{name}-v0", *common, "--out", str(tmp_path / "a")]) == 0

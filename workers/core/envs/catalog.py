@@ -129,9 +129,13 @@ def parameters_of(spec: EnvSpec) -> dict[str, dict[str, Any]] | None:
 
 
 def _registered_by_gymnasium(spec: EnvSpec) -> bool:
-    """Whether ``spec``'s entry point is one of Gymnasium's own (or an installed plugin's)."""
+    """Whether ``spec``'s entry point is one of Gymnasium's own (or an installed plugin's).
+
+    Those are named by strings; a class or function, or a ``workers.`` module, was registered
+    by code this process ran.
+    """
     entry = spec.entry_point
-    return not (isinstance(entry, str) and entry.startswith("workers."))
+    return isinstance(entry, str) and not entry.startswith("workers.")
 
 
 def build_catalog() -> dict[str, Any]:

@@ -54,7 +54,7 @@ def test_episode_starts_are_the_breaks_in_continuity(pendulum_twins: TwinData) -
 def test_a_duplicated_actuator_receives_the_mean_of_its_two_inputs(
     pendulum_twins: TwinData,
 ) -> None:
-    states, actions = matched_maps(pendulum_twins.source, pendulum_twins.targets["duplicated"])
+    _, actions = matched_maps(pendulum_twins.source, pendulum_twins.targets["duplicated"])
     assert actions.matrix.shape == (1, 2)
     np.testing.assert_allclose(np.abs(actions.matrix), 0.5)  # as the twin averages them
     both = np.array([[0.8, 0.8]]) if actions.matrix[0, 0] > 0 else np.array([[0.2, 0.2]])
