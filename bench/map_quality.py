@@ -47,7 +47,7 @@ from workers.core.knowledge import KnowledgeBase, KnowledgeEntry
 from workers.core.knowledge.prepared import PreparedData, prepare
 from workers.core.run_info import run_metadata
 from workers.core.sac import SACTrainer
-from workers.core.similarity.references import env_identity_maps
+from workers.core.similarity.references import ConstantMap, env_identity_maps
 from workers.core.transfer.budget import budget_for
 from workers.core.transfer.mapping import SpaceMap, TransferredPolicy
 from workers.core.transfer.pairwise import align
@@ -86,40 +86,14 @@ def true_maps(
     transform: TwinTransform, source: DatasetBounds, target: DatasetBounds
 ) -> tuple[TrueTwinMap, TrueTwinMap]:
     """The (states, actions) maps a twin's transform defines."""
-    obs_back = np.linalg.pinv(np.linalg.pinv(transform.obs_matrix))  # x → y without noise
-    states = TrueTwinMap(
-        transform.source_obs, lambda x: np.asarray(x) @ obs_back.T, source.obs, target.obs
-    )
+    states = TrueTwinMap(  # back to the twin: its noise variables (if any) at 0
+        transform.source_obs, lambda x: np.asarray(x) @ transform.obs_matrix.T, source.obs,
+        target.obs,
+    )  # fmt: skip
     actions = TrueTwinMap(
         transform.source_actions, transform.twin_actions, source.actions, target.actions
     )
     return states, actions
-
-
-class ConstantMap:
-    """Every target point to one source point; every source point to one target point."""
-
-    def __init__(self, x_point: np.ndarray, y_point: np.ndarray) -> None:
-        self.x_point, self.y_point = x_point.astype(np.float32), y_point.astype(np.float32)
-
-    def y_to_x(self, y: np.ndarray) -> np.ndarray:
-        """The one source point, once per row."""
-        return np.broadcast_to(self.x_point, (len(y), len(self.x_point))).copy()
-
-    def x_to_y(self, x: np.ndarray) -> np.ndarray:
-        """The one target point, once per row."""
-        return np.broadcast_to(self.y_point, (len(x), len(self.y_point))).copy()
-
-    def to(self, device: str) -> ConstantMap:
-        """Itself (numpy only)."""
-        return self
-
-
-def random_map(seed: int, x_dim: int, y_dim: int) -> AffineMap:
-    """A random affine map that sends the box's centre to the centre."""
-    rng = np.random.default_rng(seed)
-    matrix = rng.normal(0.0, 1.0 / np.sqrt(y_dim), (x_dim, y_dim))
-    return AffineMap(matrix, 0.5 - matrix @ np.full(y_dim, 0.5))
 
 
 def target_data(task: TaskSpec, seed: int, budget: Any) -> tuple[PreparedData, float]:
@@ -185,8 +159,8 @@ def candidate_maps(
         ConstantMap(np.full(source.act_dim, 0.5), np.full(target.act_dim, 0.5)),
     )
     maps["random"] = (
-        random_map(seed, source.obs_dim, target.obs_dim),
-        random_map(seed + 1, source.act_dim, target.act_dim),
+        AffineMap.random(np.random.default_rng(seed), source.obs_dim, target.obs_dim),
+        AffineMap.random(np.random.default_rng(seed + 1), source.act_dim, target.act_dim),
     )
     costs = {"reba_seconds": reba_seconds, "dynamics": fitted.summary()}
     return maps, costs

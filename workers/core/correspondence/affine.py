@@ -31,6 +31,12 @@ class AffineMap:
         """The identity of ``size`` variables."""
         return cls(np.eye(size), np.zeros(size))
 
+    @classmethod
+    def random(cls, rng: np.random.Generator, x_dim: int, y_dim: int) -> AffineMap:
+        """A random map (Gaussian entries of variance ``1 / |Y|``) that keeps the box's centre."""
+        matrix = rng.normal(0.0, 1.0 / np.sqrt(y_dim), (x_dim, y_dim))
+        return cls(matrix, 0.5 - matrix @ np.full(y_dim, 0.5))
+
     @cached_property
     def _inverse(self) -> NDArray[np.float64]:
         inverse: NDArray[np.float64] = np.linalg.pinv(self.matrix).astype(np.float64)

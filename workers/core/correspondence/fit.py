@@ -38,8 +38,13 @@ from numpy.typing import NDArray
 from workers.core.configs import config_from_dict, config_to_dict
 from workers.core.correspondence.affine import AffineMap
 from workers.core.correspondence.dynamics_error import DynamicsError, dynamics_error
-from workers.core.correspondence.matching import matched_maps
-from workers.core.correspondence.refine import refine_scales, target_transition_model, two_way_error
+from workers.core.correspondence.matching import matched_maps_both_ways
+from workers.core.correspondence.refine import (
+    invertible,
+    refine_scales,
+    target_transition_model,
+    two_way_error,
+)
 from workers.core.knowledge.prepared import PreparedData
 from workers.core.models.regression import ModelConfig, Regressors
 from workers.core.seeding import Stream, numpy_generator, torch_generator
@@ -135,11 +140,6 @@ class DynamicsMap:
         )
 
 
-def _random_map(rng: np.random.Generator, x_dim: int, y_dim: int) -> AffineMap:
-    matrix = rng.normal(0.0, 1.0 / np.sqrt(y_dim), (x_dim, y_dim))
-    return AffineMap(matrix, 0.5 - matrix @ np.full(y_dim, 0.5))
-
-
 def sampling_phase_of(source: PreparedData, n_rows: int) -> PreparedData:
     """The source's first ``n_rows`` transitions: its own sampling phase (data oldest first).
 
@@ -163,10 +163,8 @@ def starting_maps(
     source: PreparedData, target: PreparedData, config: DynamicsMapConfig, seed: int
 ) -> dict[str, tuple[AffineMap, AffineMap]]:
     """Every start of the fit, by name (``source``: the data to match, its sampling phase)."""
-    starts = {
-        "matched": matched_maps(source, target),
-        "matched-flipped": matched_maps(source, target, flip=True),
-    }
+    matched, flipped = matched_maps_both_ways(source, target)
+    starts = {"matched": matched, "matched-flipped": flipped}
     if source.obs_dim == target.obs_dim and source.act_dim == target.act_dim:
         starts["identity"] = (
             AffineMap.identity(source.obs_dim),
@@ -175,8 +173,8 @@ def starting_maps(
     rng = numpy_generator(seed, Stream.NETWORK_INIT)
     for i in range(config.random_starts):
         starts[f"random-{i}"] = (
-            _random_map(rng, source.obs_dim, target.obs_dim),
-            _random_map(rng, source.act_dim, target.act_dim),
+            AffineMap.random(rng, source.obs_dim, target.obs_dim),
+            AffineMap.random(rng, source.act_dim, target.act_dim),
         )
     return starts
 
@@ -222,11 +220,8 @@ def fit_dynamics_map(
         if should_stop is not None and should_stop():
             raise StoppedError("fitting the dynamics map was stopped")
         two_way = float("inf")
-        fit_rows = (fit_y, fit_x)
-        if models is not None and np.isfinite(
-            two_way_error(start, (target, like), fit_rows, models)
-        ):
-            start = refine_scales(start, (target, like), fit_rows, models, steps, generator)
+        if models is not None and invertible(start[0]):
+            start = refine_scales(start, (target, like), (fit_y, fit_x), models, steps, generator)
             two_way = two_way_error(start, (target, like), (held_y, held_x), models)
         forward = dynamics_error(target, *start, source_models, held_y)
         results[name] = (*start, forward, two_way)

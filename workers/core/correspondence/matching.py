@@ -246,18 +246,30 @@ def action_map(groups: ActionGroups, x_dim: int, y_dim: int) -> AffineMap:
     return AffineMap(matrix, bias)
 
 
-def matched_maps(
-    source: PreparedData, target: PreparedData, flip: bool = False
-) -> tuple[AffineMap, AffineMap]:
-    """The starting (state, action) maps of ``target`` into ``source``.
+Maps = tuple[AffineMap, AffineMap]
+"""A (state, action) pair of maps."""
 
-    ``flip`` negates every state sign: the matching fixes signs up to one flip per
-    connected group of variables, which the fit's restarts try both ways.
+
+def matched_maps_both_ways(source: PreparedData, target: PreparedData) -> tuple[Maps, Maps]:
+    """The starting (state, action) maps of ``target`` into ``source``, as matched and negated.
+
+    The matching fixes signs up to one flip per connected group of variables, so the fit
+    starts from both: the same matching with every state sign negated. The linear fits and
+    the matching are computed once for both.
     """
     lx, ly = fit_linear_dynamics(source), fit_linear_dynamics(target)
     order = match_states(lx, ly)
-    signs = relative_signs(order, lx, ly) * (-1.0 if flip else 1.0)
-    states = moment_map(
-        order, signs, (source.obs, episode_starts(source)), (target.obs, episode_starts(target))
-    )
-    return states, action_map(match_actions(states, lx, ly), source.act_dim, target.act_dim)
+    signs = relative_signs(order, lx, ly)
+    source_side = (source.obs, episode_starts(source))
+    target_side = (target.obs, episode_starts(target))
+    maps = []
+    for flip in (1.0, -1.0):
+        states = moment_map(order, signs * flip, source_side, target_side)
+        actions = action_map(match_actions(states, lx, ly), source.act_dim, target.act_dim)
+        maps.append((states, actions))
+    return maps[0], maps[1]
+
+
+def matched_maps(source: PreparedData, target: PreparedData, flip: bool = False) -> Maps:
+    """One of :func:`matched_maps_both_ways`' pairs (``flip``: the sign-negated one)."""
+    return matched_maps_both_ways(source, target)[1 if flip else 0]

@@ -147,6 +147,11 @@ def refine_scales(
     return AffineMap(refined, bias.detach().double().numpy()), actions
 
 
+def invertible(state_map: AffineMap) -> bool:
+    """Whether every source variable is fed by some target variable (the backward map exists)."""
+    return bool(np.linalg.matrix_rank(state_map.matrix) == state_map.matrix.shape[0])
+
+
 def two_way_error(
     start: tuple[AffineMap, AffineMap],
     data: tuple[PreparedData, PreparedData],
@@ -155,8 +160,8 @@ def two_way_error(
 ) -> float:
     """:func:`two_way_ratio` of a map on the given rows (``inf`` where it is singular)."""
     states, actions = start
-    if np.linalg.matrix_rank(states.matrix) < states.matrix.shape[0]:
-        return float("inf")  # some source variable is fed by no target variable
+    if not invertible(states):
+        return float("inf")
     with torch.no_grad():
         state_map = (
             torch.tensor(states.matrix, dtype=torch.float32),

@@ -38,14 +38,31 @@ REFERENCE_KEY = 5_120_000
 
 
 class ConstantMap:
-    """Every target point to one source point."""
+    """Every target point to one source point.
 
-    def __init__(self, point: NDArray[np.floating]) -> None:
+    Given a ``target_point``, every source point maps back to it too: a collapsed map that a
+    policy can act through.
+    """
+
+    def __init__(
+        self, point: NDArray[np.floating], target_point: NDArray[np.floating] | None = None
+    ) -> None:
         self.point = np.asarray(point, dtype=np.float32)
+        self.target_point = None if target_point is None else np.asarray(target_point, np.float32)
 
     def y_to_x(self, y: NDArray[np.floating]) -> NDArray[np.float32]:
         """``point`` once per row of ``y``."""
         return np.tile(self.point, (len(y), 1))
+
+    def x_to_y(self, x: NDArray[np.floating]) -> NDArray[np.float32]:
+        """``target_point`` once per row of ``x``."""
+        if self.target_point is None:
+            raise ValueError("this constant map has no target point to map back to")
+        return np.tile(self.target_point, (len(x), 1))
+
+    def to(self, device: str) -> ConstantMap:
+        """Itself: it holds no tensors."""
+        return self
 
 
 class UniformMap:
