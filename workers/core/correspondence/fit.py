@@ -38,13 +38,14 @@ from numpy.typing import NDArray
 from workers.core.configs import config_from_dict, config_to_dict
 from workers.core.correspondence.affine import AffineMap
 from workers.core.correspondence.dynamics_error import DynamicsError, dynamics_error
-from workers.core.correspondence.matching import matched_maps_both_ways
+from workers.core.correspondence.matching import MatchingData, linear_matching
 from workers.core.correspondence.refine import (
     invertible,
     refine_scales,
     target_transition_model,
     two_way_error,
 )
+from workers.core.correspondence.search import Matching, search_matching
 from workers.core.knowledge.prepared import PreparedData
 from workers.core.models.regression import ModelConfig, Regressors
 from workers.core.seeding import Stream, numpy_generator, torch_generator
@@ -71,10 +72,17 @@ class DynamicsMapConfig:
     """Share of each side's transitions kept out of the fit to rank the starts."""
     model_epochs: int = 50
     """Epochs of the target's transition model ``Φ̂_Y`` (the backward direction)."""
+    search_moves: int = 40
+    """Moves of the model-scored search over each matched start's matching
+    (:mod:`~workers.core.correspondence.search`; 0: the linear fits' matching as it is)."""
+    search_rows: int = 1000
+    """Fitted target transitions the search scores its candidates on."""
 
     def __post_init__(self) -> None:
         if self.updates < 0 or self.batch_size < 1 or self.random_starts < 0:
             raise ValueError("updates and random_starts must be >= 0, batch_size >= 1")
+        if self.search_moves < 0 or self.search_rows < 1:
+            raise ValueError("search_moves must be >= 0, search_rows >= 1")
         if self.lr <= 0 or not 0 < self.holdout < 1 or self.model_epochs < 1:
             raise ValueError("lr must be positive, holdout in (0, 1), model_epochs >= 1")
 
@@ -159,12 +167,54 @@ def sampling_phase_of(source: PreparedData, n_rows: int) -> PreparedData:
     )
 
 
-def starting_maps(
+def matched_starts(
+    source: PreparedData,
+    source_models: Regressors,
+    target: PreparedData,
+    config: DynamicsMapConfig,
+    rows: NDArray[np.int64],
+    should_stop: StopCheck | None = None,
+) -> dict[str, tuple[AffineMap, AffineMap, dict[str, Any]]]:
+    """The linear fits' matching and its sign-negated twin, each searched through ``Φ̂_X``.
+
+    ``source`` is the data to match (its sampling phase); the search scores its candidates
+    on the target's ``rows``. Each start comes with what its search did.
+    """
+    data = MatchingData.of(source, target)
+    order, signs = linear_matching(data)
+
+    def maps_of(matching: Matching) -> tuple[AffineMap, AffineMap]:
+        return data.state_map(matching.order, matching.signs), data.action_map(matching.actions)
+
+    def score_of(maps: tuple[AffineMap, AffineMap]) -> float:
+        return dynamics_error(target, *maps, source_models, rows).ratio
+
+    starts: dict[str, tuple[AffineMap, AffineMap, dict[str, Any]]] = {}
+    for name, flip in (("matched", 1.0), ("matched-flipped", -1.0)):
+        states = data.state_map(order, signs * flip)
+        start = Matching(order, signs * flip, data.action_groups(states))
+        if not config.search_moves:
+            starts[name] = (*maps_of(start), {})
+            continue
+        found = search_matching(
+            start, maps_of, score_of, (target.obs_dim, target.act_dim), config.search_moves,
+            should_stop,
+        )  # fmt: skip
+        searched = {
+            "start_ratio": found.start_score,
+            "ratio": found.score,
+            "moves": found.moves,
+            "evaluations": found.evaluations,
+        }
+        starts[name] = (*found.maps, {"search": searched})
+    return starts
+
+
+def other_starts(
     source: PreparedData, target: PreparedData, config: DynamicsMapConfig, seed: int
 ) -> dict[str, tuple[AffineMap, AffineMap]]:
-    """Every start of the fit, by name (``source``: the data to match, its sampling phase)."""
-    matched, flipped = matched_maps_both_ways(source, target)
-    starts = {"matched": matched, "matched-flipped": flipped}
+    """The identity where the spaces have one size, and ``random_starts`` random maps."""
+    starts = {}
     if source.obs_dim == target.obs_dim and source.act_dim == target.act_dim:
         starts["identity"] = (
             AffineMap.identity(source.obs_dim),
@@ -215,21 +265,24 @@ def fit_dynamics_map(
         models = (source_models.to("cpu"), target_model)
     generator = torch_generator(seed, Stream.UPDATE_NOISE)
     steps = (config.updates, config.batch_size, config.lr)
-    results: dict[str, tuple[AffineMap, AffineMap, DynamicsError, float]] = {}
-    for name, start in starting_maps(like, target, config, seed).items():
+    search_rows = fit_y[: config.search_rows]
+    starts = matched_starts(like, source_models, target, config, search_rows, should_stop)
+    starts.update({n: (*m, {}) for n, m in other_starts(like, target, config, seed).items()})
+    results: dict[str, tuple[AffineMap, AffineMap, DynamicsError, float, dict[str, Any]]] = {}
+    for name, (*start, found) in starts.items():
         if should_stop is not None and should_stop():
             raise StoppedError("fitting the dynamics map was stopped")
-        two_way = float("inf")
-        if models is not None and invertible(start[0]):
-            start = refine_scales(start, (target, like), (fit_y, fit_x), models, steps, generator)
-            two_way = two_way_error(start, (target, like), (held_y, held_x), models)
-        forward = dynamics_error(target, *start, source_models, held_y)
-        results[name] = (*start, forward, two_way)
+        maps, two_way = (start[0], start[1]), float("inf")
+        if models is not None and invertible(maps[0]):
+            maps = refine_scales(maps, (target, like), (fit_y, fit_x), models, steps, generator)
+            two_way = two_way_error(maps, (target, like), (held_y, held_x), models)
+        forward = dynamics_error(target, *maps, source_models, held_y)
+        results[name] = (*maps, forward, two_way, found)
     ranked_two_way = any(np.isfinite(r[3]) for r in results.values())
     best = min(results, key=lambda n: results[n][3] if ranked_two_way else results[n][2].ratio)
-    states, actions, error, _ = results[best]
-    starts = {
-        name: {**r[2].to_dict(), "two_way_ratio": r[3] if np.isfinite(r[3]) else None}
+    states, actions, error = results[best][:3]
+    summaries = {
+        name: {**r[2].to_dict(), "two_way_ratio": r[3] if np.isfinite(r[3]) else None, **r[4]}
         for name, r in results.items()
     }
-    return DynamicsMap(states, actions, error, best, starts, time.perf_counter() - started)
+    return DynamicsMap(states, actions, error, best, summaries, time.perf_counter() - started)

@@ -250,6 +250,48 @@ Maps = tuple[AffineMap, AffineMap]
 """A (state, action) pair of maps."""
 
 
+@dataclass(frozen=True)
+class MatchingData:
+    """What a variable matching is computed from and turned into maps with."""
+
+    source_dynamics: LinearDynamics
+    target_dynamics: LinearDynamics
+    source_side: tuple[NDArray[np.floating], NDArray[np.floating]]
+    """The source's (states, episode starts)."""
+    target_side: tuple[NDArray[np.floating], NDArray[np.floating]]
+    act_dims: tuple[int, int]
+    """(source, target) action sizes."""
+
+    @classmethod
+    def of(cls, source: PreparedData, target: PreparedData) -> MatchingData:
+        """The linear fits and the moments' inputs of both sides."""
+        return cls(
+            fit_linear_dynamics(source),
+            fit_linear_dynamics(target),
+            (source.obs, episode_starts(source)),
+            (target.obs, episode_starts(target)),
+            (source.act_dim, target.act_dim),
+        )
+
+    def state_map(self, order: NDArray[np.int64], signs: NDArray[np.float64]) -> AffineMap:
+        """:func:`moment_map` of a state matching."""
+        return moment_map(order, signs, self.source_side, self.target_side)
+
+    def action_groups(self, states: AffineMap) -> ActionGroups:
+        """:func:`match_actions` through ``states``."""
+        return match_actions(states, self.source_dynamics, self.target_dynamics)
+
+    def action_map(self, groups: ActionGroups) -> AffineMap:
+        """:func:`action_map` of an action matching."""
+        return action_map(groups, *self.act_dims)
+
+
+def linear_matching(data: MatchingData) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """The state matching of the linear fits: ``(order, signs)`` per source variable."""
+    order = match_states(data.source_dynamics, data.target_dynamics)
+    return order, relative_signs(order, data.source_dynamics, data.target_dynamics)
+
+
 def matched_maps_both_ways(source: PreparedData, target: PreparedData) -> tuple[Maps, Maps]:
     """The starting (state, action) maps of ``target`` into ``source``, as matched and negated.
 
@@ -257,16 +299,12 @@ def matched_maps_both_ways(source: PreparedData, target: PreparedData) -> tuple[
     starts from both: the same matching with every state sign negated. The linear fits and
     the matching are computed once for both.
     """
-    lx, ly = fit_linear_dynamics(source), fit_linear_dynamics(target)
-    order = match_states(lx, ly)
-    signs = relative_signs(order, lx, ly)
-    source_side = (source.obs, episode_starts(source))
-    target_side = (target.obs, episode_starts(target))
+    data = MatchingData.of(source, target)
+    order, signs = linear_matching(data)
     maps = []
     for flip in (1.0, -1.0):
-        states = moment_map(order, signs * flip, source_side, target_side)
-        actions = action_map(match_actions(states, lx, ly), source.act_dim, target.act_dim)
-        maps.append((states, actions))
+        states = data.state_map(order, signs * flip)
+        maps.append((states, data.action_map(data.action_groups(states))))
     return maps[0], maps[1]
 
 
