@@ -38,17 +38,18 @@ from numpy.typing import NDArray
 from workers.core.configs import config_from_dict, config_to_dict
 from workers.core.correspondence.affine import AffineMap
 from workers.core.correspondence.dynamics_error import DynamicsError, dynamics_error
-from workers.core.correspondence.matching import MatchingData, linear_matching
+from workers.core.correspondence.kinematics import keep_pairs_together, kinematic_pairs
+from workers.core.correspondence.matching import ActionGroups, MatchingData, linear_matching
 from workers.core.correspondence.refine import (
     invertible,
     refine_scales,
     target_transition_model,
     two_way_error,
 )
-from workers.core.correspondence.search import Matching, search_matching
+from workers.core.correspondence.search import Matching, SearchSpace, search_matching
 from workers.core.knowledge.prepared import PreparedData
 from workers.core.models.regression import ModelConfig, Regressors
-from workers.core.seeding import Stream, numpy_generator, torch_generator
+from workers.core.seeding import Stream, derive_seed, numpy_generator, torch_generator
 from workers.core.stopping import StopCheck, StoppedError
 
 SUMMARY_FILE = "dynamics.json"
@@ -77,12 +78,14 @@ class DynamicsMapConfig:
     (:mod:`~workers.core.correspondence.search`; 0: the linear fits' matching as it is)."""
     search_rows: int = 1000
     """Fitted target transitions the search scores its candidates on."""
+    search_kicks: int = 8
+    """Random restarts of the search from its best matching (basin hopping)."""
 
     def __post_init__(self) -> None:
         if self.updates < 0 or self.batch_size < 1 or self.random_starts < 0:
             raise ValueError("updates and random_starts must be >= 0, batch_size >= 1")
-        if self.search_moves < 0 or self.search_rows < 1:
-            raise ValueError("search_moves must be >= 0, search_rows >= 1")
+        if self.search_moves < 0 or self.search_rows < 1 or self.search_kicks < 0:
+            raise ValueError("search_moves and search_kicks must be >= 0, search_rows >= 1")
         if self.lr <= 0 or not 0 < self.holdout < 1 or self.model_epochs < 1:
             raise ValueError("lr must be positive, holdout in (0, 1), model_epochs >= 1")
 
@@ -173,6 +176,7 @@ def matched_starts(
     target: PreparedData,
     config: DynamicsMapConfig,
     rows: NDArray[np.int64],
+    seed: int,
     should_stop: StopCheck | None = None,
 ) -> dict[str, tuple[AffineMap, AffineMap, dict[str, Any]]]:
     """The linear fits' matching and its sign-negated twin, each searched through ``Φ̂_X``.
@@ -181,7 +185,10 @@ def matched_starts(
     on the target's ``rows``. Each start comes with what its search did.
     """
     data = MatchingData.of(source, target)
-    order, signs = linear_matching(data)
+    source_pairs = kinematic_pairs(source)
+    order, signs = keep_pairs_together(
+        *linear_matching(data), source_pairs, kinematic_pairs(target)
+    )
 
     def maps_of(matching: Matching) -> tuple[AffineMap, AffineMap]:
         return data.state_map(matching.order, matching.signs), data.action_map(matching.actions)
@@ -189,6 +196,11 @@ def matched_starts(
     def score_of(maps: tuple[AffineMap, AffineMap]) -> float:
         return dynamics_error(target, *maps, source_models, rows).ratio
 
+    def actions_of(matching: Matching) -> ActionGroups:
+        return data.action_groups(data.state_map(matching.order, matching.signs))
+
+    dims = (target.obs_dim, target.act_dim)
+    space = SearchSpace(maps_of, score_of, dims, source_pairs, actions_of)
     starts: dict[str, tuple[AffineMap, AffineMap, dict[str, Any]]] = {}
     for name, flip in (("matched", 1.0), ("matched-flipped", -1.0)):
         states = data.state_map(order, signs * flip)
@@ -196,15 +208,16 @@ def matched_starts(
         if not config.search_moves:
             starts[name] = (*maps_of(start), {})
             continue
+        rng = np.random.default_rng(derive_seed(seed, Stream.UPDATE_NOISE, 1 if flip > 0 else 2))
         found = search_matching(
-            start, maps_of, score_of, (target.obs_dim, target.act_dim), config.search_moves,
-            should_stop,
-        )  # fmt: skip
+            start, space, config.search_moves, config.search_kicks, rng, should_stop
+        )
         searched = {
             "start_ratio": found.start_score,
             "ratio": found.score,
             "moves": found.moves,
             "evaluations": found.evaluations,
+            "kicks_kept": found.kicks_kept,
         }
         starts[name] = (*found.maps, {"search": searched})
     return starts
@@ -266,7 +279,7 @@ def fit_dynamics_map(
     generator = torch_generator(seed, Stream.UPDATE_NOISE)
     steps = (config.updates, config.batch_size, config.lr)
     search_rows = fit_y[: config.search_rows]
-    starts = matched_starts(like, source_models, target, config, search_rows, should_stop)
+    starts = matched_starts(like, source_models, target, config, search_rows, seed, should_stop)
     starts.update({n: (*m, {}) for n, m in other_starts(like, target, config, seed).items()})
     results: dict[str, tuple[AffineMap, AffineMap, DynamicsError, float, dict[str, Any]]] = {}
     for name, (*start, found) in starts.items():

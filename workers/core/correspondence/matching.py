@@ -164,6 +164,27 @@ def episode_starts(data: PreparedData) -> NDArray[np.float32]:
     return data.obs[starts]
 
 
+MIN_SPREAD_STARTS = 30
+"""Episode starts each side needs before each variable's scale is taken from their spread."""
+
+
+def _spreads(
+    points: NDArray[np.float64], starts: NDArray[np.float64] | None, at_starts: bool
+) -> NDArray[np.float64]:
+    """Each variable's spread: over the episode starts where ``at_starts``, else all points.
+
+    A variable that does not vary at the starts takes its spread over all points.
+    """
+    overall: NDArray[np.float64] = points.std(axis=0)
+    if not at_starts or starts is None:
+        return overall
+    at_reset = starts.std(axis=0)
+    spreads: NDArray[np.float64] = np.where(
+        at_reset > 1e-6 * np.maximum(overall, 1e-12), at_reset, overall
+    )
+    return spreads
+
+
 def moment_map(
     order: NDArray[np.int64],
     signs: NDArray[np.float64],
@@ -172,25 +193,40 @@ def moment_map(
 ) -> AffineMap:
     """Each source variable from its matched target variable: spread and anchor matched.
 
-    ``source`` and ``target`` are each ``(points, episode starts)``. The scale is the ratio of
-    the two spreads over all points. The offset puts the mean episode start of one side on the
-    other's: the reset distribution is the one both tasks share whatever their learners did
-    (on the HalfCheetah twin, offsets from the sampling phases' means left the joint angles
-    off by up to 0.1 of their range and the source at 0–0.68 of its skill; anchored at the
-    resets, 0.89–0.99). Without ``MIN_EPISODE_STARTS`` starts on both sides, the means of all
-    points anchor instead. A source variable without a match is held at its mean.
+    ``source`` and ``target`` are each ``(points, episode starts)``. The reset distribution
+    is the one both tasks share whatever their learners did, so both moments are taken there
+    where the data has enough resets:
+
+    * the offset puts the mean episode start of one side on the other's (on the HalfCheetah
+      twin, offsets from the sampling phases' means left the joint angles off by up to 0.1
+      of their range and the source at 0–0.68 of its skill; anchored at the resets,
+      0.89–0.99); without ``MIN_EPISODE_STARTS`` starts on both sides, the means of all
+      points anchor instead;
+    * the scale is the ratio of the two spreads at the starts where both sides have
+      ``MIN_SPREAD_STARTS`` of them, else over all points (on the Hopper twin, whose learners
+      fall within a hundred steps and then visit different states, the spreads of all
+      points were off by up to a factor of 2 and the true matching's dynamics ratio was 2.3;
+      at its 96 and 129 starts they were within 10 % and the ratio 0.10, the true map's
+      0.09).
+
+    A source variable without a match is held at its mean.
     """
     x, y = np.asarray(source[0], np.float64), np.asarray(target[0], np.float64)
-    anchored = all(s is not None and len(s) >= MIN_EPISODE_STARTS for s in (source[1], target[1]))
-    x_anchor = np.asarray(source[1], np.float64).mean(axis=0) if anchored else x.mean(axis=0)
-    y_anchor = np.asarray(target[1], np.float64).mean(axis=0) if anchored else y.mean(axis=0)
+    x_starts, y_starts = (
+        None if s is None else np.asarray(s, np.float64) for s in (source[1], target[1])
+    )
+    counts = [0 if s is None else len(s) for s in (x_starts, y_starts)]
+    anchored = min(counts) >= MIN_EPISODE_STARTS
+    x_anchor = x_starts.mean(axis=0) if anchored and x_starts is not None else x.mean(axis=0)
+    y_anchor = y_starts.mean(axis=0) if anchored and y_starts is not None else y.mean(axis=0)
+    at_starts = min(counts) >= MIN_SPREAD_STARTS
+    spread_x, spread_y = _spreads(x, x_starts, at_starts), _spreads(y, y_starts, at_starts)
     matrix = np.zeros((x.shape[1], y.shape[1]))
     bias = x.mean(axis=0).copy()
     for i, j in enumerate(order):
         if j < 0:
             continue
-        spread_y = y[:, j].std()
-        scale = x[:, i].std() / spread_y if spread_y > 0 else 0.0
+        scale = spread_x[i] / spread_y[j] if spread_y[j] > 0 else 0.0
         matrix[i, j] = signs[i] * scale
         bias[i] = x_anchor[i] - matrix[i, j] * y_anchor[j]
     return AffineMap(matrix, bias)

@@ -14,23 +14,31 @@ compare structures, not fitted scales.
 Moves, in this order; the first that lowers the score is taken and the scan starts again
 from the new matching, until no move improves or ``max_moves`` were taken:
 
-* **swap** two source state variables' target variables, with each of the four sign pairs;
-* **replace** a source variable's target variable with an unmatched one (both signs): where
-  the target has extra variables, a noise variable matched by the fits is swapped out;
-* **flip** one state variable's sign;
 * **swap** two source actions' target actions, **flip** one action's sign, **join** an unused
-  target action to a source action (a duplicated actuator's second input) or **part** one
-  from a source action that has several.
+  target action to a source action (a duplicated actuator's second input), and **part** one
+  from a source action that has several or **flip** that one alone;
+* where the source has position–velocity pairs (:mod:`~.kinematics`), **flip** a pair (both
+  of its signs) or **swap** two pairs' target variables (each pair flipped or not); paired
+  variables move only in pairs, which keeps what the kinematics already fixed;
+* **flip** one unpaired variable's sign, **swap** two unpaired variables' targets (with each
+  of the four sign pairs), or **replace** one's target variable with an unmatched one (both
+  signs: where the target has extra variables, a noise variable matched by the fits is
+  swapped out).
+
+Each state move is tried twice: with the actions as they are, and with the actions its state
+map implies (``actions_of``), since a wrong state map also misleads the action matching.
+From the best end, random kicks restart the climb (an iterated local search).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
+from workers.core.correspondence.kinematics import KinematicPair
 from workers.core.correspondence.matching import ActionGroups, Maps
 from workers.core.stopping import StopCheck, StoppedError
 
@@ -53,23 +61,41 @@ class Matching:
 
 
 @dataclass(frozen=True)
+class SearchSpace:
+    """What the search moves through and how it scores a matching (lower is better)."""
+
+    maps_of: Callable[[Matching], Maps]
+    score_of: Callable[[Maps], float]
+    dims: tuple[int, int]
+    """The target's state and action sizes."""
+    pairs: Sequence[KinematicPair] = ()
+    """The source's position–velocity pairs, moved together."""
+    actions_of: Callable[[Matching], ActionGroups] | None = None
+    """The action matching a state matching implies (the linear fits' ``B`` through its
+    state map); each state move is also tried with it, as actions follow the states."""
+
+
+@dataclass(frozen=True)
 class SearchResult:
     """Where the search ended."""
 
     matching: Matching
     maps: Maps
     score: float
-    """The dynamics ratio of :attr:`maps` on the fitted rows."""
+    """The score of :attr:`maps`."""
     start_score: float
     evaluations: int
     moves: int
+    """Improving moves taken, over every climb."""
+    kicks_kept: int = 0
+    """Kicks whose climb ended below the best before it."""
 
 
-def _state_swaps(m: Matching) -> Iterator[Matching]:
+def _state_swaps(m: Matching, paired: set[int]) -> Iterator[Matching]:
     n = len(m.order)
     for p in range(n):
         for q in range(p + 1, n):
-            if m.order[p] < 0 and m.order[q] < 0:
+            if (m.order[p] < 0 and m.order[q] < 0) or p in paired or q in paired:
                 continue
             order = m.order.copy()
             order[p], order[q] = order[q], order[p]
@@ -80,9 +106,9 @@ def _state_swaps(m: Matching) -> Iterator[Matching]:
                     yield replace(m, order=order, signs=signs)
 
 
-def _state_replacements(m: Matching, y_dim: int) -> Iterator[Matching]:
+def _state_replacements(m: Matching, y_dim: int, paired: set[int]) -> Iterator[Matching]:
     free = sorted(set(range(y_dim)) - set(m.order.tolist()))
-    for p in range(len(m.order)):
+    for p in sorted(set(range(len(m.order))) - paired):
         for j in free:
             for sign in (1.0, -1.0):
                 order, signs = m.order.copy(), m.signs.copy()
@@ -90,9 +116,9 @@ def _state_replacements(m: Matching, y_dim: int) -> Iterator[Matching]:
                 yield replace(m, order=order, signs=signs)
 
 
-def _state_flips(m: Matching) -> Iterator[Matching]:
+def _state_flips(m: Matching, paired: set[int]) -> Iterator[Matching]:
     for p in range(len(m.order)):
-        if m.order[p] >= 0:
+        if m.order[p] >= 0 and p not in paired:
             signs = m.signs.copy()
             signs[p] = -signs[p]
             yield replace(m, signs=signs)
@@ -116,54 +142,117 @@ def _action_moves(m: Matching, a_dim: int) -> Iterator[Matching]:
                 joined[i] = [*groups[i], (j, sign)]
                 yield replace(m, actions=joined)
         if len(groups[i]) > 1:
-            for left in range(len(groups[i])):
-                parted = list(groups)
-                parted[i] = [pair for n, pair in enumerate(groups[i]) if n != left]
+            for member in range(len(groups[i])):
+                parted, one_flipped = list(groups), list(groups)
+                parted[i] = [pair for n, pair in enumerate(groups[i]) if n != member]
+                one_flipped[i] = [
+                    (j, -sign if n == member else sign) for n, (j, sign) in enumerate(groups[i])
+                ]
                 yield replace(m, actions=parted)
+                yield replace(m, actions=one_flipped)
 
 
-def neighbours(m: Matching, dims: tuple[int, int]) -> Iterator[Matching]:
-    """Every matching one move away from ``m`` (``dims``: the target's state and action sizes)."""
-    y_dim, a_dim = dims
-    yield from _state_flips(m)
+def _pair_moves(m: Matching, pairs: Sequence[KinematicPair]) -> Iterator[Matching]:
+    members = [(pair.position, pair.velocity) for pair in pairs]
+    for p, v in members:
+        signs = m.signs.copy()
+        signs[[p, v]] *= -1.0
+        yield replace(m, signs=signs)
+    for first, (p1, v1) in enumerate(members):
+        for p2, v2 in members[first + 1 :]:
+            order = m.order.copy()
+            order[[p1, v1, p2, v2]] = m.order[[p2, v2, p1, v1]]
+            for flip_1 in (1.0, -1.0):
+                for flip_2 in (1.0, -1.0):
+                    signs = m.signs.copy()
+                    signs[[p1, v1]] = m.signs[[p2, v2]] * flip_1
+                    signs[[p2, v2]] = m.signs[[p1, v1]] * flip_2
+                    yield replace(m, order=order, signs=signs)
+
+
+def neighbours(m: Matching, space: SearchSpace) -> Iterator[Matching]:
+    """Every matching one move away from ``m`` in ``space`` (pair moves first)."""
+    y_dim, a_dim = space.dims
+    paired = {i for pair in space.pairs for i in (pair.position, pair.velocity)}
     yield from _action_moves(m, a_dim)
-    yield from _state_swaps(m)
-    yield from _state_replacements(m, y_dim)
+    state_moves = (
+        _pair_moves(m, space.pairs),
+        _state_flips(m, paired),
+        _state_swaps(m, paired),
+        _state_replacements(m, y_dim, paired),
+    )
+    for moves in state_moves:
+        for moved in moves:
+            yield moved
+            if space.actions_of is not None:
+                yield replace(moved, actions=space.actions_of(moved))
+
+
+class _Climber:
+    """Hill climbs through one space, each matching scored once."""
+
+    def __init__(self, space: SearchSpace, should_stop: StopCheck | None) -> None:
+        self.space, self.should_stop = space, should_stop
+        self.scores: dict[tuple[object, ...], float] = {}
+
+    def score(self, matching: Matching) -> float:
+        key = matching.key()
+        if key not in self.scores:
+            self.scores[key] = self.space.score_of(self.space.maps_of(matching))
+        return self.scores[key]
+
+    def climb(self, start: Matching, max_moves: int) -> tuple[Matching, float, int]:
+        """The first-improvement climb from ``start``: (end, its score, moves taken)."""
+        best, best_score, moves = start, self.score(start), 0
+        while moves < max_moves:
+            if self.should_stop is not None and self.should_stop():
+                raise StoppedError("the matching search was stopped")
+            for candidate in neighbours(best, self.space):
+                score = self.score(candidate)
+                if score < best_score - 1e-9:
+                    best, best_score, moves = candidate, score, moves + 1
+                    break
+            else:
+                break
+        return best, best_score, moves
+
+
+KICK_MOVES = 2
+"""Random moves of one kick."""
 
 
 def search_matching(
     start: Matching,
-    maps_of: Callable[[Matching], Maps],
-    score_of: Callable[[Maps], float],
-    dims: tuple[int, int],
+    space: SearchSpace,
     max_moves: int = 40,
+    kicks: int = 0,
+    rng: np.random.Generator | None = None,
     should_stop: StopCheck | None = None,
 ) -> SearchResult:
-    """Hill-climb from ``start`` on ``score_of(maps_of(matching))`` (lower is better).
+    """Hill-climb from ``start``, then ``kicks`` times from a random jump off the best.
+
+    An iterated local search (basin hopping): each kick makes :data:`KICK_MOVES` random moves
+    from the best matching so far and climbs again (``max_moves`` per climb); the best end
+    is kept. On Hopper's twin the first climb stopped at a dynamics ratio of 0.46 or 1.2,
+    the true matching's is 0.10.
 
     Raises:
         StoppedError: ``should_stop`` said so between moves.
     """
-    best, best_maps = start, maps_of(start)
-    best_score = start_score = score_of(best_maps)
-    seen = {start.key()}
-    evaluations, moves = 1, 0
-    while moves < max_moves:
-        if should_stop is not None and should_stop():
-            raise StoppedError("the matching search was stopped")
-        improved = False
-        for candidate in neighbours(best, dims):
-            key = candidate.key()
-            if key in seen:
-                continue
-            seen.add(key)
-            maps = maps_of(candidate)
-            score = score_of(maps)
-            evaluations += 1
-            if score < best_score - 1e-9:
-                best, best_maps, best_score, improved = candidate, maps, score, True
-                moves += 1
-                break
-        if not improved:
-            break
-    return SearchResult(best, best_maps, best_score, start_score, evaluations, moves)
+    climber = _Climber(space, should_stop)
+    start_score = climber.score(start)
+    best, best_score, moves = climber.climb(start, max_moves)
+    rng = rng if rng is not None else np.random.default_rng(0)
+    kept = 0
+    for _ in range(kicks):
+        jumped = best
+        for _ in range(KICK_MOVES):
+            options = list(neighbours(jumped, space))
+            jumped = options[int(rng.integers(len(options)))]
+        end, score, taken = climber.climb(jumped, max_moves)
+        moves += taken
+        if score < best_score - 1e-9:
+            best, best_score, kept = end, score, kept + 1
+    return SearchResult(
+        best, space.maps_of(best), best_score, start_score, len(climber.scores), moves, kept
+    )

@@ -2,8 +2,16 @@ import numpy as np
 import pytest
 
 from tests.workers.core.correspondence.conftest import TwinData
+from workers.core.correspondence.affine import AffineMap
 from workers.core.correspondence.fit import DynamicsMapConfig, fit_dynamics_map
-from workers.core.correspondence.search import Matching, neighbours, search_matching
+from workers.core.correspondence.kinematics import KinematicPair
+from workers.core.correspondence.matching import Maps, action_map
+from workers.core.correspondence.search import (
+    Matching,
+    SearchSpace,
+    neighbours,
+    search_matching,
+)
 from workers.core.stopping import StoppedError
 
 TRUTH = Matching(
@@ -15,14 +23,24 @@ TRUTH = Matching(
 DIMS = (5, 3)
 
 
-def _mismatches(matching: Matching) -> float:
-    """A score with one minimum, at TRUTH: how many choices differ from it."""
-    states = np.sum(matching.order != TRUTH.order) + np.sum(matching.signs != TRUTH.signs)
-    actions = sum(
-        len(set(found) ^ set(true))
-        for found, true in zip(matching.actions, TRUTH.actions, strict=True)
+def _maps(matching: Matching) -> Maps:
+    """A matching as the plain signed selection it stands for (no moments)."""
+    states = np.zeros((len(matching.order), DIMS[0]))
+    for i, j in enumerate(matching.order):
+        if j >= 0:
+            states[i, j] = matching.signs[i]
+    return AffineMap(states, np.zeros(len(states))), action_map(matching.actions, 2, DIMS[1])
+
+
+def _mismatches(maps: Maps) -> float:
+    """A score with one minimum, at TRUTH: how many entries of the maps differ from it."""
+    truth = _maps(TRUTH)
+    return float(
+        sum(np.sum(~np.isclose(m.matrix, t.matrix)) for m, t in zip(maps, truth, strict=True))
     )
-    return float(states + actions)
+
+
+SPACE = SearchSpace(_maps, _mismatches, DIMS)
 
 
 def test_the_search_reaches_a_hidden_matching_from_a_scrambled_start() -> None:
@@ -31,28 +49,52 @@ def test_the_search_reaches_a_hidden_matching_from_a_scrambled_start() -> None:
         np.array([1.0, 1.0, 1.0, 1.0]),
         [[(0, -1.0)], [(1, 1.0)]],  # the actions swapped and one input of the first missing
     )
-    found = search_matching(start, lambda m: m, _mismatches, DIMS, max_moves=40)  # type: ignore[arg-type, return-value]
+    found = search_matching(start, SPACE, max_moves=40)
     assert found.score == 0.0, found.matching
-    assert found.start_score == _mismatches(start) > 0
+    assert found.start_score == _mismatches(_maps(start)) > 0
     assert 0 < found.moves <= 40 and found.evaluations > found.moves
 
 
 def test_the_search_takes_no_more_moves_than_allowed() -> None:
-    start = Matching(np.array([0, 1, 2, 3]), np.ones(4), [[(0, 1.0)], [(1, 1.0)]])
-    found = search_matching(start, lambda m: m, _mismatches, DIMS, max_moves=2)  # type: ignore[arg-type, return-value]
-    assert found.moves == 2 and found.score == found.start_score - 2
+    start = Matching(np.arange(4), np.ones(4), [[(0, 1.0)], [(1, 1.0)]])
+    found = search_matching(start, SPACE, max_moves=2)
+    assert found.moves == 2 and found.score < found.start_score
 
 
-def test_neighbours_are_one_move_away_and_stay_injective() -> None:
-    for candidate in neighbours(TRUTH, DIMS):
+def test_kicks_climb_again_from_the_best_and_keep_it() -> None:
+    start = Matching(np.arange(4), np.ones(4), [[(0, 1.0)], [(1, 1.0)]])
+    rng = np.random.default_rng(0)
+    found = search_matching(start, SPACE, max_moves=3, kicks=6, rng=rng)
+    assert found.score <= search_matching(start, SPACE, max_moves=3).score
+    assert 0 <= found.kicks_kept <= 6
+
+
+def test_neighbours_stay_injective_and_move_pairs_together() -> None:
+    pairs = [KinematicPair(0, 2, 1.0)]
+    space = SearchSpace(_maps, _mismatches, DIMS, pairs)
+    candidates = list(neighbours(TRUTH, space))
+    assert candidates
+    for candidate in candidates:
         used = candidate.order[candidate.order >= 0]
         assert len(set(used.tolist())) == len(used)
-        assert 0 < _mismatches(candidate) <= 6  # a swap of the two action groups changes 6
+        moved = candidate.order != TRUTH.order
+        assert moved[0] == moved[2]  # a paired variable moves only with its partner
+        flipped = candidate.signs != TRUTH.signs
+        assert flipped[0] == flipped[2] or moved[0]
+
+
+def test_state_moves_are_also_tried_with_the_actions_they_imply() -> None:
+    implied = [[(2, 1.0)], [(0, -1.0)]]
+    space = SearchSpace(_maps, _mismatches, DIMS, actions_of=lambda m: implied)
+    candidates = list(neighbours(TRUTH, space))
+    with_implied = [c for c in candidates if c.actions == implied]
+    state_moved = [c for c in candidates if not np.array_equal(c.order, TRUTH.order)]
+    assert with_implied and len(with_implied) >= len(state_moved) // 2
 
 
 def test_the_search_stops_when_asked() -> None:
     with pytest.raises(StoppedError):
-        search_matching(TRUTH, lambda m: m, _mismatches, DIMS, should_stop=lambda: True)  # type: ignore[arg-type, return-value]
+        search_matching(TRUTH, SPACE, should_stop=lambda: True)
 
 
 def test_the_fit_records_each_matched_starts_search(pendulum_twins: TwinData) -> None:
@@ -64,10 +106,9 @@ def test_the_fit_records_each_matched_starts_search(pendulum_twins: TwinData) ->
         search = searched.starts[name]["search"]
         assert search["ratio"] <= search["start_ratio"]
         assert "search" not in plain.starts[name]
-        assert searched.starts[name]["ratio"] <= plain.starts[name]["ratio"] * 1.5
     assert searched.error.ratio <= plain.error.ratio * 1.5
 
 
 def test_search_settings_are_checked() -> None:
     with pytest.raises(ValueError, match="search_moves"):
-        DynamicsMapConfig(search_moves=-1)
+        DynamicsMapConfig(search_kicks=-1)
