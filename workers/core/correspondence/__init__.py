@@ -10,7 +10,11 @@ while feeding the source policy meaningless states. This package adds what ReBA 
 * :mod:`~workers.core.correspondence.matching`: a variable-by-variable initialiser from linear
   fits of both datasets' dynamics (quantities that survive reordering, rescaling and sign
   flips, matched by assignment and refined by swaps: a small graph matching);
+* :mod:`~workers.core.correspondence.kinematics`: position–velocity pairs, which a change of
+  variables keeps and a matching keeps together;
+* :mod:`~workers.core.correspondence.search`: an iterated local search over matchings, each
+  scored by the source's transition model;
 * :mod:`~workers.core.correspondence.affine`: affine maps of normalised points, both ways;
-* :mod:`~workers.core.correspondence.fit`: affine maps fitted through ``Φ̂_X`` from several
-  starts, ranked by their dynamics error on held-out target transitions.
+* :mod:`~workers.core.correspondence.fit`: the searched matchings and other starts, ranked by
+  their dynamics error on held-out target transitions.
 """

@@ -1,4 +1,4 @@
-"""Affine state and action maps that respect the dynamics: match, refine both ways, rank.
+"""Affine state and action maps that respect the dynamics: match, search, rank.
 
 1. **Like with like.** The target's data is its sampling phase: a fresh learner's first
    steps. The source's entry stores its own run oldest first, so its first ``len(D_Y)``
@@ -8,8 +8,11 @@
    HalfCheetah's 17 variables, and the right permutation with the moments of all the data
    carried no skill (``docs/results.md``).
 2. **Starts**: the variable matching of :mod:`~workers.core.correspondence.matching` (both
-   sign flips), the identity where the spaces have one size, and random affine maps; each
-   variable's mean and spread matched.
+   sign flips), its position–velocity pairs kept together
+   (:mod:`~workers.core.correspondence.kinematics`) and each refined by a search through
+   ``Φ̂_X`` (:mod:`~workers.core.correspondence.search`, ``search_moves`` > 0, the default);
+   the identity where the spaces have one size, and random affine maps; each matched
+   variable's mean and spread matched at the episode starts.
 3. **Refinement** (``updates`` > 0; off by default): each start's state scales and offsets,
    by the dynamics both ways (:mod:`~workers.core.correspondence.refine`), the structure and
    the action map kept. A free map refined one way through ``Φ̂_X`` games the model (its
@@ -191,13 +194,14 @@ def matched_starts(
     )
 
     def maps_of(matching: Matching) -> tuple[AffineMap, AffineMap]:
-        return data.state_map(matching.order, matching.signs), data.action_map(matching.actions)
+        states = data.state_map(matching.order, matching.signs, matching.spreads_at_starts)
+        return states, data.action_map(matching.actions)
 
     def score_of(maps: tuple[AffineMap, AffineMap]) -> float:
         return dynamics_error(target, *maps, source_models, rows).ratio
 
     def actions_of(matching: Matching) -> ActionGroups:
-        return data.action_groups(data.state_map(matching.order, matching.signs))
+        return data.action_groups(maps_of(matching)[0])
 
     dims = (target.obs_dim, target.act_dim)
     space = SearchSpace(maps_of, score_of, dims, source_pairs, actions_of)
@@ -218,6 +222,7 @@ def matched_starts(
             "moves": found.moves,
             "evaluations": found.evaluations,
             "kicks_kept": found.kicks_kept,
+            "spreads_at_starts": found.matching.spreads_at_starts,
         }
         starts[name] = (*found.maps, {"search": searched})
     return starts

@@ -190,6 +190,7 @@ def moment_map(
     signs: NDArray[np.float64],
     source: tuple[NDArray[np.floating], NDArray[np.floating] | None],
     target: tuple[NDArray[np.floating], NDArray[np.floating] | None],
+    spreads_at_starts: bool = True,
 ) -> AffineMap:
     """Each source variable from its matched target variable: spread and anchor matched.
 
@@ -203,7 +204,8 @@ def moment_map(
       0.89–0.99); without ``MIN_EPISODE_STARTS`` starts on both sides, the means of all
       points anchor instead;
     * the scale is the ratio of the two spreads at the starts where both sides have
-      ``MIN_SPREAD_STARTS`` of them, else over all points (on the Hopper twin, whose learners
+      ``MIN_SPREAD_STARTS`` of them and ``spreads_at_starts``, else over all points (tasks of
+      other morphologies reset with other noise; on the Hopper twin, whose learners
       fall within a hundred steps and then visit different states, the spreads of all
       points were off by up to a factor of 2 and the true matching's dynamics ratio was 2.3;
       at its 96 and 129 starts they were within 10 % and the ratio 0.10, the true map's
@@ -219,7 +221,7 @@ def moment_map(
     anchored = min(counts) >= MIN_EPISODE_STARTS
     x_anchor = x_starts.mean(axis=0) if anchored and x_starts is not None else x.mean(axis=0)
     y_anchor = y_starts.mean(axis=0) if anchored and y_starts is not None else y.mean(axis=0)
-    at_starts = min(counts) >= MIN_SPREAD_STARTS
+    at_starts = spreads_at_starts and min(counts) >= MIN_SPREAD_STARTS
     spread_x, spread_y = _spreads(x, x_starts, at_starts), _spreads(y, y_starts, at_starts)
     matrix = np.zeros((x.shape[1], y.shape[1]))
     bias = x.mean(axis=0).copy()
@@ -309,9 +311,11 @@ class MatchingData:
             (source.act_dim, target.act_dim),
         )
 
-    def state_map(self, order: NDArray[np.int64], signs: NDArray[np.float64]) -> AffineMap:
-        """:func:`moment_map` of a state matching."""
-        return moment_map(order, signs, self.source_side, self.target_side)
+    def state_map(
+        self, order: NDArray[np.int64], signs: NDArray[np.float64], at_starts: bool = True
+    ) -> AffineMap:
+        """:func:`moment_map` of a state matching (``at_starts``: its spreads' rule)."""
+        return moment_map(order, signs, self.source_side, self.target_side, at_starts)
 
     def action_groups(self, states: AffineMap) -> ActionGroups:
         """:func:`match_actions` through ``states``."""

@@ -14,6 +14,7 @@ compare structures, not fitted scales.
 Moves, in this order; the first that lowers the score is taken and the scan starts again
 from the new matching, until no move improves or ``max_moves`` were taken:
 
+* **toggle** where the scales come from: the spreads at the episode starts or of all points;
 * **swap** two source actions' target actions, **flip** one action's sign, **join** an unused
   target action to a source action (a duplicated actuator's second input), and **part** one
   from a source action that has several or **flip** that one alone;
@@ -53,11 +54,16 @@ class Matching:
     """Per source state variable, ±1."""
     actions: ActionGroups
     """Per source action, the target actions ``(index, sign)`` whose mean it receives."""
+    spreads_at_starts: bool = True
+    """Whether the scales come from the spreads at the episode starts (where there are
+    enough) or over all points (:func:`~...matching.moment_map`): a twin resets as its task
+    does, another morphology with other noise."""
 
     def key(self) -> tuple[object, ...]:
-        """A hashable form (the search skips candidates it has scored)."""
+        """A hashable form (the search scores each candidate once)."""
         groups = tuple(tuple(group) for group in self.actions)
-        return (tuple(self.order.tolist()), tuple(self.signs.tolist()), groups)
+        order, signs = tuple(self.order.tolist()), tuple(self.signs.tolist())
+        return (order, signs, groups, self.spreads_at_starts)
 
 
 @dataclass(frozen=True)
@@ -174,6 +180,7 @@ def neighbours(m: Matching, space: SearchSpace) -> Iterator[Matching]:
     """Every matching one move away from ``m`` in ``space`` (pair moves first)."""
     y_dim, a_dim = space.dims
     paired = {i for pair in space.pairs for i in (pair.position, pair.velocity)}
+    yield replace(m, spreads_at_starts=not m.spreads_at_starts)
     yield from _action_moves(m, a_dim)
     state_moves = (
         _pair_moves(m, space.pairs),
