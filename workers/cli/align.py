@@ -49,10 +49,15 @@ def add_parsers(commands: Any) -> None:
     similarity.add_argument(
         "--learned-only",
         action="store_true",
-        help="score the learned alignment only (default: where the spaces have the same "
-        "sizes the identity (in env units) competes and the better score is reported, as a "
-        "SimKnoT step "
-        "does; never with --reba-variant seed-literal)",
+        help="learned maps only: ReBA's and the dynamics fit's, without the identity (default: "
+        "where the spaces have the same sizes the identity in env units competes too, as in a "
+        "SimKnoT step; never with --reba-variant seed-literal)",
+    )
+    similarity.add_argument(
+        "--no-dynamics-map",
+        action="store_true",
+        help="fit no dynamics-consistent map beside ReBA's (default: fit one; the map whose "
+        "transitions agree best with the source's model wins, as in a SimKnoT step)",
     )
     similarity.set_defaults(handler=run_similarity)
 
@@ -209,14 +214,17 @@ def _finish(
 
 def run_similarity(args: argparse.Namespace) -> int:
     """Execute ``simknot similarity``."""
+    from workers.core.correspondence.fit import DynamicsMapConfig
     from workers.core.knowledge import train_source_models
     from workers.core.models import ModelConfig
     from workers.core.nn.device import describe_device
     from workers.core.run_info import write_run_record
-    from workers.core.similarity import dynamics_similarity
-    from workers.core.similarity.references import reference_scores
     from workers.core.transfer.candidates import best_map
-    from workers.core.transfer.pairwise import alignment_diagnostics, train_target_models
+    from workers.core.transfer.pairwise import (
+        alignment_diagnostics,
+        score_pair,
+        train_target_models,
+    )
 
     progress = StderrProgress()
     config = _config(args)
@@ -234,7 +242,8 @@ def run_similarity(args: argparse.Namespace) -> int:
         models=models_config.to_dict(),
         actions=args.actions,
         bounds=bounds,
-        identity_candidate=not args.learned_only and args.reba_variant != "seed-literal",
+        identity_candidate="identity_env" in _candidate_maps(args),
+        candidate_maps=list(_candidate_maps(args)),
     )
     source, target = _prepared(datasets, config, progress)
     alignment = given
@@ -251,22 +260,18 @@ def run_similarity(args: argparse.Namespace) -> int:
         )
     source_models.save(out, "source_models")
     target_models.save(out, "target_models")
+    allowed = _candidate_maps(args)
+    dynamics = None
+    if "dynamics" in allowed:
+        dynamics = DynamicsMapConfig(model_epochs=args.model_epochs)
     with progress.phase("scoring Eq. 5.12 and its reference scores"):
-        result = dynamics_similarity(
-            target,
-            alignment.states,
-            alignment.actions,
-            source_models,
-            target_models,
-            args.actions,
-            args.seed,
-        )
-        references = reference_scores(
-            source, target, source_models, target_models, args.actions, args.seed
-        )
-    result = replace(result, reference_scores=references)
-    if not args.learned_only and args.reba_variant != "seed-literal":
-        result = best_map(result)
+        pair = score_pair(
+            "source", alignment, source, source_models, target, target_models, args.actions,
+            args.seed, dynamics=dynamics,
+        )  # fmt: skip
+    if pair.alignment.dynamics is not None:
+        pair.alignment.dynamics.save(out / "alignment")
+    result = best_map(pair.similarity, allowed) if allowed else pair.similarity
     diagnostics = alignment_diagnostics(alignment.states, alignment.actions, target)
     summary = {
         "out": str(out),
@@ -277,6 +282,14 @@ def run_similarity(args: argparse.Namespace) -> int:
     }
     _finish(out, summary, diagnostics, result.mapping)
     return 0
+
+
+def _candidate_maps(args: argparse.Namespace) -> tuple[str, ...]:
+    """The maps that compete with ReBA's: as a SimKnoT step's (none for the seed as written)."""
+    if args.reba_variant == "seed-literal":
+        return ()
+    learned = () if args.no_dynamics_map else ("dynamics",)
+    return learned if args.learned_only else ("identity_env", *learned)
 
 
 def _given_alignment(folder: Path, datasets: dict[str, Any]) -> Any:

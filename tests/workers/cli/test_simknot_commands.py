@@ -107,8 +107,11 @@ def test_kb_align_similarity_and_transfer_chain(runs: Path, tmp_path: Path, caps
     score = _last_json(capsys)
     assert score["device"].startswith("cuda:" if torch.cuda.is_available() else "cpu")
     assert score["n_rows"] == 400 and score["score"] == pytest.approx(1 - score["mean_reward_gap"])
-    # IDP (11-dim states) against IP (4): no identity reference between these spaces.
-    assert set(score["reference_scores"]) == {"collapse", "uniform"}
+    # IDP (11-dim states) against IP (4): no identity between these spaces; the dynamics fit
+    # competes with the given alignment, and the map that agrees best with Φ̂_X is scored.
+    assert set(score["reference_scores"]) == {"collapse", "uniform", "dynamics"}
+    assert set(score["dynamics_errors"]) == {"reba", "dynamics"}
+    assert score["mapping"] in ("reba", "dynamics")
     assert score["margin"] == pytest.approx(score["score"] - score["reference_scores"]["collapse"])
     assert score["diagnostics"]["states"]["code_cosine"] <= 1.0
 
@@ -304,7 +307,8 @@ def test_similarity_between_same_sized_spaces_lets_the_identity_compete(
     data = runs / "ip" / "seed_5" / "dataset.npz"  # a task against itself: the identity is right
     argv = ["similarity", "--source", str(data), "--target", str(data), "--epochs", "1"]
     argv += ["--model-epochs", "2"]
-    assert main([*argv, "--out", str(tmp_path / "both")]) == 0
+    # Two epochs leave Φ̂_X too rough to rank maps by their dynamics: Eq. 5.12 decides here.
+    assert main([*argv, "--no-dynamics-map", "--out", str(tmp_path / "both")]) == 0
     both = _last_json(capsys)
     assert both["mapping"] == "identity_env"
     assert both["score"] == both["reference_scores"]["identity_env"] > both["learned_score"]
@@ -314,10 +318,17 @@ def test_similarity_between_same_sized_spaces_lets_the_identity_compete(
 
     assert main([*argv, "--learned-only", "--out", str(tmp_path / "learned")]) == 0
     learned = _last_json(capsys)
-    assert learned["mapping"] == "reba"
-    assert learned["score"] == learned["learned_score"] == both["learned_score"]  # same seed
+    assert learned["mapping"] in ("reba", "dynamics")  # learned maps only: no identity
+    assert set(learned["dynamics_errors"]) == {"reba", "identity_env", "dynamics"}
     record = json.loads((tmp_path / "learned" / "run.json").read_text())
-    assert record["identity_candidate"] is False
+    assert record["identity_candidate"] is False and record["candidate_maps"] == ["dynamics"]
+    assert (tmp_path / "learned" / "alignment" / "dynamics_states.json").exists()
+
+    only_reba = [*argv, "--learned-only", "--no-dynamics-map", "--out", str(tmp_path / "reba")]
+    assert main(only_reba) == 0
+    reba = _last_json(capsys)
+    assert reba["mapping"] == "reba" and reba["dynamics_errors"] == {}
+    assert reba["score"] == both["learned_score"]  # the same seed, the same learned map
     assert main([*argv, "--reba-variant", "seed-literal", "--out", str(tmp_path / "lit")]) == 0
     assert _last_json(capsys)["mapping"] == "reba"  # the seed as written: learned maps only
 

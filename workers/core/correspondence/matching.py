@@ -169,34 +169,66 @@ MIN_SPREAD_STARTS = 30
 
 
 def _spreads(
-    points: NDArray[np.float64], starts: NDArray[np.float64] | None, at_starts: bool
-) -> NDArray[np.float64]:
-    """Each variable's spread: over the episode starts where ``at_starts``, else all points.
+    points: NDArray[np.float64], starts: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Each variable's spread over all points, and over the episode starts.
 
-    A variable that does not vary at the starts takes its spread over all points.
+    A variable that does not vary at the starts takes its spread over all points there.
     """
     overall: NDArray[np.float64] = points.std(axis=0)
-    if not at_starts or starts is None:
-        return overall
     at_reset = starts.std(axis=0)
-    spreads: NDArray[np.float64] = np.where(
+    at_starts: NDArray[np.float64] = np.where(
         at_reset > 1e-6 * np.maximum(overall, 1e-12), at_reset, overall
     )
-    return spreads
+    return overall, at_starts
+
+
+@dataclass(frozen=True)
+class Moments:
+    """Both sides' anchors and spreads, computed once for every matching of a pair."""
+
+    source_mean: NDArray[np.float64]
+    anchors: tuple[NDArray[np.float64], NDArray[np.float64]]
+    """(source, target) mean episode start, or mean point where starts are too few."""
+    spreads: tuple[NDArray[np.float64], NDArray[np.float64]]
+    """(source, target) spread of all points."""
+    start_spreads: tuple[NDArray[np.float64], NDArray[np.float64]] | None
+    """(source, target) spread at the starts; ``None`` where either side has too few."""
+
+    @classmethod
+    def of(
+        cls,
+        source: tuple[NDArray[np.floating], NDArray[np.floating] | None],
+        target: tuple[NDArray[np.floating], NDArray[np.floating] | None],
+    ) -> Moments:
+        """The moments of ``(points, episode starts)`` of each side."""
+        x, y = np.asarray(source[0], np.float64), np.asarray(target[0], np.float64)
+        x_starts = x[:0] if source[1] is None else np.asarray(source[1], np.float64)
+        y_starts = y[:0] if target[1] is None else np.asarray(target[1], np.float64)
+        fewest = min(len(x_starts), len(y_starts))
+        anchored = fewest >= MIN_EPISODE_STARTS
+        anchors = (
+            x_starts.mean(axis=0) if anchored else x.mean(axis=0),
+            y_starts.mean(axis=0) if anchored else y.mean(axis=0),
+        )
+        (x_all, x_at), (y_all, y_at) = (
+            _spreads(x, x_starts) if fewest else (x.std(axis=0), x.std(axis=0)),
+            _spreads(y, y_starts) if fewest else (y.std(axis=0), y.std(axis=0)),
+        )
+        at_starts = (x_at, y_at) if fewest >= MIN_SPREAD_STARTS else None
+        return cls(x.mean(axis=0), anchors, (x_all, y_all), at_starts)
 
 
 def moment_map(
     order: NDArray[np.int64],
     signs: NDArray[np.float64],
-    source: tuple[NDArray[np.floating], NDArray[np.floating] | None],
-    target: tuple[NDArray[np.floating], NDArray[np.floating] | None],
+    moments: Moments,
     spreads_at_starts: bool = True,
 ) -> AffineMap:
     """Each source variable from its matched target variable: spread and anchor matched.
 
-    ``source`` and ``target`` are each ``(points, episode starts)``. The reset distribution
-    is the one both tasks share whatever their learners did, so both moments are taken there
-    where the data has enough resets:
+    The reset distribution is the one both tasks share whatever their learners did, so both
+    moments are taken there where the data has enough resets (:class:`Moments`):
 
     * the offset puts the mean episode start of one side on the other's (on the HalfCheetah
       twin, offsets from the sampling phases' means left the joint angles off by up to 0.1
@@ -213,24 +245,19 @@ def moment_map(
 
     A source variable without a match is held at its mean.
     """
-    x, y = np.asarray(source[0], np.float64), np.asarray(target[0], np.float64)
-    x_starts, y_starts = (
-        None if s is None else np.asarray(s, np.float64) for s in (source[1], target[1])
-    )
-    counts = [0 if s is None else len(s) for s in (x_starts, y_starts)]
-    anchored = min(counts) >= MIN_EPISODE_STARTS
-    x_anchor = x_starts.mean(axis=0) if anchored and x_starts is not None else x.mean(axis=0)
-    y_anchor = y_starts.mean(axis=0) if anchored and y_starts is not None else y.mean(axis=0)
-    at_starts = spreads_at_starts and min(counts) >= MIN_SPREAD_STARTS
-    spread_x, spread_y = _spreads(x, x_starts, at_starts), _spreads(y, y_starts, at_starts)
-    matrix = np.zeros((x.shape[1], y.shape[1]))
-    bias = x.mean(axis=0).copy()
-    for i, j in enumerate(order):
-        if j < 0:
-            continue
-        scale = spread_x[i] / spread_y[j] if spread_y[j] > 0 else 0.0
-        matrix[i, j] = signs[i] * scale
-        bias[i] = x_anchor[i] - matrix[i, j] * y_anchor[j]
+    spreads = moments.spreads
+    if spreads_at_starts and moments.start_spreads is not None:
+        spreads = moments.start_spreads
+    spread_x, spread_y = spreads
+    x_anchor, y_anchor = moments.anchors
+    rows = np.flatnonzero(order >= 0)
+    cols = order[rows]
+    safe = np.where(spread_y[cols] > 0, spread_y[cols], 1.0)
+    scales = np.where(spread_y[cols] > 0, spread_x[rows] / safe, 0.0) * signs[rows]
+    matrix = np.zeros((len(order), len(spread_y)))
+    matrix[rows, cols] = scales
+    bias = moments.source_mean.copy()
+    bias[rows] = x_anchor[rows] - scales * y_anchor[cols]
     return AffineMap(matrix, bias)
 
 
@@ -294,9 +321,7 @@ class MatchingData:
 
     source_dynamics: LinearDynamics
     target_dynamics: LinearDynamics
-    source_side: tuple[NDArray[np.floating], NDArray[np.floating]]
-    """The source's (states, episode starts)."""
-    target_side: tuple[NDArray[np.floating], NDArray[np.floating]]
+    moments: Moments
     act_dims: tuple[int, int]
     """(source, target) action sizes."""
 
@@ -306,8 +331,7 @@ class MatchingData:
         return cls(
             fit_linear_dynamics(source),
             fit_linear_dynamics(target),
-            (source.obs, episode_starts(source)),
-            (target.obs, episode_starts(target)),
+            Moments.of((source.obs, episode_starts(source)), (target.obs, episode_starts(target))),
             (source.act_dim, target.act_dim),
         )
 
@@ -315,7 +339,7 @@ class MatchingData:
         self, order: NDArray[np.int64], signs: NDArray[np.float64], at_starts: bool = True
     ) -> AffineMap:
         """:func:`moment_map` of a state matching (``at_starts``: its spreads' rule)."""
-        return moment_map(order, signs, self.source_side, self.target_side, at_starts)
+        return moment_map(order, signs, self.moments, at_starts)
 
     def action_groups(self, states: AffineMap) -> ActionGroups:
         """:func:`match_actions` through ``states``."""
