@@ -18,7 +18,8 @@ For one knowledge-base entry (a trained source) and one or more targets, per tar
 
 Each (target, seed) is written to ``OUT/<target>/seed-<s>.json`` when done and not run again;
 the summary (mean ± std over seeds per target and map) is printed as JSON and written to
-``OUT/summary.json``::
+``OUT/summary.json``; ``--markdown`` prints ``docs/results.md``'s table rows before it (a
+finished run re-reads its seeds, so this is also how the table is regenerated)::
 
     nice python -m bench.map_quality --kb runs/maps/kb --entry 000-6d5b29f0 \
         --targets workers.core.envs.twins:InvertedPendulum-shuffled-v0 --seeds 0,1,2,3,4 \
@@ -244,6 +245,53 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+TABLE_HEADER = (
+    "| target | seeds | dynamics | ≥ 0.8 | p (> 0) | identity | constant | random affine | "
+    "true map | state error | dynamics ratio (true) | fit s |\n"
+    "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+)
+
+
+def _mean_std(values: list[float]) -> str:
+    return f"{np.mean(values):.2f} ± {np.std(values):.2f}" if values else "—"
+
+
+def markdown_row(target: str, rows: list[dict[str, Any]]) -> str:
+    """One target's line of :data:`TABLE_HEADER` from its per-seed records.
+
+    The dynamics map's skill ratio (mean ± std, seeds at ≥ 0.8, and a one-sided one-sample
+    t-test of the seeds' ratios against a random policy's 0), beside every trivial map's;
+    the state error is the smaller of the errors against the true map and its mirror image
+    (a symmetry of InvertedPendulum), its mean and worst seed.
+    """
+    from scipy.stats import ttest_1samp
+
+    def skills(name: str) -> list[float]:
+        return [r["maps"][name]["skill"]["ratio"] for r in rows if name in r["maps"]]
+
+    learned = skills("dynamics")
+    p = ttest_1samp(learned, 0.0, alternative="greater").pvalue if len(learned) > 1 else None
+    errors = [
+        min(e for e in (m.get("state_error"), m.get("mirror_state_error")) if e is not None)
+        for m in (r["maps"]["dynamics"] for r in rows)
+        if m.get("state_error") is not None
+    ]
+    ratios = [r["maps"]["dynamics"]["dynamics_error"]["ratio"] for r in rows]
+    true = [r["maps"]["true"]["dynamics_error"]["ratio"] for r in rows if "true" in r["maps"]]
+    seconds = [r["dynamics"]["seconds"] for r in rows]
+    cells = [
+        target.rpartition(":")[2], str(len(rows)), f"**{_mean_std(learned)}**",
+        f"{sum(v >= 0.8 for v in learned)}/{len(learned)}",
+        "—" if p is None or not np.isfinite(p) else f"{p:.3f}",
+        *(_mean_std(skills(n)) for n in ("identity", "constant", "random", "true")),
+        f"{np.mean(errors):.3f} (max {np.max(errors):.3f})" if errors else "—",
+        _mean_std([v for v in ratios if v is not None])
+        + (f" ({np.mean([v for v in true if v is not None]):.2f})" if true else ""),
+        f"{np.mean(seconds):.1f} (max {np.max(seconds):.1f})",
+    ]  # fmt: skip
+    return "| " + " | ".join(cells) + " |"
+
+
 def _spread(values: list[float | None]) -> dict[str, Any] | None:
     kept = [v for v in values if v is not None and np.isfinite(v)]
     if not kept:
@@ -265,6 +313,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     )
     parser.add_argument(
         "--no-reba", action="store_true", help="leave ReBA's map out (its alignment dominates)"
+    )
+    parser.add_argument(
+        "--markdown", action="store_true", help="also print docs/results.md's table rows"
     )
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
@@ -290,6 +341,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "run": run_metadata(),
     }
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1))
+    if args.markdown:
+        print(TABLE_HEADER)
+        for target in sorted({r["target"] for r in records}):
+            print(markdown_row(target, [r for r in records if r["target"] == target]))
     print(json.dumps(summary))
     return summary
 

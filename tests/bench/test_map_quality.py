@@ -33,6 +33,12 @@ def test_every_map_is_measured_beside_the_true_one_and_a_seed_is_not_run_twice(
     assert maps["true"]["state_error"]["mean"] == 0.0
     assert np.isfinite(maps["dynamics"]["dynamics_ratio"]["mean"])
     before = (out / "InvertedPendulum-shuffled-v0" / "seed-0.json").stat().st_mtime_ns
-    again = main([*argv, "--no-reba"])  # the finished seed is read back, not run again
+    again = main([*argv, "--no-reba", "--markdown"])  # the finished seed is read back
     assert again["targets"] == summary["targets"]
+    printed = capsys.readouterr().out.strip().splitlines()
+    assert printed[0].startswith("| target | seeds | dynamics |")
+    row = printed[2].split(" | ")
+    assert row[0] == "| InvertedPendulum-shuffled-v0" and row[1] == "1"
+    assert row[8] == f"{maps['true']['skill_ratio']['mean']:.2f} ± 0.00"  # one seed: no spread
+    assert row[2] == f"**{maps['dynamics']['skill_ratio']['mean']:.2f} ± 0.00**"
     assert (out / "InvertedPendulum-shuffled-v0" / "seed-0.json").stat().st_mtime_ns == before
