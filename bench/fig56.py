@@ -13,10 +13,13 @@ Each cell also holds the entry's **screening score** (``workers.core.transfer.sh
 ``shortlist``), so the summary reports how often the screening keeps the full scan's top-1
 source in a shortlist of ``k`` (issue #16), beside a random shortlist's ``k / 6``.
 
-Where a source's spaces have the target's sizes, the identity maps compete with ReBA's, as a
-SimKnoT step does with the budget's ``identity_candidate`` (``workers.core.transfer.candidates``):
-a cell holds the better score, its ``mapping`` and the learned map's ``learned_score``, and
-``--learned-only`` summarises the learned maps' scores alone (the seed's matrix).
+The candidate maps compete with ReBA's as in a SimKnoT step (``workers.core.transfer.candidates``,
+the budget's ``identity_candidate`` and ``dynamics_map``): the env-unit identity where the
+spaces have the same sizes and the dynamics-consistent fit; where a cell has dynamics errors
+the map whose transitions agree best with the source's model wins, else the best Eq. 5.12
+score. A cell holds the winner's score, its ``mapping`` and the learned map's
+``learned_score``; ``--learned-only`` summarises the learned maps alone (ReBA's and the
+dynamics fit's, without the identity).
 
 ``python bench/fig56.py --runs runs/fig56 --work runs/fig56/work --seeds 0,1,2``
 prints the 6 × 6 mean ± std matrix, each target's twin rank and margins, as JSON.
@@ -40,8 +43,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bench.realistic_data import sac_dataset
 from workers.core.envs import TaskSpec
 from workers.core.knowledge import KnowledgeBase, prepare
+from workers.core.similarity.dynamics import SimilarityResult
 from workers.core.transfer import align_and_score, budget_for
-from workers.core.transfer.candidates import CANDIDATES, prefer_best_map
+from workers.core.transfer.candidates import CANDIDATES, map_by_dynamics, prefer_best_map
 from workers.core.transfer.pairwise import train_target_models
 from workers.core.transfer.shortlist import screening_score
 
@@ -119,9 +123,9 @@ def score_cells(
                     pair = align_and_score(
                         source, entry.prepared(), entry.source_models(), prepared, models,
                         budget.reba_config(), budget.similarity_actions, seed,
+                        dynamics=budget.dynamics_map_config(),
                     )  # fmt: skip
-                    if budget.identity_candidate:
-                        pair = prefer_best_map(pair)
+                    pair = prefer_best_map(pair, budget.candidate_maps())
                     result = {
                         **pair.similarity.to_dict(),
                         "diagnostics": pair.alignment.diagnostics,
@@ -232,7 +236,17 @@ def cell_maps(found: dict[str, Any]) -> dict[str, float]:
 
 
 def cell_mapping(found: dict[str, Any], learned_only: bool) -> str:
-    """The map a cached cell is scored with: the best-scoring one (the learned map's ties)."""
+    """The map a cached cell is scored with, by the rule of a SimKnoT step.
+
+    A cell with dynamics errors: the map whose transitions agree best with the source's
+    model (:func:`~workers.core.transfer.candidates.map_by_dynamics`), among the learned maps
+    (ReBA's and the dynamics fit's) where ``learned_only``. A cell without (cached before the
+    dynamics fit): the best-scoring map (the learned one keeps ties), ReBA's where
+    ``learned_only``.
+    """
+    if found.get("dynamics_errors"):
+        allowed = ("dynamics",) if learned_only else CANDIDATES
+        return map_by_dynamics(SimilarityResult.from_dict(found), allowed)
     maps = cell_maps(found)
     if learned_only:
         return "reba"
@@ -262,7 +276,8 @@ def summary(
             if not found:
                 continue
             scores = np.array([cell_score(f, learned_only) for f in found])
-            identity = [cell_mapping(f, learned_only) != "reba" for f in found]
+            mappings = [cell_mapping(f, learned_only) for f in found]
+            identity = [m in ("identity", "identity_env") for m in mappings]
             collapse = [f.get("reference_scores", {}).get("collapse") for f in found]
             margins = [
                 f["margin"] if c is None else score - c
@@ -274,10 +289,11 @@ def summary(
                 "seeds": len(found),
                 "margin_over_collapse": float(np.mean(margins)),
                 "collapsed": sum(
-                    bool(f["diagnostics"]["collapsed"]) and not i
-                    for f, i in zip(found, identity, strict=True)
+                    bool(f["diagnostics"]["collapsed"]) and m == "reba"
+                    for f, m in zip(found, mappings, strict=True)
                 ),
                 "identity_seeds": sum(identity),
+                "dynamics_seeds": mappings.count("dynamics"),
             }
         if target not in by_source:
             continue

@@ -89,3 +89,23 @@ def test_a_cell_of_the_identity_era_screens_with_its_identity_maps() -> None:
     )
     assert screening_of({"screening": 0.8, "reference_scores": references}) == 0.8  # cached before
     assert screening_of({"screening": 0.8, "mapping": "reba", "reference_scores": {}}) == 0.8
+
+
+def test_a_cell_with_dynamics_errors_is_scored_through_the_map_the_dynamics_pick(
+    tmp_path: Path,
+) -> None:
+    for source in TASKS:
+        learned = {"hopper": 0.80, "walker2d": 0.90}.get(source, 0.5)
+        values = {"score": learned, "mean_reward_gap": 1 - learned, "n_rows": 10,
+                  "n_actions": 2, "margin": learned - 0.7, "mapping": "reba",
+                  "learned_score": learned, "reference_scores": {"collapse": 0.7},
+                  "diagnostics": {"collapsed": False}}  # fmt: skip
+        if source == "hopper":  # the twin: the dynamics fit agrees with Φ̂_X, ReBA's does not
+            values["reference_scores"] = {"collapse": 0.7, "identity_env": 0.99, "dynamics": 0.95}
+            values["dynamics_errors"] = {"reba": 3.0, "identity_env": 0.12, "dynamics": 0.1}
+        cell(tmp_path, "hopper", source, 0).write_text(json.dumps(values))
+    both = summary(tmp_path, [0])["rows"]["hopper"]["cells"]["hopper"]
+    assert both["mean"] == pytest.approx(0.99) and both["identity_seeds"] == 1  # 0.12 ≤ 1.25 · 0.1
+    learned = summary(tmp_path, [0], learned_only=True)["rows"]["hopper"]
+    assert learned["twin_rank"] == 1 and learned["cells"]["hopper"]["dynamics_seeds"] == 1
+    assert learned["cells"]["hopper"]["mean"] == pytest.approx(0.95)
