@@ -188,10 +188,8 @@ def matched_starts(
     on the target's ``rows``. Each start comes with what its search did.
     """
     data = MatchingData.of(source, target)
-    source_pairs = kinematic_pairs(source)
-    order, signs = keep_pairs_together(
-        *linear_matching(data), source_pairs, kinematic_pairs(target)
-    )
+    source_pairs, target_pairs = kinematic_pairs(source), kinematic_pairs(target)
+    order, signs = keep_pairs_together(*linear_matching(data), source_pairs, target_pairs)
 
     def maps_of(matching: Matching) -> tuple[AffineMap, AffineMap]:
         states = data.state_map(matching.order, matching.signs, matching.spreads_at_starts)
@@ -204,7 +202,7 @@ def matched_starts(
         return data.action_groups(maps_of(matching)[0])
 
     dims = (target.obs_dim, target.act_dim)
-    space = SearchSpace(maps_of, score_of, dims, source_pairs, actions_of)
+    space = SearchSpace(maps_of, score_of, dims, source_pairs, target_pairs, actions_of)
     starts: dict[str, tuple[AffineMap, AffineMap, dict[str, Any]]] = {}
     for name, flip in (("matched", 1.0), ("matched-flipped", -1.0)):
         states = data.state_map(order, signs * flip)

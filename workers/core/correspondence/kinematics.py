@@ -62,7 +62,7 @@ def _target_pair_of(
     return None
 
 
-def _assign(order: NDArray[np.int64], source_variable: int, target_variable: int) -> None:
+def assign(order: NDArray[np.int64], source_variable: int, target_variable: int) -> None:
     """Give ``target_variable`` to ``source_variable``; whoever held it takes the old one."""
     holder = np.flatnonzero(order == target_variable)
     if len(holder):
@@ -91,7 +91,7 @@ def keep_pairs_together(
         if partner is None or partner.position in taken:
             continue
         taken.add(partner.position)
-        _assign(order, pair.position, partner.position)
-        _assign(order, pair.velocity, partner.velocity)
+        assign(order, pair.position, partner.position)
+        assign(order, pair.velocity, partner.velocity)
         signs[pair.velocity] = signs[pair.position] * pair.sign * partner.sign
     return order, signs

@@ -19,8 +19,10 @@ from the new matching, until no move improves or ``max_moves`` were taken:
   target action to a source action (a duplicated actuator's second input), and **part** one
   from a source action that has several or **flip** that one alone;
 * where the source has position–velocity pairs (:mod:`~.kinematics`), **flip** a pair (both
-  of its signs) or **swap** two pairs' target variables (each pair flipped or not); paired
-  variables move only in pairs, which keeps what the kinematics already fixed;
+  of its signs), **swap** two pairs' target variables (each pair flipped or not), or move a
+  pair onto a target pair that no source pair holds whole (both signs; whoever held its
+  members takes the pair's old ones); paired variables move only in pairs, which keeps what
+  the kinematics already fixed;
 * **flip** one unpaired variable's sign, **swap** two unpaired variables' targets (with each
   of the four sign pairs), or **replace** one's target variable with an unmatched one (both
   signs: where the target has extra variables, a noise variable matched by the fits is
@@ -39,7 +41,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from workers.core.correspondence.kinematics import KinematicPair
+from workers.core.correspondence.kinematics import KinematicPair, assign
 from workers.core.correspondence.matching import ActionGroups, Maps
 from workers.core.stopping import StopCheck, StoppedError
 
@@ -76,6 +78,8 @@ class SearchSpace:
     """The target's state and action sizes."""
     pairs: Sequence[KinematicPair] = ()
     """The source's position–velocity pairs, moved together."""
+    target_pairs: Sequence[KinematicPair] = ()
+    """The target's pairs, which a source pair may be moved to as a whole."""
     actions_of: Callable[[Matching], ActionGroups] | None = None
     """The action matching a state matching implies (the linear fits' ``B`` through its
     state map); each state move is also tried with it, as actions follow the states."""
@@ -176,6 +180,25 @@ def _pair_moves(m: Matching, pairs: Sequence[KinematicPair]) -> Iterator[Matchin
                     yield replace(m, order=order, signs=signs)
 
 
+def _pair_retargets(
+    m: Matching, pairs: Sequence[KinematicPair], target_pairs: Sequence[KinematicPair]
+) -> Iterator[Matching]:
+    """Each source pair onto each target pair no source pair holds whole, both signs."""
+    held = {(int(m.order[p.position]), int(m.order[p.velocity])) for p in pairs}
+    for pair in pairs:
+        for onto in target_pairs:
+            if (onto.position, onto.velocity) in held:
+                continue  # held whole by a source pair: the pair swaps move it
+            order = m.order.copy()
+            assign(order, pair.position, onto.position)
+            assign(order, pair.velocity, onto.velocity)
+            for sign in (1.0, -1.0):
+                signs = m.signs.copy()
+                signs[pair.position] = sign
+                signs[pair.velocity] = sign * pair.sign * onto.sign
+                yield replace(m, order=order, signs=signs)
+
+
 def neighbours(m: Matching, space: SearchSpace) -> Iterator[Matching]:
     """Every matching one move away from ``m`` in ``space`` (pair moves first)."""
     y_dim, a_dim = space.dims
@@ -184,6 +207,7 @@ def neighbours(m: Matching, space: SearchSpace) -> Iterator[Matching]:
     yield from _action_moves(m, a_dim)
     state_moves = (
         _pair_moves(m, space.pairs),
+        _pair_retargets(m, space.pairs, space.target_pairs),
         _state_flips(m, paired),
         _state_swaps(m, paired),
         _state_replacements(m, y_dim, paired),

@@ -112,3 +112,16 @@ def test_the_fit_records_each_matched_starts_search(pendulum_twins: TwinData) ->
 def test_search_settings_are_checked() -> None:
     with pytest.raises(ValueError, match="search_moves"):
         DynamicsMapConfig(search_kicks=-1)
+
+
+def test_a_pair_moves_onto_a_target_pair_that_no_source_pair_holds() -> None:
+    # Source pair (0, 2) sits on target variables (3, 4), which are no pair; target pair
+    # (0, 1) is held by nobody whole: a move puts the source pair there, both signs.
+    matching = Matching(np.array([3, 0, 4, 1]), np.ones(4), [[(0, 1.0)], [(1, 1.0)]])
+    space = SearchSpace(
+        _maps, _mismatches, DIMS, [KinematicPair(0, 2, 1.0)], [KinematicPair(0, 1, -1.0)]
+    )
+    moved = [c for c in neighbours(matching, space) if c.order[0] == 0 and c.order[2] == 1]
+    assert {(c.signs[0], c.signs[2]) for c in moved} >= {(1.0, -1.0), (-1.0, 1.0)}
+    for candidate in moved:
+        assert sorted(candidate.order.tolist()) == [0, 1, 3, 4]  # the holders took 3 and 4
