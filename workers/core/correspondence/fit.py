@@ -79,7 +79,7 @@ class DynamicsMapConfig:
     search_moves: int = 40
     """Moves of the model-scored search over each matched start's matching
     (:mod:`~workers.core.correspondence.search`; 0: the linear fits' matching as it is)."""
-    search_rows: int = 1000
+    search_rows: int = 500
     """Fitted target transitions the search scores its candidates on."""
     search_kicks: int = 8
     """Random restarts of the search from its best matching (basin hopping)."""

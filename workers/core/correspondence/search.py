@@ -22,7 +22,8 @@ from the new matching, until no move improves or ``max_moves`` were taken:
   of its signs), **swap** two pairs' target variables (each pair flipped or not), or move a
   pair onto a target pair that no source pair holds whole (both signs; whoever held its
   members takes the pair's old ones); paired variables move only in pairs, which keeps what
-  the kinematics already fixed;
+  the kinematics already fixed, or one at a time onto target variables the target's data
+  pairs with nothing;
 * **flip** one unpaired variable's sign, **swap** two unpaired variables' targets (with each
   of the four sign pairs), or **replace** one's target variable with an unmatched one (both
   signs: where the target has extra variables, a noise variable matched by the fits is
@@ -35,6 +36,7 @@ From the best end, random kicks restart the climb (an iterated local search).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
 
@@ -180,22 +182,66 @@ def _pair_moves(m: Matching, pairs: Sequence[KinematicPair]) -> Iterator[Matchin
                     yield replace(m, order=order, signs=signs)
 
 
-def _pair_retargets(
-    m: Matching, pairs: Sequence[KinematicPair], target_pairs: Sequence[KinematicPair]
-) -> Iterator[Matching]:
-    """Each source pair onto each target pair no source pair holds whole, both signs."""
-    held = {(int(m.order[p.position]), int(m.order[p.velocity])) for p in pairs}
-    for pair in pairs:
-        for onto in target_pairs:
+def _pair_retargets(m: Matching, space: SearchSpace, paired: set[int]) -> Iterator[Matching]:
+    """Each source pair onto each target pair no source pair holds whole, both signs.
+
+    Whoever held the target pair's members takes the pair's old ones; a displaced unpaired
+    variable may instead take any unused target variable (both signs), so that a pair the
+    fits had put on a noise variable does not hand the noise to a variable it matched right
+    (HalfCheetah padded: the pitch on a noise variable, the forward velocity on the pitch).
+    """
+    held = {(int(m.order[p.position]), int(m.order[p.velocity])) for p in space.pairs}
+    for pair in space.pairs:
+        for onto in space.target_pairs:
             if (onto.position, onto.velocity) in held:
                 continue  # held whole by a source pair: the pair swaps move it
             order = m.order.copy()
             assign(order, pair.position, onto.position)
             assign(order, pair.velocity, onto.velocity)
+            displaced = [
+                int(i) for i in np.flatnonzero(order != m.order)
+                if int(i) not in paired
+            ]  # fmt: skip
+            unused = sorted(set(range(space.dims[0])) - set(order.tolist()))
             for sign in (1.0, -1.0):
                 signs = m.signs.copy()
                 signs[pair.position] = sign
                 signs[pair.velocity] = sign * pair.sign * onto.sign
+                yield replace(m, order=order, signs=signs)
+                for i, j, other in itertools.product(displaced, unused, (1.0, -1.0)):
+                    repaired, repaired_signs = order.copy(), signs.copy()
+                    repaired[i], repaired_signs[i] = j, other
+                    yield replace(m, order=repaired, signs=repaired_signs)
+
+
+def _member_moves(m: Matching, space: SearchSpace) -> Iterator[Matching]:
+    """A member of a source pair that sits on no target pair onto an unpaired target variable.
+
+    The target's data may not show a pair the source's does (HalfCheetah's root pitch on some
+    seeds); such a pair's members move one at a time, onto target variables the target pairs
+    with nothing (taking it from whoever held it, both signs).
+    """
+    in_target_pairs = {i for pair in space.target_pairs for i in (pair.position, pair.velocity)}
+    unpaired = sorted(set(range(space.dims[0])) - in_target_pairs)
+    whole = {(pair.position, pair.velocity) for pair in space.target_pairs}
+    loose = [  # source pairs not sitting on a target pair: only those split
+        i
+        for pair in space.pairs
+        if (int(m.order[pair.position]), int(m.order[pair.velocity])) not in whole
+        for i in (pair.position, pair.velocity)
+    ]
+    for i in loose:
+        for j in unpaired:
+            if j == m.order[i]:
+                continue
+            order = m.order.copy()
+            assign(order, i, j)
+            for sign in (1.0, -1.0):
+                signs = m.signs.copy()
+                signs[i] = sign
+                holder = np.flatnonzero(m.order == j)
+                if len(holder):
+                    signs[holder[0]] = m.signs[i]
                 yield replace(m, order=order, signs=signs)
 
 
@@ -207,7 +253,8 @@ def neighbours(m: Matching, space: SearchSpace) -> Iterator[Matching]:
     yield from _action_moves(m, a_dim)
     state_moves = (
         _pair_moves(m, space.pairs),
-        _pair_retargets(m, space.pairs, space.target_pairs),
+        _pair_retargets(m, space, paired),
+        _member_moves(m, space),
         _state_flips(m, paired),
         _state_swaps(m, paired),
         _state_replacements(m, y_dim, paired),

@@ -70,8 +70,8 @@ def test_kicks_climb_again_from_the_best_and_keep_it() -> None:
 
 
 def test_neighbours_stay_injective_and_move_pairs_together() -> None:
-    pairs = [KinematicPair(0, 2, 1.0)]
-    space = SearchSpace(_maps, _mismatches, DIMS, pairs)
+    pairs = [KinematicPair(0, 2, 1.0)]  # sitting on the target pair (3, 4)
+    space = SearchSpace(_maps, _mismatches, DIMS, pairs, [KinematicPair(3, 4, 1.0)])
     candidates = list(neighbours(TRUTH, space))
     assert candidates
     for candidate in candidates:
@@ -123,5 +123,24 @@ def test_a_pair_moves_onto_a_target_pair_that_no_source_pair_holds() -> None:
     )
     moved = [c for c in neighbours(matching, space) if c.order[0] == 0 and c.order[2] == 1]
     assert {(c.signs[0], c.signs[2]) for c in moved} >= {(1.0, -1.0), (-1.0, 1.0)}
-    for candidate in moved:
-        assert sorted(candidate.order.tolist()) == [0, 1, 3, 4]  # the holders took 3 and 4
+    holders_took_old = [c for c in moved if sorted(c.order.tolist()) == [0, 1, 3, 4]]
+    assert holders_took_old  # source 1 took target 3, source 3 target 4 (the pair's old ones)
+    # ... or a displaced unpaired holder took the unused target variable 2 instead
+    assert any(2 in c.order.tolist() for c in moved)
+
+
+def test_a_loose_pairs_member_moves_alone_onto_an_unpaired_target_variable() -> None:
+    # Source pair (0, 2) sits on (3, 4), which the target does not pair; the target pairs
+    # (0, 1) only. Its members move one at a time onto 2, 3 or 4 (never onto 0 or 1).
+    matching = Matching(np.array([3, 0, 4, 1]), np.ones(4), [[(0, 1.0)], [(1, 1.0)]])
+    pairs, target_pairs = [KinematicPair(0, 2, 1.0)], [KinematicPair(0, 1, 1.0)]
+    space = SearchSpace(_maps, _mismatches, DIMS, pairs, target_pairs)
+    alone = [
+        c for c in neighbours(matching, space)
+        if (c.order[0] != 3) != (c.order[2] != 4) and c.order[1] == 0 and c.order[3] == 1
+    ]  # fmt: skip
+    assert alone and {int(c.order[0]) for c in alone} | {int(c.order[2]) for c in alone} <= {
+        2,
+        3,
+        4,
+    }
