@@ -270,7 +270,11 @@ def markdown_row(target: str, rows: list[dict[str, Any]]) -> str:
         return [r["maps"][name]["skill"]["ratio"] for r in rows if name in r["maps"]]
 
     learned = skills("dynamics")
-    p = ttest_1samp(learned, 0.0, alternative="greater").pvalue if len(learned) > 1 else None
+    p = None
+    if len(learned) > 1 and np.ptp(learned) > 0:
+        p = ttest_1samp(learned, 0.0, alternative="greater").pvalue
+    elif len(learned) > 1:  # every seed the same: above 0 or not, without doubt
+        p = 0.0 if learned[0] > 0 else 1.0
     errors = [
         min(e for e in (m.get("state_error"), m.get("mirror_state_error")) if e is not None)
         for m in (r["maps"]["dynamics"] for r in rows)
