@@ -106,7 +106,7 @@ def add_parser(commands: Any) -> None:
         "--mappings",
         type=existing_file,
         help="apgt only: the state mappings file (default: the packaged one, "
-        "workers/core/apgt/mappings.yaml)",
+        "workers/core/envs/mappings.yaml)",
     )
     parser.add_argument(
         "--budget",

@@ -1,7 +1,6 @@
 """APGT (Zhang et al. 2024), the seed's strongest baseline: PPO biased by a source critic."""
 
 from workers.core.apgt.config import APGTConfig
-from workers.core.apgt.mappings import DEFAULT_MAPPINGS, Mappings, StateMapping
 from workers.core.apgt.transfer import (
     APGTResult,
     APGTShaping,
@@ -13,6 +12,7 @@ from workers.core.apgt.transfer import (
     select_source,
     source_advantages,
 )
+from workers.core.envs.mappings import DEFAULT_MAPPINGS, Mappings, StateMapping
 
 __all__ = [
     "DEFAULT_MAPPINGS",

@@ -4,7 +4,7 @@ Zhang et al. (2024), as the seed describes it (§5.4.1, Fig. 5.5):
 
 1. An archive ``A`` (a FIFO) keeps the latest trajectories of the target policy.
 2. **Source selection**: the archive's states ``seq(s^T)`` are mapped into each source's
-   state space (``m_i``, user-given: :mod:`workers.core.apgt.mappings`) and valued by that
+   state space (``m_i``, user-given: :mod:`workers.core.envs.mappings`) and valued by that
    source's critic; the source whose value sequence ``seq(V^S_i)`` is nearest in Euclidean
    distance to the target critic's ``seq(V^T)`` is chosen.
 3. **Knowledge transfer**: the chosen source critic's advantage on the rollout's own
@@ -30,8 +30,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from workers.core.apgt.config import APGTConfig
-from workers.core.apgt.mappings import Mappings, StateMapping
 from workers.core.envs import TaskSpec
+from workers.core.envs.mappings import Mappings, StateMapping
 from workers.core.knowledge import KnowledgeEntry
 from workers.core.knowledge.critic import StateValue
 from workers.core.ppo import PPOConfig, PPOTrainer, Rollout, generalized_advantages

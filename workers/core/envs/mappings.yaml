@@ -13,9 +13,16 @@
 # * `pairs`: explicit maps for a (target, source) pair, `source variable: target variable` (or
 #   a number: a constant), that replace the role rule for the variables they name.
 #
+# * `actions`: each task's actuators, in the env's action order, each named by the state
+#   variable of the joint it drives. SimKnoT's hand-written candidate maps
+#   (`workers.core.correspondence.hand_written`) read them: a source actuator receives the mean
+#   of the target actuators that drive the variable its own joint reads, and of those that
+#   drive an unread variable of its joint's role (Hopper's thigh motor is fed, and drives,
+#   both of Walker2d's thigh motors).
+#
 # The same task (same env id) is always mapped by the identity. Edit a copy and pass it with
 # `--mappings FILE` (simknot transfer) or `apgt.mappings` (jobs); `python -m
-# workers.core.apgt.mappings FILE` checks a file against the installed envs and prints every map.
+# workers.core.envs.mappings FILE` checks a file against the installed envs and prints every map.
 #
 # Roles: height (of the torso), body_angle (torso / pole pitch), thigh, leg (knee), foot,
 # forward_velocity, vertical_velocity, body_angular_velocity, thigh_velocity, leg_velocity,
@@ -96,6 +103,16 @@ tasks:
     - {name: first_joint_angular_velocity, role: thigh_velocity}
     - {name: second_joint_angular_velocity, role: leg_velocity}
 
+actions:
+  InvertedPendulum-v5: [cart_position]
+  InvertedDoublePendulum-v5: [cart_position]
+  Hopper-v5: [thigh_angle, leg_angle, foot_angle]
+  Walker2d-v5: [thigh_angle, leg_angle, foot_angle, thigh_left_angle, leg_left_angle,
+                foot_left_angle]
+  HalfCheetah-v5: [back_thigh_angle, back_shin_angle, back_foot_angle, front_thigh_angle,
+                   front_shin_angle, front_foot_angle]
+  Swimmer-v5: [first_joint_angle, second_joint_angle]
+
 pairs:
   # Hopper's one leg feeds both of Walker2d's legs by the role rule, and Walker2d's *right*
   # leg (the first of each role) feeds Hopper's. With Walker2d as the target and HalfCheetah
@@ -109,3 +126,11 @@ pairs:
       front_thigh_angular_velocity: thigh_left_angular_velocity
       front_shin_angular_velocity: leg_left_angular_velocity
       front_foot_angular_velocity: foot_left_angular_velocity
+  HalfCheetah-v5:
+    Walker2d-v5:  # the same two legs the other way round: the left leg reads the front one
+      thigh_left_angle: front_thigh_angle
+      leg_left_angle: front_shin_angle
+      foot_left_angle: front_foot_angle
+      thigh_left_angular_velocity: front_thigh_angular_velocity
+      leg_left_angular_velocity: front_shin_angular_velocity
+      foot_left_angular_velocity: front_foot_angular_velocity

@@ -5,7 +5,7 @@ variables with physical roles, plus explicit per-pair maps). A mapping is plain 
 source variable, the target variable that feeds it, or a constant. The same env id is mapped
 by the identity, whatever the file says.
 
-``python -m workers.core.apgt.mappings [FILE]`` checks a file against the installed envs'
+``python -m workers.core.envs.mappings [FILE]`` checks a file against the installed envs'
 observation sizes and prints every map it defines.
 """
 
@@ -75,6 +75,14 @@ class Mappings:
         for target, sources in self.pairs.items():
             for source, explicit in (sources or {}).items():
                 self._check_pair(str(target), str(source), explicit)
+        self.actuators: dict[str, list[str]] = document.get("actions") or {}
+        for env_id, driven in self.actuators.items():
+            known = self.names(env_id) if env_id in self.variables else []
+            if not isinstance(driven, list) or not all(name in known for name in driven):
+                raise ValueError(
+                    f"{origin}: actions.{env_id} lists, per actuator, the state variable of "
+                    f"the joint it drives (one of tasks.{env_id})"
+                )
 
     @classmethod
     def load(cls, path: str | Path = DEFAULT_MAPPINGS) -> Mappings:
@@ -129,6 +137,46 @@ class Mappings:
                 indices.append(-1)
                 constants.append(float(feed))
         return StateMapping(np.asarray(indices), np.asarray(constants, np.float32), dims[0])
+
+    def action_matrix(self, target: str, source: str, dims: tuple[int, int]) -> NDArray[np.float64]:
+        """``M`` with ``a_source = M @ a_target``: each source actuator a mean of target ones.
+
+        A source actuator receives the target actuators that drive the target variable its
+        own joint's variable reads (:meth:`mapping`), and those that drive a target variable
+        of its joint's role that no source variable reads (a duplicated limb: Hopper's thigh
+        motor is fed by both of Walker2d's). One that receives none stays at 0.
+
+        Args:
+            target: The target's env id.
+            source: The source's env id.
+            dims: ``(|A_target|, |A_source|)`` of the actual action spaces (checked).
+
+        Raises:
+            KeyError: The file lists no actuators for one of the tasks.
+            ValueError: The file's actuators do not match the spaces.
+        """
+        for env_id, dim in ((target, dims[0]), (source, dims[1])):
+            if env_id not in self.actuators:
+                raise KeyError(f"{self.origin} has no actions for {env_id}")
+            listed = len(self.actuators[env_id])
+            if listed != dim:
+                raise ValueError(f"{self.origin}: {env_id} has {dim} actions, not {listed}")
+        state = self.mapping(
+            target, source, (len(self.variables[target]), len(self.variables[source]))
+        )
+        target_names, source_names = self.names(target), self.names(source)
+        read = {int(i) for i in state.indices if i >= 0}
+        role = {v["name"]: v.get("role") for v in self.variables[target] + self.variables[source]}
+        matrix = np.zeros((dims[1], dims[0]))
+        for k, joint in enumerate(self.actuators[source]):
+            reads = int(state.indices[source_names.index(joint)])
+            for j, driven in enumerate(self.actuators[target]):
+                u = target_names.index(driven)
+                if u == reads or (u not in read and role[driven] == role[joint]):
+                    matrix[k, j] = 1.0
+            if matrix[k].any():
+                matrix[k] /= matrix[k].sum()
+        return matrix
 
     def _check_pair(self, target: str, source: str, explicit: Any) -> None:
         where = f"{self.origin}: pairs.{target}.{source}"

@@ -2,10 +2,11 @@
 
 import numpy as np
 import pytest
+import yaml
 
 from workers.core.apgt import DEFAULT_MAPPINGS, Mappings, StateMapping
-from workers.core.apgt.mappings import main
 from workers.core.envs import TaskSpec, probe_task
+from workers.core.envs.mappings import main
 
 SIX = (
     "InvertedPendulum-v5", "InvertedDoublePendulum-v5", "Hopper-v5", "Walker2d-v5",
@@ -34,6 +35,37 @@ def test_hoppers_knee_feeds_both_of_walker2ds_knees(dims) -> None:
     names = mappings.names("Walker2d-v5")
     knee = mappings.names("Hopper-v5").index("leg_angle")
     assert walker[names.index("leg_angle")] == walker[names.index("leg_left_angle")] == knee
+
+
+def test_hoppers_motors_are_fed_and_drive_both_of_walker2ds_legs() -> None:
+    mappings = Mappings.load()
+    into_hopper = mappings.action_matrix("Walker2d-v5", "Hopper-v5", (6, 3))
+    assert np.array_equal(into_hopper, 0.5 * np.hstack([np.eye(3), np.eye(3)]))
+    into_walker = mappings.action_matrix("Hopper-v5", "Walker2d-v5", (3, 6))
+    assert np.array_equal(into_walker, np.vstack([np.eye(3), np.eye(3)]))
+
+
+def test_two_legs_stay_two_legs_and_the_pendulums_cart_is_the_cart() -> None:
+    mappings = Mappings.load()
+    for target, source in (("HalfCheetah-v5", "Walker2d-v5"), ("Walker2d-v5", "HalfCheetah-v5")):
+        assert np.array_equal(mappings.action_matrix(target, source, (6, 6)), np.eye(6))
+    pendulums = ("InvertedDoublePendulum-v5", "InvertedPendulum-v5")
+    assert np.array_equal(mappings.action_matrix(*pendulums, (1, 1)), np.ones((1, 1)))
+    swimmer = mappings.action_matrix("Hopper-v5", "Swimmer-v5", (3, 2))
+    assert np.array_equal(swimmer, np.eye(3)[:2])  # its two joints: thigh and knee; no foot
+
+
+def test_actions_name_state_variables_and_match_the_spaces() -> None:
+    document = yaml.safe_load(DEFAULT_MAPPINGS.read_text())
+    document["actions"]["Hopper-v5"] = ["thigh_angle", "knee"]
+    with pytest.raises(ValueError, match=r"actions\.Hopper-v5"):
+        Mappings(document)
+    mappings = Mappings.load()
+    with pytest.raises(ValueError, match="has 4 actions, not 3"):
+        mappings.action_matrix("Walker2d-v5", "Hopper-v5", (6, 4))
+    del document["actions"]["Hopper-v5"]
+    with pytest.raises(KeyError, match="no actions for Hopper-v5"):
+        Mappings(document).action_matrix("Walker2d-v5", "Hopper-v5", (6, 3))
 
 
 def test_the_same_task_is_the_identity_and_a_missing_role_its_default(dims) -> None:
