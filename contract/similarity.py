@@ -8,7 +8,9 @@ from pydantic import Field
 
 from contract.common import FiniteFloat, Input
 
-ReferenceName = Literal["collapse", "uniform", "identity", "identity_env", "dynamics"]
+ReferenceName = Literal[
+    "collapse", "uniform", "identity", "identity_env", "dynamics", "hand_written"
+]
 Seeds = Annotated[int, Field(ge=1, le=1000, strict=True)]
 
 
@@ -44,7 +46,9 @@ class CellDetails(Input):
     alignment. ``identity_seeds``: how many seeds' scores are an identity map's, which beat the
     learned one (their learned alignments are in ``diagnostics`` but do not set ``collapsed``:
     nothing acts through them). ``dynamics_seeds``: how many seeds' scores are through the
-    dynamics-consistent affine maps, whose transitions agreed best with the source's model.
+    dynamics-consistent affine maps, whose transitions agreed best with the source's model;
+    ``hand_written_seeds``: through the bodies' mappings file's maps (two stock tasks of
+    different bodies).
     """
 
     seeds: Seeds
@@ -55,3 +59,4 @@ class CellDetails(Input):
     collapsed: bool
     identity_seeds: Annotated[int, Field(ge=0, le=1000, strict=True)] = 0
     dynamics_seeds: Annotated[int, Field(ge=0, le=1000, strict=True)] = 0
+    hand_written_seeds: Annotated[int, Field(ge=0, le=1000, strict=True)] = 0

@@ -82,7 +82,7 @@ def _check_budget(value: Any) -> Any:
                     f"unknown budget.reba_variant {number!r}; use one of {', '.join(REBA_VARIANTS)}"
                 )
             continue
-        if key in ("identity_candidate", "dynamics_map"):
+        if key in ("identity_candidate", "dynamics_map", "hand_written_maps"):
             if not isinstance(number, bool):
                 raise ValueError(f"budget.{key} must be true or false")
             continue

@@ -40,6 +40,7 @@ def test_budget_fields_match_the_transfer_budget() -> None:
         "reba_variant",
         "identity_candidate",
         "dynamics_map",
+        "hand_written_maps",
         "device",
         "transfer_mode",
     }

@@ -69,9 +69,13 @@ def align_job(run: JobRun) -> dict[str, Any]:
                 dataset, reba.k, index=reba.needs_neighbours, should_stop=run.should_stop
             )
             target_models = train_target_models(target, models, seed, run.should_stop)
+            hand_written = budget.hand_written(
+                spec.task.env_id, source.env_id, source.bounds(), target.bounds
+            )
             pair = align_and_score(
                 source.id, source_data, source_models, target, target_models, reba,
                 budget.similarity_actions, seed, run.should_stop, budget.dynamics_map_config(),
+                hand_written,
             )  # fmt: skip
             run.check()
             pairs.append({

@@ -118,6 +118,8 @@ def transfer_matrix_markdown(matrix: dict[str, Any]) -> str:
                 mark += f", identity × {c['identity_seeds']}"
             if c.get("dynamics_seeds"):
                 mark += f", dynamics × {c['dynamics_seeds']}"
+            if c.get("hand_written_seeds"):
+                mark += f", hand-written × {c['hand_written_seeds']}"
             if c.get("skill_ratio") is not None:
                 mark += f", skill {c['skill_ratio']:.2f}"
             cells.append(

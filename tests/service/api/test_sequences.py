@@ -587,7 +587,7 @@ def test_a_step_records_similarity_details_in_its_matrix_row(
     )
     assert response.status_code == 200, response.text
     step = get_sequence(api, sequence_id)["steps"][1]
-    read = {**details, "identity_seeds": 0, "dynamics_seeds": 0}  # an older worker's: none
+    read = {**details, "identity_seeds": 0, "dynamics_seeds": 0, "hand_written_seeds": 0}
     assert step["similarity_details"] == {key: read}
     assert get_sequence(api, sequence_id)["steps"][0]["similarity_details"] == {}
     matrix = api.as_user("GET", f"{API}/similarity-matrices/{created['similarity_matrix_id']}")

@@ -350,6 +350,7 @@ def _details(
         "collapsed": collapsed,
         "identity_seeds": identity_seeds,
         "dynamics_seeds": 0,
+        "hand_written_seeds": 0,
     }
 
 

@@ -78,6 +78,11 @@ class KnowledgeEntry:
         return str(self.meta["id"])
 
     @property
+    def env_id(self) -> str:
+        """The id of the task's environment (``meta["task"]["env_id"]``)."""
+        return str(self.meta["task"]["env_id"])
+
+    @property
     def kind(self) -> str:
         """``"continuous"`` (a policy and its data) or ``"discrete"`` (a Q table)."""
         return str(self.meta.get("kind", "continuous"))

@@ -42,7 +42,10 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
+from workers.core.correspondence.affine import AffineMap
 from workers.core.correspondence.fit import DynamicsMapConfig
+from workers.core.correspondence.hand_written import hand_written_maps
+from workers.core.dataset import DatasetBounds
 from workers.core.models.regression import ModelConfig
 from workers.core.nn.device import check_device_name
 from workers.core.reba.config import VARIANTS, ReBAConfig
@@ -101,6 +104,11 @@ class TransferBudget:
     candidate map's dynamics error, and let the map that agrees best with the source's
     transition model win (:mod:`workers.core.transfer.candidates`). By default on, and off in
     the ``"seed"`` mode and for ``"seed-literal"`` (Eq. 5.12 alone picks the map there)."""
+    hand_written_maps: bool = True
+    """Between two stock tasks of different bodies, the mappings file's maps
+    (:mod:`workers.core.correspondence.hand_written`) compete too, and win their pair
+    unless the env-unit identity does (:func:`~workers.core.transfer.candidates.map_by_dynamics`).
+    By default on, and off in the ``"seed"`` mode and for ``"seed-literal"``."""
     dynamics_updates: int = 0
     """Adam updates of each matched start's state scales and offsets, by the dynamics both
     ways (:mod:`workers.core.correspondence.refine`); 0 (every profile's default): the
@@ -181,8 +189,8 @@ class TransferBudget:
             )
         if not isinstance(self.identity_candidate, bool):
             raise ValueError("identity_candidate must be true or false")
-        if not isinstance(self.dynamics_map, bool):
-            raise ValueError("dynamics_map must be true or false")
+        if not isinstance(self.dynamics_map, bool) or not isinstance(self.hand_written_maps, bool):
+            raise ValueError("dynamics_map and hand_written_maps must be true or false")
         if self.dynamics_updates < 0 or self.skill_episodes < 0:
             raise ValueError("dynamics_updates and skill_episodes must be at least 0")
         check_device_name(self.device)
@@ -232,9 +240,19 @@ class TransferBudget:
 
     def candidate_maps(self) -> tuple[str, ...]:
         """The maps that may stand in for ReBA's (:mod:`workers.core.transfer.candidates`)."""
-        return (("identity_env",) if self.identity_candidate else ()) + (
-            ("dynamics",) if self.dynamics_map else ()
+        return (
+            (("identity_env",) if self.identity_candidate else ())
+            + (("dynamics",) if self.dynamics_map else ())
+            + (("hand_written",) if self.hand_written_maps else ())
         )
+
+    def hand_written(
+        self, target_env: str, source_env: str, source: DatasetBounds, target: DatasetBounds
+    ) -> tuple[AffineMap, AffineMap] | None:
+        """The pair's hand-written maps (``None``: off, or the mappings file has none)."""
+        if not self.hand_written_maps:
+            return None
+        return hand_written_maps(target_env, source_env, source, target)
 
     def model_config(self) -> ModelConfig:
         """Table A.1 with this budget's training length."""
@@ -340,6 +358,7 @@ def _defaults(profile: str, env_family: str) -> dict[str, Any]:
         "reba_variant": "informative",
         "identity_candidate": None,  # resolved in budget_for: off for "seed-literal"
         "dynamics_map": None,  # resolved in budget_for: off for "seed" and "seed-literal"
+        "hand_written_maps": None,  # likewise
         "device": "cpu",
         "transfer_mode": DEFAULT_MODE,
         "judge_candidates": None,  # resolved in budget_for: 0 for "seed", else 3
@@ -361,8 +380,8 @@ def budget_for(budget: str | dict[str, Any], env_family: str) -> TransferBudget:
         values["identity_candidate"] = values["reba_variant"] != "seed-literal"
     if values["judge_candidates"] is None:
         values["judge_candidates"] = 0 if values["transfer_mode"] == "seed" else JUDGED
-    if values["dynamics_map"] is None:
-        values["dynamics_map"] = (
-            values["transfer_mode"] != "seed" and values["reba_variant"] != "seed-literal"
-        )
+    as_the_seed = values["transfer_mode"] == "seed" or values["reba_variant"] == "seed-literal"
+    for switch in ("dynamics_map", "hand_written_maps"):
+        if values[switch] is None:
+            values[switch] = not as_the_seed
     return TransferBudget(profile=profile, **values)

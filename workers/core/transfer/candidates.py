@@ -36,10 +36,12 @@ from workers.core.similarity.references import IdentityMap, env_identity_maps
 from workers.core.transfer.mapping import SpaceMap
 from workers.core.transfer.pairwise import PairResult
 
-CANDIDATES = ("identity_env", "dynamics")
+CANDIDATES = ("identity_env", "dynamics", "hand_written")
 """The maps that may stand in for the learned one (``SimilarityResult.mapping``): the env-unit
 identity (where the sizes match and ``identity_candidate`` is on) and the dynamics-consistent
-affine maps (:mod:`workers.core.correspondence`, where the budget's ``dynamics_map`` is on).
+affine maps (:mod:`workers.core.correspondence`, where the budget's ``dynamics_map`` is on),
+and the mappings file's maps between two stock tasks of different bodies
+(:mod:`workers.core.correspondence.hand_written`, where ``hand_written_maps`` is on).
 
 The normalised ``identity`` competed too at first (``bd8a71a``); it was dropped because it can
 win Eq. 5.12 and carry no skill: on Fig. 5.6's HalfCheetah twin (a 200,000-step source at
@@ -56,6 +58,11 @@ def map_by_dynamics(similarity: SimilarityResult, allowed: Collection[str]) -> s
     """The candidate whose transitions agree best with the source's model (lowest ratio).
 
     Collapsed maps (``None``) never win; where every map collapsed, the learned one stays.
+    A hand-written map, where the pair has one, wins unless the env-unit identity does: a
+    model of one body cannot judge a map onto another (on Walker2d, Hopper's model preferred
+    the dynamics fit, 0.76–0.80 against 1.26–1.59, which carried nothing while the
+    hand-written map carried 0.17–0.26 of Hopper's skill), and the judge's episodes decide
+    whether it acts better than the target's own policy.
     """
     errors = {
         name: error
@@ -69,6 +76,8 @@ def map_by_dynamics(similarity: SimilarityResult, allowed: Collection[str]) -> s
     identity = errors.get("identity_env")
     if identity is not None and identity <= IDENTITY_PREFERENCE * errors[best]:
         return "identity_env"
+    if "hand_written" in errors:
+        return "hand_written"
     return best
 
 
@@ -148,6 +157,10 @@ def transfer_maps(
         if pair.alignment.dynamics is None:
             raise ValueError("a result scored through dynamics maps that its alignment lacks")
         return pair.alignment.dynamics.states, pair.alignment.dynamics.actions
+    if mapping == "hand_written":
+        if pair.alignment.hand_written is None:
+            raise ValueError("a result scored through hand-written maps its alignment lacks")
+        return pair.alignment.hand_written
     if mapping != "reba":
         raise ValueError(f"unknown mapping {mapping!r}; use reba or one of {', '.join(CANDIDATES)}")
     return pair.alignment.states, pair.alignment.actions

@@ -74,6 +74,7 @@ def cell_details(pairs: Sequence[PairResult]) -> dict[str, Any]:
         "collapsed": any(d.get("collapsed", False) for d in learned),
         "identity_seeds": sum(p.similarity.mapping in IDENTITY_MAPPINGS for p in pairs),
         "dynamics_seeds": sum(p.similarity.mapping == "dynamics" for p in pairs),
+        "hand_written_seeds": sum(p.similarity.mapping == "hand_written" for p in pairs),
     }
 
 

@@ -188,6 +188,7 @@ def summarise_target(target: str, pairs: dict[str, PairOutcome]) -> dict[str, An
             else sum(b is True for b in pair.beats_trivial),
             "identity_seeds": sum(m in IDENTITY_MAPPINGS for m in pair.mappings or []),
             "dynamics_seeds": sum(m == "dynamics" for m in pair.mappings or []),
+            "hand_written_seeds": sum(m == "hand_written" for m in pair.mappings or []),
             "skill_ratio": _mean_std(pair.skill_ratios or [])[0],
         }
     chosen = max(sources, key=lambda s: cells[s]["similarity"]) if sources else None

@@ -16,6 +16,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from workers.core.correspondence.affine import AffineMap
 from workers.core.correspondence.dynamics_error import dynamics_error
 from workers.core.correspondence.fit import DynamicsMap, DynamicsMapConfig, fit_dynamics_map
 from workers.core.knowledge.prepared import PreparedData
@@ -34,6 +35,15 @@ from workers.core.similarity.dynamics import SimilarityResult, dynamics_similari
 from workers.core.similarity.references import env_identity_maps, reference_scores
 from workers.core.stopping import StopCheck, StoppedError
 
+HAND_WRITTEN_FILES = ("hand_written_states", "hand_written_actions")
+
+
+def _load_hand_written(directory: str | Path) -> tuple[AffineMap, AffineMap] | None:
+    if not all((Path(directory) / f"{name}.json").exists() for name in HAND_WRITTEN_FILES):
+        return None
+    states, actions = (AffineMap.load(directory, name) for name in HAND_WRITTEN_FILES)
+    return states, actions
+
 
 @dataclass
 class PairAlignment:
@@ -49,13 +59,19 @@ class PairAlignment:
     (:mod:`workers.core.reba.diagnostics`)."""
     dynamics: DynamicsMap | None = None
     """The dynamics-consistent affine maps beside ReBA's (``None``: the budget fits none)."""
+    hand_written: tuple[AffineMap, AffineMap] | None = None
+    """The mappings file's (states, actions) maps of the two tasks
+    (:mod:`workers.core.correspondence.hand_written`; ``None``: it has none for them)."""
 
     def save(self, directory: str | Path) -> Path:
-        """Write ``states.{pt,json}``, ``actions.{pt,json}`` and the dynamics maps, if any."""
+        """Write ``states.{pt,json}``, ``actions.{pt,json}`` and the other maps it has."""
         self.states.save(directory, "states")
         self.actions.save(directory, "actions")
         if self.dynamics is not None:
             self.dynamics.save(directory)
+        if self.hand_written is not None:
+            for maps, name in zip(self.hand_written, HAND_WRITTEN_FILES, strict=True):
+                maps.save(directory, name)
         return Path(directory)
 
     @classmethod
@@ -68,6 +84,7 @@ class PairAlignment:
             AlignmentHistory(),
             0.0,
             dynamics=DynamicsMap.load(directory) if DynamicsMap.exists(directory) else None,
+            hand_written=_load_hand_written(directory),
         )
 
     def summary(self) -> dict[str, Any]:
@@ -227,6 +244,7 @@ def align_and_score(
     seed: int = 0,
     should_stop: StopCheck | None = None,
     dynamics: DynamicsMapConfig | None = None,
+    hand_written: tuple[AffineMap, AffineMap] | None = None,
 ) -> PairResult:
     """Align the target with one source and score them with Eq. 5.12, beside its references.
 
@@ -236,7 +254,7 @@ def align_and_score(
     alignment = align(source, target, config, seed, should_stop=should_stop)
     return score_pair(
         entry_id, alignment, source, source_models, target, target_models, n_actions, seed,
-        should_stop, dynamics,
+        should_stop, dynamics, hand_written,
     )  # fmt: skip
 
 
@@ -251,12 +269,15 @@ def score_pair(
     seed: int = 0,
     should_stop: StopCheck | None = None,
     dynamics: DynamicsMapConfig | None = None,
+    hand_written: tuple[AffineMap, AffineMap] | None = None,
 ) -> PairResult:
     """Eq. 5.12 of an aligned pair, beside its reference scores (the end of a pair's work).
 
     With ``dynamics``, the dynamics-consistent maps are fitted too (once: an alignment that
     has them keeps them), scored with Eq. 5.12 as the ``"dynamics"`` candidate, and every
-    candidate's dynamics error is recorded (:func:`candidate_dynamics_errors`).
+    candidate's dynamics error is recorded (:func:`candidate_dynamics_errors`). With
+    ``hand_written`` maps (:func:`~workers.core.correspondence.hand_written.hand_written_maps`),
+    the alignment keeps them and they are scored as the ``"hand_written"`` candidate.
 
     Raises:
         StoppedError: ``should_stop`` said so.
@@ -268,6 +289,13 @@ def score_pair(
     references = reference_scores(
         source, target, source_models, target_models, n_actions, seed, should_stop
     )
+    if hand_written is not None and alignment.hand_written is None:
+        alignment = replace(alignment, hand_written=hand_written)
+    if alignment.hand_written is not None:
+        references["hand_written"] = dynamics_similarity(
+            target, *alignment.hand_written, source_models, target_models, n_actions, seed,
+            should_stop,
+        ).score  # fmt: skip
     errors: dict[str, float | None] = {}
     if dynamics is not None:
         if alignment.dynamics is None:
@@ -293,6 +321,8 @@ def candidate_dynamics_errors(
         maps["identity_env"] = identity
     if alignment.dynamics is not None:
         maps["dynamics"] = (alignment.dynamics.states, alignment.dynamics.actions)
+    if alignment.hand_written is not None:
+        maps["hand_written"] = alignment.hand_written
     errors: dict[str, float | None] = {}
     for name, (states, actions) in maps.items():
         error = dynamics_error(target, states, actions, models)

@@ -152,6 +152,7 @@ class _PairsInProgress:
             entry_id, aligned, source, source_models, target, request.target_models[index],
             request.budget.similarity_actions, request.seeds[index], self.stop,
             request.budget.dynamics_map_config(),
+            request.hand_written(request.entries[position], index),
         )  # fmt: skip
         self.done += 1
         return True

@@ -137,4 +137,6 @@ def _candidate_maps(
     if name == "dynamics":
         fitted = pair.alignment.dynamics
         return None if fitted is None else (fitted.states, fitted.actions)
+    if name == "hand_written":
+        return pair.alignment.hand_written
     return env_identity_maps(source, target)

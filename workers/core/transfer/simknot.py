@@ -36,6 +36,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal, get_args
 
+from workers.core.correspondence.affine import AffineMap
 from workers.core.dataset import Dataset
 from workers.core.envs import TaskSpec, task_family
 from workers.core.knowledge.base import KnowledgeEntry
@@ -174,6 +175,15 @@ class ScoringRequest:
     seeds: list[int]
     reba: ReBAConfig
     budget: TransferBudget
+    target_env: str | None = None
+    """The target's env id, for the hand-written maps (``None``: none are looked up)."""
+
+    def hand_written(self, entry: KnowledgeEntry, index: int) -> tuple[AffineMap, AffineMap] | None:
+        """The mappings file's maps of seed ``index``'s target into ``entry`` (if any)."""
+        if self.target_env is None:
+            return None
+        target = self.targets[index].bounds
+        return self.budget.hand_written(self.target_env, entry.env_id, entry.bounds(), target)
 
 
 Report = Callable[[str, int, int], None]
@@ -203,6 +213,7 @@ def score_locally(
                 seed,
                 stop,
                 request.budget.dynamics_map_config(),
+                request.hand_written(entry, index),
             )
     return rows
 
@@ -503,5 +514,6 @@ def _scoring_request(run: _TransferRun, entries: Sequence[KnowledgeEntry]) -> Sc
         for t, seed in zip(targets, trainer.seeds, strict=True)
     ]
     return ScoringRequest(
-        entries, datasets, targets, target_models, list(trainer.seeds), run.reba, budget
-    )
+        entries, datasets, targets, target_models, list(trainer.seeds), run.reba, budget,
+        trainer.task.env_id,
+    )  # fmt: skip

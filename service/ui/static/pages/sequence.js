@@ -251,6 +251,7 @@ async function drawSimilarity(el, state) {
       lines.push(`± ${fmt(detail.score_std)} over ${detail.seeds} seeds`, `margin over collapse: ${signed(detail.margin)}`);
       if (detail.identity_seeds) lines.push(`an identity map scored higher for ${detail.identity_seeds} of ${detail.seeds} seeds`);
       if (detail.dynamics_seeds) lines.push(`the dynamics-consistent map won for ${detail.dynamics_seeds} of ${detail.seeds} seeds`);
+      if (detail.hand_written_seeds) lines.push(`the hand-written map of the two bodies won for ${detail.hand_written_seeds} of ${detail.seeds} seeds`);
       for (const [space, d] of Object.entries(detail.diagnostics || {})) {
         if (d?.collapsed) lines.push(`${space}: alignment collapsed${detail.collapsed ? "" : " (not acted through)"}`);
       }

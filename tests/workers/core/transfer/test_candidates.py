@@ -5,6 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
+from workers.core.correspondence.affine import AffineMap
+from workers.core.dataset import DatasetBounds
 from workers.core.envs import TaskSpec
 from workers.core.envs.bounds import Bounds
 from workers.core.knowledge import KnowledgeBase
@@ -13,11 +15,12 @@ from workers.core.reba.config import ReBAConfig
 from workers.core.similarity.dynamics import SimilarityResult
 from workers.core.similarity.references import EnvIdentityMap, IdentityMap
 from workers.core.transfer import TransferredPolicy, run_transfer
-from workers.core.transfer.candidates import best_map, prefer_best_map, transfer_maps
+from workers.core.transfer.candidates import CANDIDATES, best_map, prefer_best_map, transfer_maps
 from workers.core.transfer.cells import cell_details
 from workers.core.transfer.pairwise import PairAlignment, PairResult
 
 TARGET = TaskSpec("InvertedPendulum-v5", reward="dense")
+BOUNDS = DatasetBounds(*(Bounds(np.zeros(2), np.ones(2), ("data",) * 2) for _ in range(3)))
 NETS = SpaceAlignment(2, 2, ReBAConfig(hidden_sizes=(4,)))
 COLLAPSED = {
     "states": {"reconstruction_ratio": 1.0, "mapped_spread": 0.0, "code_cosine": 1.0,
@@ -148,13 +151,17 @@ def test_with_dynamics_maps_the_map_that_respects_the_dynamics_wins(
     for row in result.similarity:
         for entry_id, pair in row.items():
             similarity = pair.similarity
-            expected_maps = {"reba", "dynamics"} | ({"identity_env"} if entry_id == twin else set())
-            assert set(similarity.dynamics_errors) == expected_maps
+            # the twin has the env-unit identity, IDP the mappings file's hand-written maps
+            other = "identity_env" if entry_id == twin else "hand_written"
+            assert set(similarity.dynamics_errors) == {"reba", "dynamics", other}
             assert pair.alignment.dynamics is not None
             assert "dynamics" in similarity.reference_scores
             errors = {k: v for k, v in similarity.dynamics_errors.items() if v is not None}
             winner = similarity.mapping
-            assert winner == "identity_env" or errors[winner] == min(errors.values())
+            if entry_id == twin:
+                assert winner == "identity_env" or errors[winner] == min(errors.values())
+            else:  # a hand-written map between two bodies wins its pair
+                assert winner == "hand_written" and pair.alignment.hand_written is not None
             if winner != "reba":
                 assert similarity.score == similarity.reference_scores[winner]
     summary = result.summary()["similarity"][0][twin]
@@ -163,3 +170,31 @@ def test_with_dynamics_maps_the_map_that_respects_the_dynamics_wins(
         "identity_env",
         "dynamics",
     )
+
+
+def test_a_hand_written_map_wins_its_pair_unless_the_env_identity_does(tmp_path) -> None:
+    maps = (AffineMap.identity(2), AffineMap(np.full((2, 2), 0.5), np.zeros(2)))
+    alignment = PairAlignment(
+        NETS, NETS, AlignmentHistory(), AlignmentHistory(), 0.0, COLLAPSED, hand_written=maps
+    )
+    references = {"collapse": 0.7, "uniform": 0.3, "dynamics": 0.9, "hand_written": 0.6}
+    errors = {"reba": 0.9, "dynamics": 0.1, "hand_written": 1.4}  # worse than "nothing moves"
+    similarity = SimilarityResult(0.8, 0.2, 100, 10, references, dynamics_errors=errors)
+    pair = prefer_best_map(PairResult("e", similarity, alignment), CANDIDATES)
+    assert (pair.similarity.mapping, pair.similarity.score) == ("hand_written", 0.6)
+    assert transfer_maps(pair, BOUNDS, BOUNDS) == maps
+    assert best_map(similarity, ("dynamics",)).mapping == "dynamics"  # not allowed: the fit
+    twin = {**references, "identity_env": 0.7}
+    with_identity = {**errors, "identity_env": 0.11}
+    identity = SimilarityResult(0.8, 0.2, 100, 10, twin, dynamics_errors=with_identity)
+    assert best_map(identity, CANDIDATES).mapping == "identity_env"
+    loaded = PairAlignment.load(alignment.save(tmp_path))
+    assert loaded.hand_written is not None
+    for kept, made in zip(loaded.hand_written, maps, strict=True):
+        assert np.array_equal(kept.matrix, made.matrix) and np.array_equal(kept.bias, made.bias)
+    without = PairAlignment.load(
+        PairAlignment(NETS, NETS, AlignmentHistory(), AlignmentHistory(), 0.0).save(tmp_path / "b")
+    )
+    assert without.hand_written is None
+    with pytest.raises(ValueError, match="hand-written maps its alignment lacks"):
+        transfer_maps(dataclasses.replace(pair, alignment=without), BOUNDS, BOUNDS)
