@@ -124,6 +124,9 @@ def score_cells(
                         source, entry.prepared(), entry.source_models(), prepared, models,
                         budget.reba_config(), budget.similarity_actions, seed,
                         dynamics=budget.dynamics_map_config(),
+                        hand_written=budget.hand_written(
+                            task.env_id, entry.env_id, entry.bounds(), prepared.bounds
+                        ),
                     )  # fmt: skip
                     pair = prefer_best_map(pair, budget.candidate_maps())
                     result = {
@@ -294,6 +297,7 @@ def summary(
                 ),
                 "identity_seeds": sum(identity),
                 "dynamics_seeds": mappings.count("dynamics"),
+                "hand_written_seeds": mappings.count("hand_written"),
             }
         if target not in by_source:
             continue

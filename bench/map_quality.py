@@ -41,6 +41,7 @@ import torch
 from workers.core.correspondence.affine import AffineMap
 from workers.core.correspondence.dynamics_error import dynamics_error, model_floor
 from workers.core.correspondence.fit import DynamicsMapConfig, fit_dynamics_map
+from workers.core.correspondence.hand_written import hand_written_maps
 from workers.core.dataset import DatasetBounds
 from workers.core.envs import TaskSpec, task_family
 from workers.core.envs.twins import TwinTransform, twin_of, twin_transform
@@ -139,8 +140,13 @@ def candidate_maps(
     budget: Any,
     with_reba: bool = True,
     dynamics_updates: int = 0,
+    target_env: str = "",
 ) -> tuple[dict[str, tuple[SpaceMap, SpaceMap]], dict[str, Any]]:
-    """Every map of the benchmark, and what fitting the learned ones cost."""
+    """Every map of the benchmark, and what fitting the learned ones cost.
+
+    ``hand_written`` too, where the mappings file has one from ``target_env`` into the
+    entry's task (:mod:`workers.core.correspondence.hand_written`).
+    """
     models = entry.source_models()
     maps: dict[str, tuple[SpaceMap, SpaceMap]] = {}
     reba_seconds = None
@@ -152,6 +158,9 @@ def candidate_maps(
     config = DynamicsMapConfig(updates=dynamics_updates, model_epochs=budget.model_epochs)
     fitted = fit_dynamics_map(source, models, target, config, seed)
     maps["dynamics"] = (fitted.states, fitted.actions)
+    hand_written = hand_written_maps(target_env, entry.env_id, source.bounds, target.bounds)
+    if hand_written is not None:
+        maps["hand_written"] = hand_written
     identity = env_identity_maps(source.bounds, target.bounds)
     if identity is not None:
         maps["identity"] = identity
@@ -182,7 +191,9 @@ def measure_seed(
     budget = budget_for(profile, task_family(task))
     source = entry.prepared(neighbours=False)
     target, sampling_seconds = target_data(task, seed, budget)
-    maps, costs = candidate_maps(entry, source, target, seed, budget, with_reba, dynamics_updates)
+    maps, costs = candidate_maps(
+        entry, source, target, seed, budget, with_reba, dynamics_updates, task.env_id
+    )
     twin = twin_of(target_id)
     source_task = TaskSpec.from_dict(entry.meta["task"])
     if twin is not None and twin[0] == source_task.env_id:
@@ -245,22 +256,34 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-TABLE_HEADER = (
-    "| target | seeds | dynamics | ≥ 0.8 | p (> 0) | identity | constant | random affine | "
-    "true map | state error | dynamics ratio (true) | fit s |\n"
-    "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
-)
+COMPARED = ("dynamics", "hand_written", "identity", "constant", "random", "true")
+"""The maps a table row puts beside its headline map (each but the headline)."""
+LABELS = {"hand_written": "hand-written", "random": "random affine", "true": "true map"}
+
+
+def table_header(headline: str = "dynamics") -> str:
+    """The header of :func:`markdown_row`'s table."""
+    names = [LABELS.get(n, n) for n in COMPARED if n != headline]
+    cells = [
+        "target", "seeds", LABELS.get(headline, headline), "≥ 0.8", "p (> 0)", *names,
+        "state error", "dynamics ratio (true)", "fit s",
+    ]  # fmt: skip
+    return "| " + " | ".join(cells) + " |\n" + "| --- " * len(cells) + "|"
+
+
+TABLE_HEADER = table_header()
 
 
 def _mean_std(values: list[float]) -> str:
     return f"{np.mean(values):.2f} ± {np.std(values):.2f}" if values else "—"
 
 
-def markdown_row(target: str, rows: list[dict[str, Any]]) -> str:
+def markdown_row(target: str, rows: list[dict[str, Any]], headline: str = "dynamics") -> str:
     """One target's line of :data:`TABLE_HEADER` from its per-seed records.
 
-    The dynamics map's skill ratio (mean ± std, seeds at ≥ 0.8, and a one-sided one-sample
-    t-test of the seeds' ratios against a random policy's 0), beside every trivial map's;
+    The ``headline`` map's skill ratio (the dynamics fit's by default; mean ± std, seeds at
+    ≥ 0.8, and a one-sided one-sample t-test of the seeds' ratios against a random policy's
+    0), beside every trivial map's;
     the state error is the smaller of the errors against the true map and its mirror image
     (a symmetry of InvertedPendulum), its mean and worst seed.
     """
@@ -269,7 +292,7 @@ def markdown_row(target: str, rows: list[dict[str, Any]]) -> str:
     def skills(name: str) -> list[float]:
         return [r["maps"][name]["skill"]["ratio"] for r in rows if name in r["maps"]]
 
-    learned = skills("dynamics")
+    learned = skills(headline)
     p = None
     if len(learned) > 1 and np.ptp(learned) > 0:
         p = ttest_1samp(learned, 0.0, alternative="greater").pvalue
@@ -277,17 +300,17 @@ def markdown_row(target: str, rows: list[dict[str, Any]]) -> str:
         p = 0.0 if learned[0] > 0 else 1.0
     errors = [
         min(e for e in (m.get("state_error"), m.get("mirror_state_error")) if e is not None)
-        for m in (r["maps"]["dynamics"] for r in rows)
+        for m in (r["maps"][headline] for r in rows if headline in r["maps"])
         if m.get("state_error") is not None
     ]
-    ratios = [r["maps"]["dynamics"]["dynamics_error"]["ratio"] for r in rows]
+    ratios = [r["maps"][headline]["dynamics_error"]["ratio"] for r in rows if headline in r["maps"]]
     true = [r["maps"]["true"]["dynamics_error"]["ratio"] for r in rows if "true" in r["maps"]]
     seconds = [r["dynamics"]["seconds"] for r in rows]
     cells = [
         target.rpartition(":")[2], str(len(rows)), f"**{_mean_std(learned)}**",
         f"{sum(v >= 0.8 for v in learned)}/{len(learned)}",
         "—" if p is None or not np.isfinite(p) else f"{p:.3f}",
-        *(_mean_std(skills(n)) for n in ("identity", "constant", "random", "true")),
+        *(_mean_std(skills(n)) for n in COMPARED if n != headline),
         f"{np.mean(errors):.3f} (max {np.max(errors):.3f})" if errors else "—",
         _mean_std([v for v in ratios if v is not None])
         + (f" ({np.mean([v for v in true if v is not None]):.2f})" if true else ""),
@@ -321,6 +344,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument(
         "--markdown", action="store_true", help="also print docs/results.md's table rows"
     )
+    parser.add_argument(
+        "--headline", default="dynamics", choices=COMPARED[:2], help="the table's first map"
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     entry = next(e for e in KnowledgeBase(args.kb).entries() if e.id == args.entry)
@@ -346,9 +372,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     }
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1))
     if args.markdown:
-        print(TABLE_HEADER)
+        print(table_header(args.headline))
         for target in sorted({r["target"] for r in records}):
-            print(markdown_row(target, [r for r in records if r["target"] == target]))
+            rows = [r for r in records if r["target"] == target]
+            print(markdown_row(target, rows, args.headline))
     print(json.dumps(summary))
     return summary
 

@@ -39,6 +39,24 @@ def test_every_map_is_measured_beside_the_true_one_and_a_seed_is_not_run_twice(
     assert printed[0].startswith("| target | seeds | dynamics |")
     row = printed[2].split(" | ")
     assert row[0] == "| InvertedPendulum-shuffled-v0" and row[1] == "1"
-    assert row[8] == f"{maps['true']['skill_ratio']['mean']:.2f} ± 0.00"  # one seed: no spread
+    assert row[5] == "—"  # no hand-written map between a task and its own twin
+    assert row[9] == f"{maps['true']['skill_ratio']['mean']:.2f} ± 0.00"  # one seed: no spread
     assert row[2] == f"**{maps['dynamics']['skill_ratio']['mean']:.2f} ± 0.00**"
     assert (out / "InvertedPendulum-shuffled-v0" / "seed-0.json").stat().st_mtime_ns == before
+
+
+def test_between_two_bodies_the_hand_written_map_is_measured_and_can_head_the_table(
+    kb_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    entry = KnowledgeBase(kb_path).entries()[0].id  # InvertedPendulum
+    argv = ["--kb", str(kb_path), "--entry", entry, "--targets", "InvertedDoublePendulum-v5",
+            "--seeds", "0", "--budget", "smoke", "--episodes", "1", "--out", str(tmp_path),
+            "--no-reba", "--markdown", "--headline", "hand_written"]  # fmt: skip
+    summary = main(argv)
+    record = json.loads((tmp_path / "InvertedDoublePendulum-v5" / "seed-0.json").read_text())
+    assert set(record["maps"]) == {"dynamics", "hand_written", "constant", "random"}
+    assert record["maps"]["hand_written"]["dynamics_error"]["ratio"] > 0
+    printed = capsys.readouterr().out.strip().splitlines()
+    assert printed[0].startswith("| target | seeds | hand-written | ≥ 0.8 | p (> 0) | dynamics |")
+    skill = summary["targets"]["InvertedDoublePendulum-v5"]["maps"]["hand_written"]["skill_ratio"]
+    assert printed[2].split(" | ")[2] == f"**{skill['mean']:.2f} ± 0.00**"
