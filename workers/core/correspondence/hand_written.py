@@ -4,11 +4,12 @@ APGT's mappings file (``workers/core/envs/mappings.yaml``, seed §5.4.1) gives e
 state variables a physical role and each actuator the joint it drives; read as linear maps in
 environment units, it is a map of states *and* actions that a source policy can act through.
 Between tasks of different bodies it is the only map measured to carry a skill: on Walker2d
-a Hopper source (3,017) acts through it at 460–680 (skill ratio 0.17–0.26, the constant
-policy's 97), through the dynamics fit at −7 to −10, although the fit agrees better with
-Hopper's transition model (ratio 0.76–0.80 against 1.26–1.59). A model of one body cannot
-judge a map onto another; the candidate's return in the target's own episodes (the judge of
-``workers.core.transfer.judge``) can (``docs/results.md``, "Maps between bodies").
+a Hopper source (3,017) acts through it at 522–690 over 5 seeds (skill ratio 0.19–0.23; the
+constant policy 90–104), through the dynamics fit at −7 to −16, although the fit agrees
+better with Hopper's transition model (ratio 0.75–0.85 against 1.26–1.57). A model of one
+body cannot judge a map onto another; the candidate's return in the target's own episodes
+(the judge of ``workers.core.transfer.judge``) can (``docs/results.md``, "Maps between
+bodies").
 """
 
 from __future__ import annotations
