@@ -8,6 +8,7 @@ Dependencies point one way: the core imports only numeric and RL libraries and n
 
 import ast
 import itertools
+import re
 import subprocess
 import sys
 from collections import deque
@@ -242,6 +243,50 @@ def test_no_import_cycles_including_function_local_imports() -> None:
     graph = import_graph(ROOT)
     cycles = import_cycles(graph)
     assert not cycles, "import cycles:\n" + "\n".join(describe_cycle(graph, c) for c in cycles)
+
+
+JS_IMPORT = re.compile(
+    r"""^\s*(?:import|export)\b[^"'`;]*?\bfrom\s*["'](\.{1,2}/[^"']+)["']"""
+    r"""|^\s*import\s*["'](\.{1,2}/[^"']+)["']""",
+    re.M,
+)
+"""A static ES-module import (or re-export) of a relative path, as the dashboard writes them."""
+
+
+def js_import_graph(static: Path) -> ImportGraph:
+    """Which dashboard module imports which (paths relative to ``static``), with the line."""
+    graph: ImportGraph = {}
+    for path in sorted(static.rglob("*.js")):
+        name, text = path.relative_to(static).as_posix(), path.read_text()
+        graph[name] = {}
+        for match in JS_IMPORT.finditer(text):
+            target = (path.parent / (match.group(1) or match.group(2))).resolve()
+            line = text.count("\n", 0, match.start()) + 1
+            graph[name].setdefault(target.relative_to(static.resolve()).as_posix(), line)
+    return graph
+
+
+def test_the_dashboards_modules_import_no_circle_and_pages_not_the_router() -> None:
+    static = ROOT / "service" / "ui" / "static"
+    graph = js_import_graph(static)
+    cycles = import_cycles(graph)
+    assert not cycles, "JS import cycles:\n" + "\n".join(describe_cycle(graph, c) for c in cycles)
+    assert not [m for m, imported in graph.items() if "app.js" in imported]  # the router only
+    routed = graph["app.js"].keys() - {"api.js", "dom.js", "shell.js"}
+    assert routed and all(m.startswith("pages/") for m in routed)
+    embedded = {t for m in graph if m.startswith("pages/") for t in graph[m] if "/" in t}
+    assert all(t.startswith("panels/") for t in embedded - routed), embedded - routed
+
+
+def test_the_js_cycle_check_sees_a_circle(tmp_path: Path) -> None:
+    (tmp_path / "pages").mkdir()
+    (tmp_path / "app.js").write_text('import * as a from "./pages/a.js";\n')
+    (tmp_path / "pages" / "a.js").write_text('// a page\nimport { navigate } from "../app.js";\n')
+    (tmp_path / "b.js").write_text('import "./pages/a.js";\nexport { x } from "./c.js";\n')
+    (tmp_path / "c.js").write_text("export const x = 1;\n")
+    graph = js_import_graph(tmp_path)
+    assert graph["pages/a.js"] == {"app.js": 2} and graph["b.js"] == {"pages/a.js": 1, "c.js": 2}
+    assert import_cycles(graph) == [["app.js", "pages/a.js"]]
 
 
 RULE_CASES = {

@@ -2,8 +2,10 @@
 
 The pages are plain ES modules and CSS shipped in ``service/ui/static`` (no build step, no
 front-end library, nothing fetched from another origin): ``index.html`` loads ``app.js``,
-which routes on the path and reads ``/api/v1`` with the token the user signed in with (kept in
-the browser's ``localStorage``). The shell itself holds no data, so it needs no token; every
+the router, which draws the page of ``pages/`` the path names. Pages embed ``panels/`` and
+share the banner, polling and navigation through ``shell.js``, never through the router; they
+read ``/api/v1`` with the token the user signed in with (kept in the browser's
+``localStorage``). The shell itself holds no data, so it needs no token; every
 read and write behind it is the API's, with the API's checks.
 
 The Content-Security-Policy lets the pages talk to this origin only: a script, style, image or

@@ -1,5 +1,6 @@
-// The dashboard's router: the path names the page; links change it without a reload.
-import { api, signOut, token, who } from "./api.js";
+// The dashboard's router: the path names the page; links change it without a reload. It
+// imports the routed pages; they share the shell's helpers through shell.js, never this file.
+import { signOut, token, who } from "./api.js";
 import { h, replace } from "./dom.js";
 import * as compare from "./pages/compare.js";
 import * as job from "./pages/job.js";
@@ -9,6 +10,7 @@ import * as kbs from "./pages/knowledge_bases.js";
 import * as sequence from "./pages/sequence.js";
 import * as sequences from "./pages/sequences.js";
 import * as signIn from "./pages/sign_in.js";
+import { banner, navigate } from "./shell.js";
 
 const ROUTES = [
   [/^\/ui\/?$/, sequences, "sequences"],
@@ -23,48 +25,6 @@ const ROUTES = [
 ];
 
 let cleanup = null;
-
-/** Show an error above the page (null hides it). */
-export function banner(message) {
-  const el = document.getElementById("banner");
-  el.hidden = !message;
-  el.textContent = message || "";
-}
-
-/** Go to a page of the dashboard without reloading. */
-export function navigate(path, replace = false) {
-  if (replace) history.replaceState(null, "", path);
-  else history.pushState(null, "", path);
-  render();
-}
-
-/**
- * Run `tick` now and then every `ms` while the page is shown (paused while the tab is
- * hidden); `tick` returning false stops it. The page's cleanup stops it too.
- */
-export function poll(tick, ms, page) {
-  let timer = null;
-  let stopped = false;
-  const run = async () => {
-    if (stopped) return;
-    if (!document.hidden) {
-      try {
-        const more = await tick();
-        banner(null);
-        if (more === false) return;
-      } catch (error) {
-        if (stopped) return;
-        banner(error.message);
-      }
-    }
-    if (!stopped) timer = setTimeout(run, ms);
-  };
-  run();
-  page.stops.push(() => {
-    stopped = true;
-    clearTimeout(timer);
-  });
-}
 
 function header(section) {
   const nav = document.getElementById("nav");
@@ -123,8 +83,8 @@ document.addEventListener("click", (event) => {
   navigate(url.pathname + url.search);
 });
 window.addEventListener("popstate", render);
+window.addEventListener("simknot:navigated", render);
 window.addEventListener("simknot:signed-out", () => {
   if (!location.pathname.startsWith("/ui/sign-in")) navigate("/ui/sign-in");
 });
-export { api };
 render();

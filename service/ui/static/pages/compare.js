@@ -1,9 +1,9 @@
 // Compare runs: pick them (by sequence or job), overlay their curves, diff their configs.
 import { all, api, query } from "../api.js";
-import { navigate } from "../app.js";
+import { navigate } from "../shell.js";
 import { h, replace } from "../dom.js";
 import { lineChart, legend, smooth } from "../chart.js";
-import { PALETTE } from "./curves.js";
+import { PALETTE } from "../panels/curves.js";
 
 export async function render(page) {
   const params = new URLSearchParams(location.search);

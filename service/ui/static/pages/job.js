@@ -1,8 +1,8 @@
 // One job: its state, spec, events, children, runs (pick some to compare) and result.
 import { all, api, query } from "../api.js";
-import { banner, poll } from "../app.js";
+import { banner, poll } from "../shell.js";
 import { FINISHED, ago, h, link, progressBar, statusBadge, table, when, replace } from "../dom.js";
-import { transferMatrix } from "./transfer_matrix.js";
+import { transferMatrix } from "../panels/transfer_matrix.js";
 
 export async function render(page, id) {
   const head = h("div", {});

@@ -1,7 +1,7 @@
 // The jobs: a live table (status, kind, worker, heartbeat age, progress), stale jobs marked,
 // filters, cancel.
 import { api, query } from "../api.js";
-import { banner, poll } from "../app.js";
+import { banner, poll } from "../shell.js";
 import { FINISHED, ago, cursorPager, h, link, progressBar, replace, statusBadge, table, when } from "../dom.js";
 
 const STATUSES = ["", "queued", "running", "succeeded", "failed", "cancelled"];

@@ -1,12 +1,12 @@
 // One sequence: its steps as a timeline, the similarity heatmap (and the realised-transfer
 // matrix where one was measured), and the selected step's learning curves. Refreshes itself.
 import { all, api } from "../api.js";
-import { banner, poll } from "../app.js";
+import { banner, poll } from "../shell.js";
 import { FINISHED, fmt, h, link, progressBar, signed, statusBadge, table, when, replace } from "../dom.js";
 import { heatmap } from "../heatmap.js";
-import { drawSelections } from "./apgt.js";
-import { SCRATCH, TRANSFER, curvePanel } from "./curves.js";
-import { transferMatrixPanel } from "./transfer_matrix.js";
+import { drawSelections } from "../panels/apgt.js";
+import { SCRATCH, TRANSFER, curvePanel } from "../panels/curves.js";
+import { transferMatrixPanel } from "../panels/transfer_matrix.js";
 
 export async function render(page, id) {
   const state = { sequence: null, matrix: null, cellsSeen: -1, selected: null, runs: [] };

@@ -1,6 +1,6 @@
 // The sequences: filter by name and status, page through them; the page refreshes itself.
 import { api, query } from "../api.js";
-import { poll } from "../app.js";
+import { poll } from "../shell.js";
 import { cursorPager, h, link, progressBar, replace, signed, statusBadge, table, when } from "../dom.js";
 
 const STATUSES = ["", "queued", "running", "succeeded", "failed", "cancelled"];

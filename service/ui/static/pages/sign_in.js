@@ -1,6 +1,6 @@
 // Sign in with an API token (the user token of `simknot serve`: <data-dir>/api-token).
 import { api, signIn } from "../api.js";
-import { navigate } from "../app.js";
+import { navigate } from "../shell.js";
 import { h } from "../dom.js";
 
 export async function render(page) {
