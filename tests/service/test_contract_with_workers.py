@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from typing import get_args
 
+from contract.similarity import ReferenceName
 from contract.specs import SPEC_MODELS, SequenceOptions
 from contract.specs import Method as ContractMethod
 from service.jobs.kinds import JOB_KINDS, TASK_NAMES
@@ -29,6 +30,7 @@ from workers.core.tabular.budget import PROFILES as TABULAR_PROFILES
 from workers.core.tabular.budget import TabularBudget
 from workers.core.transfer.budget import PROFILES as WORKER_PROFILES
 from workers.core.transfer.budget import TransferBudget
+from workers.core.transfer.candidates import CANDIDATES
 from workers.core.transfer.mode_names import TRANSFER_MODES
 from workers.core.transfer.simknot import METHODS as SAC_METHODS
 
@@ -49,6 +51,11 @@ def test_budget_fields_match_the_transfer_budget() -> None:
     assert REBA_VARIANTS == VARIANTS
     assert DEVICE_NAMES == WORKER_DEVICE_NAMES
     assert tuple(PROFILES) == tuple(WORKER_PROFILES)
+
+
+def test_every_score_a_worker_records_beside_eq_5_12_is_a_reference_the_contract_takes() -> None:
+    # the references of workers.core.similarity.references and every candidate map's score
+    assert set(get_args(ReferenceName)) == {"collapse", "uniform", "identity", *CANDIDATES}
 
 
 def test_discrete_budget_fields_match_the_tabular_budget() -> None:
