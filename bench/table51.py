@@ -138,7 +138,7 @@ class SharedAlignments:
                     self.pairs[key] = self.score_pair(
                         entry.id, *source, request.targets[index], request.target_models[index],
                         request.reba, request.budget.similarity_actions, seed, stop,
-                        request.budget.dynamics_map_config(),
+                        request.budget.dynamics_map_config(), request.hand_written(entry, index),
                     )  # fmt: skip
                     if not stop():  # a stopped pair is not a result
                         self._store(key, self.pairs[key])
@@ -154,9 +154,11 @@ class SharedAlignments:
             digest.update(np.ascontiguousarray(array).tobytes())
         digest.update(models.nets.flat.detach().cpu().numpy().tobytes())
         dynamics = request.budget.dynamics_map_config()
+        hand_written = request.budget.hand_written_maps and request.target_env
         settings = [entry_id, request.seeds[index], request.reba.to_dict(),
                     request.budget.similarity_actions,
-                    None if dynamics is None else dynamics.to_dict()]  # fmt: skip
+                    None if dynamics is None else dynamics.to_dict(),
+                    hand_written or None]  # fmt: skip
         digest.update(json.dumps(settings, sort_keys=True).encode())
         return digest.hexdigest()
 

@@ -144,7 +144,9 @@ def _request(target_obs: list[np.ndarray], seeds: list[int]) -> ScoringRequest:
     models = [SimpleNamespace(nets=SimpleNamespace(flat=torch.ones(3))) for _ in seeds]
     return ScoringRequest(
         entries, [], targets, models, seeds, ReBAConfig(),  # type: ignore[arg-type]
-        SimpleNamespace(similarity_actions=10, dynamics_map_config=lambda: None),  # type: ignore[arg-type]
+        SimpleNamespace(  # type: ignore[arg-type]
+            similarity_actions=10, dynamics_map_config=lambda: None, hand_written_maps=True
+        ),
     )  # fmt: skip
 
 
@@ -152,8 +154,8 @@ def test_shared_alignments_reuse_a_pair_only_when_its_inputs_are_the_same() -> N
     calls: list[tuple[str, int]] = []
 
     def score_pair(entry_id: str, *args: Any) -> Any:
-        calls.append((entry_id, args[-3]))  # (entry, seed)
-        return SimpleNamespace(entry_id=entry_id, seed=args[-3])
+        calls.append((entry_id, args[-4]))  # (entry, seed)
+        return SimpleNamespace(entry_id=entry_id, seed=args[-4])
 
     shared = SharedAlignments(score_pair)
     data = [np.arange(6, dtype=np.float32).reshape(3, 2), np.ones((3, 2), dtype=np.float32)]
