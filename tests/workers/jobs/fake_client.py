@@ -11,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from contract.baselines import BaselineCreate
 from workers.jobs.runner import JobRun
 from workers.settings import WorkerSettings
 
@@ -20,6 +21,8 @@ class FakeClient:
 
     def __init__(self) -> None:
         self.calls: list[tuple[str, dict[str, Any]]] = []
+        self.baselines: dict[str, dict[str, Any]] = {}
+        """What ``keep_baseline`` stored, by key, as the service returns it."""
         self._ids = 0
 
     def _next_id(self) -> int:
@@ -43,6 +46,15 @@ class FakeClient:
 
     def point(self, run_id: int, step: int, values: dict[str, float]) -> None:
         self.calls.append(("point", {"run_id": run_id, "step": step, "values": values}))
+
+    def baseline(self, key: str) -> dict[str, Any] | None:
+        self.calls.append(("baseline", {"key": key}))
+        return self.baselines.get(key)
+
+    def keep_baseline(self, key: str, body: BaselineCreate) -> dict[str, Any]:
+        self.calls.append(("keep_baseline", {"key": key, "body": body}))
+        self.baselines[key] = {"key": key, **body.model_dump(mode="json")}
+        return self.baselines[key]
 
     def named(self, name: str) -> list[dict[str, Any]]:
         """The arguments of every call of ``name``."""
