@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from contract.baselines import BaselineCreate
+from contract.worker import EntryCreate
 from workers.jobs.runner import JobRun
 from workers.settings import WorkerSettings
 
@@ -23,6 +24,11 @@ class FakeClient:
         self.calls: list[tuple[str, dict[str, Any]]] = []
         self.baselines: dict[str, dict[str, Any]] = {}
         """What ``keep_baseline`` stored, by key, as the service returns it."""
+        self.artifacts: dict[int, tuple[bytes, dict[str, Any]]] = {}
+        """Uploaded bytes and their registration, by artifact id."""
+        self.knowledge: dict[int, list[dict[str, Any]]] = {}
+        """Each knowledge base's entries as the service returns them."""
+        self._keys: dict[str, int] = {}
         self._ids = 0
 
     def _next_id(self) -> int:
@@ -55,6 +61,42 @@ class FakeClient:
         self.calls.append(("keep_baseline", {"key": key, "body": body}))
         self.baselines[key] = {"key": key, **body.model_dump(mode="json")}
         return self.baselines[key]
+
+    def upload(
+        self,
+        path: Path,
+        kind: str,
+        key: str,
+        job_id: int,
+        media_type: str = "application/octet-stream",
+        metadata: dict[str, Any] | None = None,
+    ) -> int:
+        """Keyed, as the service is: a second upload under one key reuses the artifact."""
+        self.calls.append(("upload", {"filename": path.name, "kind": kind, "key": key,
+                                      "job_id": job_id, "metadata": metadata or {}}))  # fmt: skip
+        if key not in self._keys:
+            self._keys[key] = self._next_id()
+            self.artifacts[self._keys[key]] = (path.read_bytes(), {"kind": kind, "key": key})
+        return self._keys[key]
+
+    def download(self, artifact_id: int, destination: Path) -> Path:
+        self.calls.append(("download", {"artifact_id": artifact_id}))
+        destination.parent.mkdir(parents=True, exist_ok=True)
+        destination.write_bytes(self.artifacts[artifact_id][0])
+        return destination
+
+    def add_entry(self, knowledge_base_id: int, body: dict[str, Any], key: str) -> dict[str, Any]:
+        self.calls.append(("add_entry", {"knowledge_base_id": knowledge_base_id, "key": key}))
+        entries = self.knowledge.setdefault(knowledge_base_id, [])
+        for entry in entries:
+            if entry["metadata"]["key"] == key:
+                return entry
+        entries.append({"id": self._next_id(), **EntryCreate.model_validate(body).model_dump()})
+        return entries[-1]
+
+    def entries(self, knowledge_base_id: int) -> list[dict[str, Any]]:
+        self.calls.append(("entries", {"knowledge_base_id": knowledge_base_id}))
+        return list(self.knowledge.get(knowledge_base_id, []))
 
     def named(self, name: str) -> list[dict[str, Any]]:
         """The arguments of every call of ``name``."""

@@ -6,6 +6,7 @@ import pydantic
 import pytest
 
 from tests.workers.jobs.fake_client import fake_run
+from workers.jobs.entries import local_entries
 from workers.jobs.probe import probe_job
 from workers.jobs.train import train_job
 
@@ -41,3 +42,29 @@ def test_a_spec_of_another_kind_fails_before_any_request(tmp_path: Path) -> None
     with pytest.raises(pydantic.ValidationError):
         train_job(run)
     assert client.calls == []
+
+
+def test_train_into_a_knowledge_base_uploads_the_entry_once_and_other_jobs_load_it(
+    tmp_path: Path,
+) -> None:
+    spec = {"kind": "train", "task": TASK, "seeds": [3], "budget": "smoke", "steps": 300,
+            "knowledge_base_id": 2}  # fmt: skip
+    run, client = fake_run(spec, tmp_path / "first")
+    result = train_job(run)
+    (entry,) = client.knowledge[2]
+    assert result["entry_id"] == entry["id"] and entry["task_id"] == 1
+    assert entry["n_transitions"] == 300 and entry["metadata"]["key"] == "job-7:entry"
+    uploaded = {u["kind"]: u for u in client.named("upload")}
+    assert set(uploaded) == {"dataset", "policy", "entry"}
+    assert uploaded["policy"]["metadata"]["hidden_sizes"]  # policy.json rides along
+    assert entry["policy_artifact_id"] != entry["dataset_artifact_id"]
+    again, _ = fake_run(spec, tmp_path / "again")  # a redelivery: nothing is trained again
+    again.client = client
+    assert train_job(again) == {"entry_id": entry["id"], "redelivered": True}
+    assert len(client.knowledge[2]) == 1
+    reader, _ = fake_run({"kind": "align"}, tmp_path / "reader", job_id=8)
+    reader.client = client
+    (loaded,) = local_entries(reader, 2).values()
+    assert loaded.meta["task"]["env_id"] == "InvertedPendulum-v5"
+    assert loaded.meta["n_transitions"] == 300 and loaded.dataset().obs.shape == (300, 4)
+    assert local_entries(reader, 2, kind="discrete") == {}
