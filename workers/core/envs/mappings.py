@@ -1,9 +1,12 @@
-"""APGT's user-given state mappings: target states into each source's state space.
+"""The bodies' mappings file: target states (and actions) into each source's spaces.
 
 The default file is ``mappings.yaml`` beside this module (its header says how it is written:
-variables with physical roles, plus explicit per-pair maps). A mapping is plain data: for each
-source variable, the target variable that feeds it, or a constant. The same env id is mapped
-by the identity, whatever the file says.
+variables with physical roles, explicit per-pair maps, and the joint each actuator drives).
+A state mapping is plain data: for each source variable, the target variable that feeds it,
+or a constant; APGT reads it (user-given, seed §5.4.1). :meth:`Mappings.action_matrix` reads
+the actuators too, for the hand-written candidate maps
+(:mod:`workers.core.correspondence.hand_written`). The same env id is mapped by the
+identity, whatever the file says.
 
 ``python -m workers.core.envs.mappings [FILE]`` checks a file against the installed envs'
 observation sizes and prints every map it defines.

@@ -59,9 +59,9 @@ def map_by_dynamics(similarity: SimilarityResult, allowed: Collection[str]) -> s
 
     Collapsed maps (``None``) never win; where every map collapsed, the learned one stays.
     A hand-written map, where the pair has one, wins unless the env-unit identity does: a
-    model of one body cannot judge a map onto another (on Walker2d, Hopper's model preferred
-    the dynamics fit, 0.76–0.80 against 1.26–1.59, which carried nothing while the
-    hand-written map carried 0.17–0.26 of Hopper's skill), and the judge's episodes decide
+    model of one body cannot judge a map onto another (on Walker2d, over 5 seeds, Hopper's
+    model preferred the dynamics fit, 0.75–0.85 against 1.26–1.57, which carried nothing
+    while the hand-written map carried 0.19–0.23 of Hopper's skill), and the judge's episodes decide
     whether it acts better than the target's own policy.
     """
     errors = {
