@@ -15,7 +15,7 @@ Each phase runs 1 s of warm-up, then ``--seconds`` measured. The load generator 
 HTTP/1.1 client on ``asyncio.open_connection`` (uvloop when installed), so the client side
 stays cheap. Prints one JSON document on stdout (progress goes to stderr). Usage::
 
-    python bench/api.py --seconds 10 --out bench/results/api.json
+    python bench/api.py --seconds 10 --out bench/results/api/api.json
     python bench/api.py --variants sqlite --concurrency 64 --server-workers 2
 """
 
@@ -29,18 +29,18 @@ import os
 import platform
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
 import time
-import uuid
 from collections.abc import Awaitable, Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from simknot import local
 
 ROOT = Path(__file__).resolve().parents[1]
 POSTGRES_ADMIN_URL = "postgresql+psycopg://postgres@127.0.0.1:5432/test"
@@ -193,13 +193,6 @@ class Server:
     process: subprocess.Popen[bytes]
 
 
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port: int = sock.getsockname()[1]
-        return port
-
-
 def server_env(data_dir: Path, database_url: str | None, broker_url: str | None) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items() if not k.startswith("SIMKNOT_")}
     env.update(SIMKNOT_DATA_DIR=str(data_dir), SIMKNOT_RUN_REAPER="false")
@@ -230,40 +223,14 @@ def start_uvicorn(env: dict[str, str], port: int, workers: int) -> subprocess.Po
     return subprocess.Popen(command, cwd=ROOT, env=env, stdout=sys.stderr, stderr=sys.stderr)
 
 
-def stop_process(process: subprocess.Popen[bytes]) -> None:
-    if process.poll() is None:
-        process.terminate()
-        try:
-            process.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-
-
-async def wait_ready(port: int, process: subprocess.Popen[bytes]) -> None:
-    deadline = time.monotonic() + READY_TIMEOUT_SECONDS
-    client = RawClient("127.0.0.1", port)
-    try:
-        while time.monotonic() < deadline:
-            if process.poll() is not None:
-                raise RuntimeError(f"the server exited with {process.returncode}")
-            with contextlib.suppress(HttpError, OSError):
-                if (await client.request("GET", "/readyz")).status == 200:
-                    return
-            await asyncio.sleep(0.2)
-    finally:
-        await client.close()
-    raise RuntimeError(f"GET /readyz did not answer 200 within {READY_TIMEOUT_SECONDS:.0f} s")
-
-
 def boot(env: dict[str, str], workers: int) -> tuple[subprocess.Popen[bytes], int]:
     """Start uvicorn on a free port and wait until it is ready; the process and its port."""
-    port = free_port()
+    port = local.free_port()
     process = start_uvicorn(env, port, workers)
     try:
-        asyncio.run(wait_ready(port, process))
+        local.wait_ready(f"http://127.0.0.1:{port}", process, READY_TIMEOUT_SECONDS)
     except BaseException:
-        stop_process(process)
+        local.stop(process)
         raise
     return process, port
 
@@ -275,7 +242,7 @@ def start_server(env: dict[str, str], data_dir: Path, workers: int) -> Server:
     tokens, so the workers do not race on either.
     """
     if workers > 1:
-        stop_process(boot(env, 1)[0])
+        local.stop(boot(env, 1)[0])
     process, port = boot(env, workers)
     try:
         return Server(
@@ -285,36 +252,8 @@ def start_server(env: dict[str, str], data_dir: Path, workers: int) -> Server:
             process=process,
         )
     except BaseException:
-        stop_process(process)
+        local.stop(process)
         raise
-
-
-def create_postgres_database() -> str:
-    from sqlalchemy import create_engine, text
-
-    name = f"simknot_bench_{uuid.uuid4().hex[:10]}"
-    admin = create_engine(POSTGRES_ADMIN_URL, isolation_level="AUTOCOMMIT")
-    with admin.connect() as connection:
-        connection.execute(text(f'CREATE DATABASE "{name}"'))
-    admin.dispose()
-    return POSTGRES_ADMIN_URL.rsplit("/", 1)[0] + f"/{name}"
-
-
-def drop_postgres_database(url: str) -> None:
-    from sqlalchemy import create_engine, text
-
-    admin = create_engine(POSTGRES_ADMIN_URL, isolation_level="AUTOCOMMIT")
-    with admin.connect() as connection:
-        connection.execute(text(f'DROP DATABASE IF EXISTS "{url.rsplit("/", 1)[1]}" WITH (FORCE)'))
-    admin.dispose()
-
-
-def flush_redis(url: str) -> None:
-    import redis
-
-    client = redis.Redis.from_url(url, socket_connect_timeout=2)
-    client.flushdb()
-    client.close()
 
 
 @contextlib.contextmanager
@@ -326,19 +265,19 @@ def running_server(variant: str, workers: int) -> Iterator[Server]:
     try:
         if variant == "postgresql":
             broker_url = REDIS_BROKER_URL
-            flush_redis(broker_url)
-            database_url = create_postgres_database()
+            local.flush_redis(broker_url)
+            database_url = local.scratch_postgres_database(POSTGRES_ADMIN_URL, "simknot_bench")
         server = start_server(server_env(data_dir, database_url, broker_url), data_dir, workers)
         yield server
     finally:
         if server is not None:
-            stop_process(server.process)
+            local.stop(server.process)
         if database_url:
             with contextlib.suppress(Exception):
-                drop_postgres_database(database_url)
+                local.drop_postgres_database(POSTGRES_ADMIN_URL, database_url)
         if broker_url:
             with contextlib.suppress(Exception):
-                flush_redis(broker_url)
+                local.flush_redis(broker_url)
         shutil.rmtree(data_dir, ignore_errors=True)
 
 

@@ -1,11 +1,11 @@
 """Benchmark: time to interactive of the dashboard's sequence page, in Debian's Chromium.
 
 A fresh ``simknot api`` on SQLite (no worker) gets a finished 6-step sequence written over
-the worker API (``bench.dashboard_data``): per step a transfer and a scratch run for each of 2
-seeds, ``--points`` points per curve (100,000 by default: 2.4M points in all). Then, for each
-of ``--rounds`` rounds, the API is restarted (its curve cache empty) and the sequence page is
-loaded once cold and ``--warm`` times more. Two of the page's own ``performance.mark`` s,
-from the navigation's start:
+the worker API (``bench.support.dashboard_data``): per step a transfer and a scratch run for
+each of 2 seeds, ``--points`` points per curve (100,000 by default: 2.4M points in all).
+Then, for each of ``--rounds`` rounds, the API is restarted (its curve cache empty) and the
+sequence page is loaded once cold and ``--warm`` times more. Two of the page's own
+``performance.mark`` s, from the navigation's start:
 
 * ``interactive_ms``: the timeline of steps and the similarity heatmap are drawn and every
   control works (the curves load behind them, not blocking anything);
@@ -14,7 +14,7 @@ from the navigation's start:
 
 Prints one JSON document::
 
-    python bench/dashboard.py --out bench/results/dashboard.json
+    python bench/dashboard.py --out bench/results/dashboard/dashboard.json
     python bench/dashboard.py --points 1000000 --steps 1   # one step, 1M points per curve
 """
 
@@ -35,9 +35,9 @@ import httpx
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.dashboard_data import write_sequence
-from tests.browser import chromium, sign_in
-from tests.workers.system.processes import System
+from bench.support.browser import chromium, sign_in
+from bench.support.dashboard_data import write_sequence
+from simknot.local import LocalSystem
 
 
 def log(message: str) -> None:
@@ -85,7 +85,7 @@ def main() -> None:
         data_dir.mkdir()
         env = {k: v for k, v in os.environ.items() if not k.startswith("SIMKNOT_")}
         env |= {"SIMKNOT_DATA_DIR": str(data_dir), "SIMKNOT_RUN_REAPER": "false"}
-        system = System(data_dir, env)
+        system = LocalSystem(data_dir, env)
         system.start_api()
         token = (data_dir / "api-token").read_text().strip()
         worker_token = (data_dir / "worker-token").read_text().strip()

@@ -1,6 +1,6 @@
 """Benchmark: what bounding an entry to M transitions does to Eq. 5.12, and what it saves.
 
-Source: HalfCheetah-v5, 1,000,000 real transitions (``bench/realistic_data.py``: a 60k-step
+Source: HalfCheetah-v5, 1,000,000 real transitions (``bench/support/realistic_data.py``: a 60k-step
 SAC run's replay data, then noisy rollouts of its trained policy). For each M it keeps the
 reward-stratified subsample (``workers.core.knowledge.subsample``; M = all: the whole
 dataset), consolidates it as ``KnowledgeBase.add`` does (neighbour index, source models at
@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from bench.realistic_data import policy_rollouts, sac_dataset
 from bench.shortlist import data_slice
+from bench.support.realistic_data import policy_rollouts, sac_dataset
 from workers.core.envs import TaskSpec
 from workers.core.knowledge import prepare, train_source_models
 from workers.core.knowledge.base import memory_bytes

@@ -16,7 +16,7 @@ tree to measure "before"), fills it over HTTP (one run with a ``--points``-point
 
 Prints one JSON document on stdout. Usage::
 
-    python bench/heavy_reads.py --out bench/results/heavy_reads.json
+    python bench/heavy_reads.py --out bench/results/heavy_reads/heavy_reads.json
     python bench/heavy_reads.py --root /tmp/simknot_before --variants sqlite
 """
 
@@ -41,21 +41,18 @@ import numpy as np
 
 from bench import api
 from bench.api import (
+    POSTGRES_ADMIN_URL,
+    READY_TIMEOUT_SECONDS,
     REDIS_BROKER_URL,
     RawClient,
     Response,
-    create_postgres_database,
-    drop_postgres_database,
     event_loop_runner,
     expect,
-    flush_redis,
-    free_port,
     latency_ms,
     log,
     server_env,
-    stop_process,
-    wait_ready,
 )
+from simknot import local
 
 ROOT = Path(__file__).resolve().parents[1]
 BATCH = 100_000
@@ -90,14 +87,14 @@ def running_server(root: Path, variant: str) -> Iterator[Server]:
     try:
         if variant == "postgresql":
             broker_url = REDIS_BROKER_URL
-            flush_redis(broker_url)
-            database_url = create_postgres_database()
+            local.flush_redis(broker_url)
+            database_url = local.scratch_postgres_database(POSTGRES_ADMIN_URL, "simknot_bench")
         env = server_env(data_dir, database_url, broker_url)
-        port = free_port()
+        port = local.free_port()
         command = [sys.executable, "-m", "uvicorn", "service.app:create_app", "--factory"]
         command += ["--port", str(port), "--no-access-log", "--log-level", "warning"]
         process = subprocess.Popen(command, cwd=root, env=env, stdout=sys.stderr)
-        asyncio.run(wait_ready(port, process))
+        local.wait_ready(f"http://127.0.0.1:{port}", process, READY_TIMEOUT_SECONDS)
         yield Server(
             port=port,
             user_token=(data_dir / "api-token").read_text().strip(),
@@ -106,13 +103,13 @@ def running_server(root: Path, variant: str) -> Iterator[Server]:
         )
     finally:
         if process is not None:
-            stop_process(process)
+            local.stop(process)
         if database_url:
             with contextlib.suppress(Exception):
-                drop_postgres_database(database_url)
+                local.drop_postgres_database(POSTGRES_ADMIN_URL, database_url)
         if broker_url:
             with contextlib.suppress(Exception):
-                flush_redis(broker_url)
+                local.flush_redis(broker_url)
         shutil.rmtree(data_dir, ignore_errors=True)
 
 

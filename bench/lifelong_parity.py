@@ -30,9 +30,8 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from examples.demo import free_port, stop, wait_ready  # noqa: E402
+from simknot.local import SIMKNOT, LocalSystem  # noqa: E402
 
-SIMKNOT = [sys.executable, "-m", "workers.cli.main"]
 COMPARED_METRICS = (
     "total_reward_ratio",
     "jumpstart",
@@ -107,15 +106,9 @@ def final_returns(url: str, token: str, run_ids: list[int]) -> list[float]:
 def over_http(sequence: Path, seeds: str, work: Path) -> list[dict[str, Any]]:
     """The ``sequence`` job's steps, on the embedded default."""
     data = work / "serve"
-    port = free_port()
-    url = f"http://127.0.0.1:{port}"
-    log = (work / "serve.log").open("wb")
-    server = subprocess.Popen(
-        [*SIMKNOT, "serve", "--data-dir", str(data), "--port", str(port), "--log-level", "warning"],
-        cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
-    )  # fmt: skip
-    try:
-        wait_ready(url, server)
+    with LocalSystem(data) as system:
+        system.start_serve()
+        url = system.url
         document = yaml.safe_load(sequence.read_text())
         document["seeds"] = [int(seed) for seed in seeds.split(",")]
         patched = work / sequence.name
@@ -138,9 +131,6 @@ def over_http(sequence: Path, seeds: str, work: Path) -> list[dict[str, Any]]:
                    "metrics": metrics}  # fmt: skip
             numbers.append(step_numbers(row, where, finals))
         return numbers
-    finally:
-        stop(server)
-        log.close()
 
 
 def differences(a: Any, b: Any, tolerance: float, path: str = "") -> list[str]:

@@ -2,7 +2,7 @@
 
 Data: HalfCheetah-v5 transitions written by a real SAC run (its replay data) followed by
 rollouts of that run's trained policy with per-episode action noise
-(``bench/realistic_data.py``, ``policy_rollouts``): the states a long SAC run collects,
+(``bench/support/realistic_data.py``, ``policy_rollouts``): the states a long SAC run collects,
 whose intrinsic dimension (principal components for 90/95/99 % of the variance, reported)
 is what makes a k-d tree slow. Normalised to [0, 1] with the env's bounds where finite and
 the data's elsewhere, as ``prepare`` does.
@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from bench.realistic_data import policy_rollouts
+from bench.support.realistic_data import policy_rollouts
 from workers.core.envs import TaskSpec
 from workers.core.knowledge import prepare
 from workers.core.reba import neighbours

@@ -17,7 +17,7 @@ Prints one JSON document; ``--out`` writes it to a file too::
 
     python bench/qlearning.py                            # 300,000 / 30,000 episodes
     python bench/qlearning.py --episodes 1000            # every task 1,000 episodes
-    python bench/qlearning.py --out bench/results/qlearning.json
+    python bench/qlearning.py --out bench/results/qlearning/qlearning.json
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Benchmark: ReBA alignment, neighbour index and Eq. 5.12 at the seed's data sizes.
 
-Real MuJoCo data (``bench/realistic_data.py``, ``policy_rollouts``): the source is
+Real MuJoCo data (``bench/support/realistic_data.py``, ``policy_rollouts``): the source is
 HalfCheetah-v5, 1,000,000 rows (a 60k-step SAC run's replay data, then rollouts of its trained
 policy with per-episode action noise; 17-dim states, 6-dim actions); the target is Hopper-v5,
 50,000 rows the same way (a 20k-step run; 11-dim states, 3-dim actions). Measures:
@@ -32,7 +32,7 @@ import numpy as np
 import torch
 
 from bench.neighbours import recall, true_neighbours
-from bench.realistic_data import policy_rollouts
+from bench.support.realistic_data import policy_rollouts
 from workers.core.envs import TaskSpec
 from workers.core.knowledge import prepare, train_source_models
 from workers.core.models import ModelConfig

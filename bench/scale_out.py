@@ -2,7 +2,7 @@
 
 For each worker count the script starts a fresh stack (``simknot api`` on a new PostgreSQL
 database, a flushed Redis database as the broker, N ``simknot worker`` processes of one pool
-process each: the harness of ``tests/workers/system``), registers the tasks, submits
+process each: the harness of ``simknot.local``), registers the tasks, submits
 ``--sequences`` sequences at once (each with a seed of its own and ``reuse_baselines: false``,
 so no sequence can reuse another's baseline, and ``concurrent_baseline: false``, so each job is
 one process), and measures the wall time from the first submit until every sequence ended.
@@ -23,10 +23,19 @@ import time
 from pathlib import Path
 from typing import Any
 
-import redis
+from simknot.local import (
+    LocalSystem,
+    drop_postgres_database,
+    flush_redis,
+    ready_task,
+    scratch_postgres_database,
+    wait_for,
+)
 
-from tests.service.databases import REDIS_URL, drop_postgres_database, new_postgres_database
-from tests.workers.system.processes import System, ready_task, wait_for
+POSTGRES_ADMIN_URL = os.environ.get(
+    "SIMKNOT_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
+)
+REDIS_URL = os.environ.get("SIMKNOT_TEST_REDIS_URL", "redis://127.0.0.1:6379")
 
 TASKS = (
     {"name": "ip-dense", "env_id": "InvertedPendulum-v5", "reward": "dense"},
@@ -43,13 +52,13 @@ def _environment(data_dir: Path, database: str, broker: str) -> dict[str, str]:
 
 def run_batch(workers: int, sequences: int, budget: Any, timeout: float) -> dict[str, Any]:
     """One fresh stack with ``workers`` workers; the batch's timings."""
-    database = new_postgres_database("simknot_scale")
+    database = scratch_postgres_database(POSTGRES_ADMIN_URL, "simknot_scale")
     broker = f"{REDIS_URL}/{BROKER_DB}"
-    redis.Redis.from_url(broker).flushdb()
+    flush_redis(broker)
     with tempfile.TemporaryDirectory() as tmp:
         data_dir = Path(tmp) / "data"
         data_dir.mkdir()
-        system = System(data_dir, _environment(data_dir, database, broker))
+        system = LocalSystem(data_dir, _environment(data_dir, database, broker))
         try:
             system.start_api()
             for _ in range(workers):
@@ -65,7 +74,7 @@ def run_batch(workers: int, sequences: int, budget: Any, timeout: float) -> dict
             return {"workers": workers, "wall_s": round(wall, 1), "sequences": done}
         finally:
             system.stop()
-            drop_postgres_database(database)
+            drop_postgres_database(POSTGRES_ADMIN_URL, database)
 
 
 def _submit(client: Any, task_ids: list[int], budget: Any, seed: int) -> int:

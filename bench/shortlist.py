@@ -1,6 +1,6 @@
 """Benchmark: a step's similarity phase against knowledge bases of 5 and of 50 entries.
 
-Entries are real MuJoCo data (``bench/realistic_data.py``, ``policy_rollouts``): 10,000-row
+Entries are real MuJoCo data (``bench/support/realistic_data.py``, ``policy_rollouts``): 10,000-row
 slices of the HalfCheetah-v5 data (a 60k-step SAC run, then noisy rollouts of its policy)
 and of the Hopper-v5 data, consolidated as ``KnowledgeBase.add`` does (neighbour indices,
 source models at ``--model-epochs``; what consolidation costs is not timed). The target is
@@ -24,7 +24,7 @@ from typing import Any
 
 import torch
 
-from bench.realistic_data import policy_rollouts
+from bench.support.realistic_data import policy_rollouts
 from workers.core.dataset import Dataset
 from workers.core.envs import TaskSpec, probe_task
 from workers.core.knowledge import KnowledgeBase, prepare

@@ -10,79 +10,31 @@ from __future__ import annotations
 
 import json
 import shutil
-import socket
 import subprocess
 import sys
 import tempfile
 import time
-import urllib.request
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SIMKNOT = [sys.executable, "-m", "workers.cli.main"]
+sys.path.insert(0, str(ROOT))
 
-
-def free_port() -> int:
-    """A port nothing listens on."""
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port: int = probe.getsockname()[1]
-        return port
-
-
-def wait_ready(url: str, server: subprocess.Popen[bytes], seconds: float = 120) -> None:
-    """Until ``/readyz`` answers 200 (or the server exits)."""
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        if server.poll() is not None:
-            raise SystemExit(f"simknot serve exited with status {server.returncode}")
-        try:
-            with urllib.request.urlopen(f"{url}/readyz", timeout=2) as response:
-                if response.status == 200:
-                    return
-        except OSError:
-            pass
-        time.sleep(0.5)
-    raise SystemExit(f"simknot serve was not ready after {seconds:.0f} s")
-
-
-def stop(server: subprocess.Popen[bytes], seconds: float = 90) -> None:
-    """SIGTERM ``simknot serve`` (it stops its worker too); SIGKILL after ``seconds``."""
-    server.terminate()
-    try:
-        server.wait(timeout=seconds)
-    except subprocess.TimeoutExpired:
-        server.kill()
+from simknot.local import SIMKNOT, LocalSystem, ProcessError  # noqa: E402
 
 
 def main() -> int:
     """Run the demo; 0 if the sequence succeeded."""
-    data_dir = Path(tempfile.mkdtemp(prefix="simknot-demo-"))
-    port = free_port()
-    url = f"http://127.0.0.1:{port}"
+    system = LocalSystem(Path(tempfile.mkdtemp(prefix="simknot-demo-")))
     out = ROOT / "runs" / "demo"
     out.mkdir(parents=True, exist_ok=True)
-    log = (data_dir / "serve.log").open("wb")
-    print(f"demo: starting simknot serve on {url} (data in {data_dir})", flush=True)
+    print(f"demo: starting simknot serve on {system.url} (data in {system.data_dir})", flush=True)
     started = time.monotonic()
-    server = subprocess.Popen(
-        [
-            *SIMKNOT,
-            "serve",
-            "--data-dir",
-            str(data_dir),
-            "--port",
-            str(port),
-            "--log-level",
-            "warning",
-        ],
-        cwd=ROOT,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-    )
     try:
-        wait_ready(url, server)
-        connection = ["--data-dir", str(data_dir), "--api-url", url]
+        try:
+            system.start_serve()
+        except ProcessError as error:
+            raise SystemExit(f"simknot serve did not start: {error}") from None
+        connection = ["--data-dir", str(system.data_dir), "--api-url", system.url]
         submitted = subprocess.run(
             [*SIMKNOT, "submit", str(ROOT / "examples" / "lifelong-smoke.yaml"), *connection],
             cwd=ROOT,
@@ -112,9 +64,8 @@ def main() -> int:
         )
         return 0 if summary["status"] == "succeeded" else 1
     finally:
-        stop(server)
-        log.close()
-        shutil.rmtree(data_dir, ignore_errors=True)
+        system.stop()
+        shutil.rmtree(system.data_dir, ignore_errors=True)
 
 
 if __name__ == "__main__":

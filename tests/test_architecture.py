@@ -80,6 +80,30 @@ def test_service_never_imports_torch_mujoco_or_workers() -> None:
     assert not offenders, offenders
 
 
+OUTSIDE_TESTS = ("contract", "service", "workers", "simknot", "bench", "experiments", "examples")
+
+
+def test_nothing_outside_tests_imports_tests() -> None:
+    offenders = [
+        f"{path.relative_to(ROOT)}: {name}"
+        for folder in OUTSIDE_TESTS
+        for path in (ROOT / folder).rglob("*.py")
+        for name in _imports(path)
+        if name == "tests" or name.startswith("tests.")
+    ]
+    assert not offenders, offenders
+
+
+def test_the_python_package_imports_no_torch_and_runs_the_rest_as_processes() -> None:
+    offenders = [
+        f"{path.relative_to(ROOT)}: {name}"
+        for path in (ROOT / "simknot").rglob("*.py")
+        for name in _imports(path)
+        if name.split(".")[0] in {"torch", "gymnasium", "mujoco", "workers", "service"}
+    ]
+    assert not offenders, offenders
+
+
 def test_importing_the_core_starts_nothing_and_sets_no_torch_state() -> None:
     code = (
         "import torch; n = torch.get_num_threads(); "
@@ -93,7 +117,16 @@ def test_importing_the_core_starts_nothing_and_sets_no_torch_state() -> None:
 
 # ---- import cycles ----------------------------------------------------------------------------
 
-PACKAGES = ("contract", "service", "workers")
+PACKAGES = (
+    "contract",
+    "service",
+    "workers",
+    "simknot",
+    "bench",
+    "experiments",
+    "examples",
+    "tests",
+)
 
 ImportGraph = dict[str, dict[str, int]]
 """Importing module -> {imported module: line of its first import statement}."""

@@ -21,7 +21,7 @@ from service.app import create_app
 from service.db.base import Base
 from service.db.migrate import upgrade
 from service.settings import Settings
-from tests.service.databases import (
+from tests.support.databases import (
     REDIS_URL,
     drop_postgres_database,
     new_postgres_database,

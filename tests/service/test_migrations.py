@@ -31,7 +31,7 @@ from service.db.models import (
     Task,
 )
 from service.store.similarity import RowScores, sequence_rows
-from tests.service.databases import drop_postgres_database, new_postgres_database
+from tests.support.databases import drop_postgres_database, new_postgres_database
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])

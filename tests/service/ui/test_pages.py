@@ -1,8 +1,8 @@
 """The dashboard's pages in Debian's Chromium, over a real ``simknot api`` on SQLite.
 
-The data is written over the worker API the way a worker writes it (``bench.dashboard_data``),
-with no worker running, so each page's content is known exactly. The live flow with a real
-worker is ``tests/workers/system/test_dashboard.py``.
+The data is written over the worker API the way a worker writes it
+(``bench.support.dashboard_data``), with no worker running, so each page's content is known
+exactly. The live flow with a real worker is ``tests/workers/system/test_dashboard.py``.
 """
 
 from __future__ import annotations
@@ -19,9 +19,9 @@ import httpx
 import pytest
 from playwright.sync_api import Browser, Page, expect
 
-from bench.dashboard_data import Written, write_sequence
-from tests.browser import PageWatch, chromium, sign_in
-from tests.workers.system.processes import System
+from bench.support.browser import PageWatch, chromium, sign_in
+from bench.support.dashboard_data import Written, write_sequence
+from simknot.local import LocalSystem
 
 pytestmark = pytest.mark.slow
 
@@ -30,7 +30,7 @@ pytestmark = pytest.mark.slow
 class Site:
     """The running API, its tokens and what was written into it."""
 
-    system: System
+    system: LocalSystem
     user: httpx.Client
     worker: httpx.Client
     user_token: str
@@ -41,7 +41,7 @@ class Site:
     apgt: Written
 
 
-def _client(system: System, token: str) -> httpx.Client:
+def _client(system: LocalSystem, token: str) -> httpx.Client:
     return httpx.Client(
         base_url=system.url, headers={"Authorization": f"Bearer {token}"}, timeout=60
     )
@@ -77,7 +77,7 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Site]:
     env = {k: v for k, v in os.environ.items() if not k.startswith("SIMKNOT_")}
     env |= {"SIMKNOT_DATA_DIR": str(data_dir), "SIMKNOT_RUN_REAPER": "false",
             "SIMKNOT_HEARTBEAT_TIMEOUT_SECONDS": "2"}  # fmt: skip
-    system = System(data_dir, env)
+    system = LocalSystem(data_dir, env)
     system.start_api()
     try:
         user_token = (data_dir / "api-token").read_text().strip()
@@ -193,7 +193,7 @@ def test_sequence_page_shows_steps_heatmap_realised_matrix_and_curves(
     expect(steps.nth(2)).to_contain_text("+0.100")
     expect(steps.nth(2).get_by_test_id("step-eq61")).to_have_text("+0.100")
     # The transferred policy against trivial ones: step 0 transferred nothing; odd steps'
-    # policies beat both, even steps' only the random one (bench.dashboard_data).
+    # policies beat both, even steps' only the random one (bench.support.dashboard_data).
     skill = [steps.nth(i).get_by_test_id("step-skill") for i in range(3)]
     expect(skill[0]).to_have_text("—")
     expect(skill[1]).to_have_text("2/2 seeds > trivial")
@@ -202,7 +202,7 @@ def test_sequence_page_shows_steps_heatmap_realised_matrix_and_curves(
     expect(skill[2]).to_contain_text("no skill carried")
     expect(skill[2]).to_have_attribute("title", re.compile("no better than a trivial policy"))
     # The transfer slot: the mode and the judge's candidates beside their returns
-    # (bench.dashboard_data: odd steps kept a candidate, even steps refused them all).
+    # (bench.support.dashboard_data: odd steps kept a candidate, even steps refused them all).
     mode = [steps.nth(i).get_by_test_id("step-transfer-mode") for i in range(3)]
     expect(mode[0]).to_have_text("warm-start")
     expect(mode[1]).to_have_text("warm-start · judge kept 2/2")
@@ -224,7 +224,7 @@ def test_sequence_page_shows_steps_heatmap_realised_matrix_and_curves(
     value = api["values"][5][0]
     cells = heatmap.locator("tbody tr").nth(5).locator("td")
     expect(cells.nth(0)).to_have_text(f"{value:.3f}")
-    # The last step's first cell took an identity map (bench.dashboard_data): its learned
+    # The last step's first cell took an identity map (bench.support.dashboard_data): its learned
     # alignment's collapse is shown but nothing acted through it.
     title = re.compile(r"an identity map scored higher for 2 of 2 seeds\nstates: alignment "
                        r"collapsed \(not acted through\)")  # fmt: skip

@@ -8,14 +8,14 @@ from pathlib import Path
 
 import pytest
 
-from tests.service.databases import (
+from simknot.local import LocalSystem
+from tests.support.databases import (
     REDIS_URL,
     drop_postgres_database,
     new_postgres_database,
     unavailable,
     worker_index,
 )
-from tests.workers.system.processes import System
 
 FAST = {
     "SIMKNOT_HEARTBEAT_SECONDS": "1",  # workers beat every second (cancel within ~1 s)
@@ -30,7 +30,7 @@ def _environment(data_dir: Path, extra: dict[str, str]) -> dict[str, str]:
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])
-def system(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[System]:
+def system(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[LocalSystem]:
     """The API and one worker (more with ``start_worker``)."""
     data_dir = tmp_path / "data"
     data_dir.mkdir()
@@ -46,7 +46,7 @@ def system(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[System]:
         except Exception as exc:  # redis.ConnectionError and friends
             unavailable("Redis at " + REDIS_URL, exc)
         extra = {"SIMKNOT_DATABASE_URL": database, "SIMKNOT_BROKER_URL": broker}
-    running = System(data_dir, _environment(data_dir, extra))
+    running = LocalSystem(data_dir, _environment(data_dir, extra))
     try:
         running.start_api()
         running.start_worker()

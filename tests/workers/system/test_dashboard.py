@@ -1,6 +1,6 @@
 """The dashboard with a real worker: a sequence seen progressing live, a job cancelled.
 
-In Debian's Chromium (``tests/browser.py``), on the embedded default (SQLite database and
+In Debian's Chromium (``bench/support/browser.py``), on the embedded default (SQLite database and
 broker): sign in, submit a smoke sequence through the API, watch its page update without a
 reload until it ends, read the heatmap and the curves, cancel a running job from the jobs
 table. No console error, no request off the machine.
@@ -13,8 +13,8 @@ import time
 import pytest
 from playwright.sync_api import expect
 
-from tests.browser import PageWatch, chromium, sign_in
-from tests.workers.system.processes import System
+from bench.support.browser import PageWatch, chromium, sign_in
+from simknot.local import LocalSystem
 
 pytestmark = pytest.mark.slow
 
@@ -25,7 +25,7 @@ TASKS = [
 
 
 @pytest.mark.parametrize("system", ["sqlite"], indirect=True)
-def test_dashboard_follows_a_live_sequence_and_cancels_a_job(system: System) -> None:
+def test_dashboard_follows_a_live_sequence_and_cancels_a_job(system: LocalSystem) -> None:
     token = (system.data_dir / "api-token").read_text().strip()
     client = system.client()
     with chromium() as browser:

@@ -12,7 +12,7 @@ from typing import Any
 
 import pytest
 
-from tests.workers.system.processes import System, ready_task, wait_for
+from simknot.local import LocalSystem, ready_task, wait_for
 
 pytestmark = pytest.mark.slow
 
@@ -37,7 +37,7 @@ def _finished(client: Any, sequence_id: int) -> dict[str, Any] | None:
     return body if body["status"] in ("succeeded", "failed", "cancelled") else None
 
 
-def test_a_smoke_sequence_runs_end_to_end(system: System) -> None:
+def test_a_smoke_sequence_runs_end_to_end(system: LocalSystem) -> None:
     with system.client() as client:
         # Algorithm 1 as written (no judge), so that every later step transfers.
         created = _submit(client, SMOKE_TASKS, "smoke", seeds=[0, 1], transfer_mode="seed")
@@ -114,7 +114,7 @@ def test_a_smoke_sequence_runs_end_to_end(system: System) -> None:
         assert client.get(f"/sequences/{created['id']}/figures/nope").status_code == 404
 
 
-def test_a_killed_worker_is_replaced_without_duplicate_entries(system: System) -> None:
+def test_a_killed_worker_is_replaced_without_duplicate_entries(system: LocalSystem) -> None:
     with system.client() as client:
         created = _submit(client, SMOKE_TASKS[:2], LONGER, baseline=False)
 
@@ -133,7 +133,7 @@ def test_a_killed_worker_is_replaced_without_duplicate_entries(system: System) -
         assert job["attempts"] >= 2
 
 
-def test_cancelling_a_running_sequence_stops_it_within_ten_seconds(system: System) -> None:
+def test_cancelling_a_running_sequence_stops_it_within_ten_seconds(system: LocalSystem) -> None:
     with system.client() as client:
         created = _submit(client, SMOKE_TASKS, LONGER)
 
@@ -157,7 +157,7 @@ def test_cancelling_a_running_sequence_stops_it_within_ten_seconds(system: Syste
         assert job["status"] == "cancelled"
 
 
-def test_alignments_fan_out_to_other_workers(system: System) -> None:
+def test_alignments_fan_out_to_other_workers(system: LocalSystem) -> None:
     # Two fresh workers whose parent waits long enough for the other to poll, even on a
     # loaded machine (the default 2 s grace is a lone worker's cost per step).
     system.kill(system.workers[0])
@@ -178,7 +178,7 @@ def test_alignments_fan_out_to_other_workers(system: System) -> None:
         assert helped, ("no other worker helped", [j["worker"] for j in aligns], system.logs())
 
 
-def test_a_failing_step_fails_the_sequence_and_keeps_what_was_stored(system: System) -> None:
+def test_a_failing_step_fails_the_sequence_and_keeps_what_was_stored(system: LocalSystem) -> None:
     with system.client() as client:
         # valid to the service (a string map name), but FrozenLake has no map "nope"
         broken = {"name": "broken", "env_id": "FrozenLake-v1", "env_kwargs": {"map_name": "nope"}}
@@ -192,7 +192,7 @@ def test_a_failing_step_fails_the_sequence_and_keeps_what_was_stored(system: Sys
         assert [e["id"] for e in entries["items"]] == [done["steps"][0]["entry_id"]]
 
 
-def test_a_knowledge_base_prefilled_by_train_jobs_serves_a_sequence(system: System) -> None:
+def test_a_knowledge_base_prefilled_by_train_jobs_serves_a_sequence(system: LocalSystem) -> None:
     """Table 6.1's setting over HTTP: one ``train`` job per task fills the KB first."""
     with system.client() as client:
         kb = client.post("/knowledge-bases", json={"name": "prefilled"})
@@ -243,7 +243,7 @@ DISCRETE_TASKS = [
 
 
 def test_a_discrete_sequence_compares_targets_with_entries_of_their_own_kind(
-    system: System,
+    system: LocalSystem,
 ) -> None:
     """Chapter 4 over HTTP: Q-learning steps next to a SAC step in one knowledge base."""
     with system.client() as client:

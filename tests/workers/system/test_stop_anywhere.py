@@ -19,8 +19,8 @@ from pathlib import Path
 import httpx
 import pytest
 
+from simknot.local import SIMKNOT, LocalSystem, free_port, ready_task, wait_for
 from tests.workers.system.conftest import FAST
-from tests.workers.system.processes import ROOT, SIMKNOT, System, free_port, ready_task, wait_for
 
 pytestmark = pytest.mark.slow
 
@@ -45,7 +45,7 @@ def _evaluating_train_job(client: httpx.Client, task_id: int) -> int:
     return job_id
 
 
-def test_a_cancel_inside_a_long_evaluation_frees_the_worker(system: System) -> None:
+def test_a_cancel_inside_a_long_evaluation_frees_the_worker(system: LocalSystem) -> None:
     with system.client() as client:
         task_id = ready_task(client, LONG_EPISODES)
         job_id = _evaluating_train_job(client, task_id)
@@ -69,7 +69,6 @@ def _start_serve(data_dir: Path, port: int, log: Path) -> subprocess.Popen[bytes
     with log.open("wb") as out:  # a file, not a pipe: nobody reads while the test waits
         return subprocess.Popen(
             [*SIMKNOT, "serve", "--data-dir", str(data_dir), "--port", str(port)],
-            cwd=ROOT,
             env={**env, **FAST},
             stdout=out,
             stderr=subprocess.STDOUT,

@@ -14,7 +14,7 @@ from typing import Any
 
 import pytest
 
-from tests.workers.system.processes import System, ready_task, wait_for
+from simknot.local import LocalSystem, ready_task, wait_for
 
 pytestmark = pytest.mark.slow
 
@@ -35,7 +35,7 @@ def _finished_job(client: Any, job_id: int, seconds: float = 300) -> dict[str, A
     return job  # type: ignore[no-any-return]
 
 
-def _prefilled(client: Any, system: System) -> tuple[int, list[int]]:
+def _prefilled(client: Any, system: LocalSystem) -> tuple[int, list[int]]:
     kb_id = client.post("/knowledge-bases", json={"name": "matrix"}).json()["id"]
     task_ids = [ready_task(client, task) for task in TASKS]
     for task_id in task_ids:
@@ -65,7 +65,7 @@ def _submit(client: Any, kb_id: int, task_id: int, budget: Any) -> int:
     return job_id
 
 
-def test_a_matrix_survives_a_killed_worker(system: System) -> None:
+def test_a_matrix_survives_a_killed_worker(system: LocalSystem) -> None:
     with system.client() as client:
         kb_id, task_ids = _prefilled(client, system)
         job_id = _submit(client, kb_id, task_ids[0], {"profile": "smoke", "total_steps": 2000})
@@ -102,7 +102,7 @@ def test_a_matrix_survives_a_killed_worker(system: System) -> None:
         assert figure.status_code == 200 and figure.content[:4] == b"\x89PNG"
 
 
-def test_cancelling_a_matrix_stops_it_and_its_children(system: System) -> None:
+def test_cancelling_a_matrix_stops_it_and_its_children(system: LocalSystem) -> None:
     with system.client() as client:
         kb_id, task_ids = _prefilled(client, system)
         job_id = _submit(client, kb_id, task_ids[0], {"profile": "smoke", "total_steps": 20000})

@@ -1,0 +1,1 @@
+"""What the benchmarks share and are not themselves: data writers and the browser launcher."""

@@ -1,0 +1,1 @@
+"""SimKnoT from Python, without the workers: ``simknot.local`` starts its processes."""
