@@ -8,6 +8,7 @@ what the service does with the requests.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +29,10 @@ class FakeClient:
         """Uploaded bytes and their registration, by artifact id."""
         self.knowledge: dict[int, list[dict[str, Any]]] = {}
         """Each knowledge base's entries as the service returns them."""
+        self.jobs: dict[int, dict[str, Any]] = {}
+        """Child jobs created by a handler, as ``GET /worker/jobs/{id}`` returns them."""
+        self.other_worker: Callable[[dict[str, Any]], dict[str, Any]] | None = None
+        """Runs a queued child as another worker would (its result), when it is polled."""
         self._keys: dict[str, int] = {}
         self._ids = 0
 
@@ -97,6 +102,28 @@ class FakeClient:
     def entries(self, knowledge_base_id: int) -> list[dict[str, Any]]:
         self.calls.append(("entries", {"knowledge_base_id": knowledge_base_id}))
         return list(self.knowledge.get(knowledge_base_id, []))
+
+    def create_child(
+        self, kind: str, parent_id: int, spec: dict[str, Any], task_id: int | None, key: str
+    ) -> dict[str, Any]:
+        """Keyed, as the service is: a redelivered parent finds the same child."""
+        arguments = {"kind": kind, "parent_id": parent_id, "spec": spec, "task_id": task_id}
+        self.calls.append(("create_child", {**arguments, "key": key}))
+        for job in self.jobs.values():
+            if job["key"] == key:
+                return job
+        job_id = self._next_id()
+        self.jobs[job_id] = {"id": job_id, "kind": kind, "spec": spec, "key": key,
+                             "status": "queued", "result": None, "error": None}  # fmt: skip
+        return self.jobs[job_id]
+
+    def job(self, job_id: int) -> dict[str, Any]:
+        """The child; a queued one is first run by :attr:`other_worker`, if there is one."""
+        self.calls.append(("job", {"job_id": job_id}))
+        job = self.jobs[job_id]
+        if job["status"] == "queued" and self.other_worker is not None:
+            job.update(status="succeeded", result=self.other_worker(job))
+        return dict(job)
 
     def named(self, name: str) -> list[dict[str, Any]]:
         """The arguments of every call of ``name``."""
