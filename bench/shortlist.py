@@ -31,7 +31,7 @@ from workers.core.knowledge import KnowledgeBase, prepare
 from workers.core.models import ModelConfig
 from workers.core.sac.policy import GaussianPolicy, PolicyConfig
 from workers.core.transfer import budget_for
-from workers.core.transfer.pairwise import align_and_score, train_target_models
+from workers.core.transfer.pairwise import PairInputs, align_and_score, train_target_models
 from workers.core.transfer.shortlist import screen
 
 SLICE = 10_000
@@ -84,10 +84,11 @@ def similarity_phase(kb: Any, target: Any, target_models: Any, shortlist: int) -
     alignments = []
     for entry in kept:
         begun = time.perf_counter()
-        pair = align_and_score(
-            entry.id, entry.prepared(), entry.source_models(), target, target_models,
-            budget.reba_config(), budget.similarity_actions, 0,
+        inputs = PairInputs(
+            entry.prepared(), entry.source_models(), target, target_models,
+            budget.similarity_actions, 0,
         )  # fmt: skip
+        pair = align_and_score(entry.id, inputs, budget.reba_config())
         alignments.append({"entry": entry.id, "seconds": time.perf_counter() - begun,
                            "score": pair.similarity.score})  # fmt: skip
     elapsed = time.perf_counter() - started

@@ -36,7 +36,7 @@ from workers.core.envs import TaskSpec
 from workers.core.knowledge import KnowledgeBase
 from workers.core.metrics import total_reward, total_reward_ratio
 from workers.core.run_info import run_metadata
-from workers.core.transfer import run_transfer
+from workers.core.transfer import TransferRequest, run_transfer
 from workers.core.transfer.mode_names import TRANSFER_MODES
 from workers.core.transfer.simknot import TransferResult
 
@@ -71,7 +71,7 @@ def _run(
     started = time.perf_counter()
     method = "sac" if mode is None else "simknot"
     entries = [] if mode is None else kb.entries("continuous")
-    result = run_transfer(target, entries, method, _budget(budget, mode), seeds)
+    result = run_transfer(TransferRequest(target, entries, method, _budget(budget, mode), seeds))
     try:
         return record_of(result, time.perf_counter() - started)
     finally:

@@ -46,7 +46,7 @@ from workers.core.knowledge import KnowledgeBase, prepare
 from workers.core.similarity.dynamics import SimilarityResult
 from workers.core.transfer import align_and_score, budget_for
 from workers.core.transfer.candidates import CANDIDATES, map_by_dynamics, prefer_best_map
-from workers.core.transfer.pairwise import train_target_models
+from workers.core.transfer.pairwise import PairInputs, train_target_models
 from workers.core.transfer.shortlist import screening_score
 
 TASKS = {
@@ -120,9 +120,12 @@ def score_cells(
                 entry = entries[source]
                 if result is None:
                     started = time.perf_counter()
+                    inputs = PairInputs(
+                        entry.prepared(), entry.source_models(), prepared, models,
+                        budget.similarity_actions, seed,
+                    )  # fmt: skip
                     pair = align_and_score(
-                        source, entry.prepared(), entry.source_models(), prepared, models,
-                        budget.reba_config(), budget.similarity_actions, seed,
+                        source, inputs, budget.reba_config(),
                         dynamics=budget.dynamics_map_config(),
                         hand_written=budget.hand_written(
                             task.env_id, entry.env_id, entry.bounds(), prepared.bounds
@@ -135,11 +138,13 @@ def score_cells(
                         "seconds": time.perf_counter() - started,
                     }
                 started = time.perf_counter()
-                result["screening"] = screening_score(
+                screened = PairInputs(
                     entry.prepared(neighbours=False), entry.source_models(), prepared, models,
-                    budget.reba_config(), budget.similarity_actions, seed, None,
-                    budget.identity_candidate,
+                    budget.similarity_actions, seed,
                 )  # fmt: skip
+                result["screening"] = screening_score(
+                    screened, budget.reba_config(), budget.identity_candidate
+                )
                 result["screening_seconds"] = time.perf_counter() - started
                 path.parent.mkdir(parents=True, exist_ok=True)
                 path.write_text(json.dumps(result))

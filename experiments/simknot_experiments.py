@@ -29,8 +29,13 @@ from workers.core.envs import TaskSpec
 from workers.core.envs.rewards import env_family
 from workers.core.knowledge import KnowledgeBase, KnowledgeEntry, prepare
 from workers.core.sac import SACConfig, SACTrainer
-from workers.core.transfer import align_and_score, budget_for, run_transfer
-from workers.core.transfer.pairwise import train_target_models
+from workers.core.transfer import (
+    TransferRequest,
+    align_and_score,
+    budget_for,
+    run_transfer,
+)
+from workers.core.transfer.pairwise import PairInputs, train_target_models
 
 SOURCES = {
     "IP-dense": TaskSpec("InvertedPendulum-v5", reward="dense"),
@@ -82,7 +87,11 @@ def similarity_matrix(entries: dict[str, KnowledgeEntry], profile: str) -> dict[
         reba = budget.reba_config()
         rows[label] = {
             src: align_and_score(
-                e.id, e.prepared(), e.source_models(), data, models, reba, budget.similarity_actions
+                e.id,
+                PairInputs(
+                    e.prepared(), e.source_models(), data, models, budget.similarity_actions
+                ),
+                reba,
             ).similarity.score
             for src, e in entries.items()
         }
@@ -102,15 +111,10 @@ def ablation(entry: KnowledgeEntry, profile: str) -> dict[str, dict[str, float]]
     }
     out = {}
     for name, flags in variants.items():
-        result = align_and_score(
-            entry.id,
-            entry.prepared(),
-            entry.source_models(),
-            data,
-            models,
-            replace(budget.reba_config(), **flags),
-            budget.similarity_actions,
+        inputs = PairInputs(
+            entry.prepared(), entry.source_models(), data, models, budget.similarity_actions
         )
+        result = align_and_score(entry.id, inputs, replace(budget.reba_config(), **flags))
         out[name] = {"score": result.similarity.score, **result.alignment.diagnostics}
     return out
 
@@ -121,7 +125,9 @@ def compare_methods(
     out: dict[str, Any] = {}
     for method in methods:
         started = time.perf_counter()
-        result = run_transfer(SOURCES["IP-dense"], list(entries.values()), method, profile, seeds)
+        result = run_transfer(
+            TransferRequest(SOURCES["IP-dense"], list(entries.values()), method, profile, seeds)
+        )
         curve = result.trainer.curve
         steps = np.asarray(curve.steps, dtype=np.float64)
         returns = curve.mean_returns()  # (points, seeds)

@@ -54,8 +54,8 @@ from workers.core.models.regression import Regressors
 from workers.core.run_info import run_metadata
 from workers.core.sac import Callback, ProgressEvent, TrainingEvent
 from workers.core.similarity.dynamics import SimilarityResult
-from workers.core.transfer import budget_for, run_transfer
-from workers.core.transfer.pairwise import PairAlignment, PairResult, align_and_score
+from workers.core.transfer import TransferHooks, TransferRequest, budget_for, run_transfer
+from workers.core.transfer.pairwise import PairAlignment, PairInputs, PairResult, align_and_score
 from workers.core.transfer.simknot import Report, ScoringRequest
 from workers.core.transfer.skill_check import returns_within
 
@@ -135,10 +135,13 @@ class SharedAlignments:
                     if source is None:
                         neighbours = request.reba.needs_neighbours
                         source = entry.prepared(neighbours=neighbours), entry.source_models()
+                    inputs = PairInputs(
+                        *source, request.targets[index], request.target_models[index],
+                        request.budget.similarity_actions, seed, stop,
+                    )  # fmt: skip
                     self.pairs[key] = self.score_pair(
-                        entry.id, *source, request.targets[index], request.target_models[index],
-                        request.reba, request.budget.similarity_actions, seed, stop,
-                        request.budget.dynamics_map_config(), request.hand_written(entry, index),
+                        entry.id, inputs, request.reba, request.budget.dynamics_map_config(),
+                        request.hand_written(entry, index),
                     )  # fmt: skip
                     if not stop():  # a stopped pair is not a result
                         self._store(key, self.pairs[key])
@@ -199,7 +202,8 @@ def run_cell(
     else:
         reused_before = 0 if shared is None else shared.reused
         transfer = run_transfer(
-            task, entries, method, budget, seeds, callback=progress, score_entries=shared
+            TransferRequest(task, entries, method, budget, seeds),
+            TransferHooks(callback=progress, score_entries=shared),
         )
         trainer, chosen = transfer.trainer, transfer.chosen
         reused = 0 if shared is None else shared.reused - reused_before

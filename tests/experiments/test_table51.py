@@ -25,6 +25,7 @@ from workers.core.models import ModelConfig
 from workers.core.reba.config import ReBAConfig
 from workers.core.sac import SACConfig, SACTrainer
 from workers.core.transfer import budget_for
+from workers.core.transfer.pairwise import PairInputs
 from workers.core.transfer.simknot import ScoringRequest
 
 SOURCES = ["Hopper-v5/default n=200000 return=310.355"]
@@ -153,9 +154,9 @@ def _request(target_obs: list[np.ndarray], seeds: list[int]) -> ScoringRequest:
 def test_shared_alignments_reuse_a_pair_only_when_its_inputs_are_the_same() -> None:
     calls: list[tuple[str, int]] = []
 
-    def score_pair(entry_id: str, *args: Any) -> Any:
-        calls.append((entry_id, args[-4]))  # (entry, seed)
-        return SimpleNamespace(entry_id=entry_id, seed=args[-4])
+    def score_pair(entry_id: str, inputs: PairInputs, *args: Any) -> Any:
+        calls.append((entry_id, inputs.seed))
+        return SimpleNamespace(entry_id=entry_id, seed=inputs.seed)
 
     shared = SharedAlignments(score_pair)
     data = [np.arange(6, dtype=np.float32).reshape(3, 2), np.ones((3, 2), dtype=np.float32)]

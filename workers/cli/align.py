@@ -221,6 +221,7 @@ def run_similarity(args: argparse.Namespace) -> int:
     from workers.core.run_info import write_run_record
     from workers.core.transfer.candidates import best_map
     from workers.core.transfer.pairwise import (
+        PairInputs,
         alignment_diagnostics,
         score_pair,
         train_target_models,
@@ -265,10 +266,8 @@ def run_similarity(args: argparse.Namespace) -> int:
     if "dynamics" in allowed:
         dynamics = DynamicsMapConfig(model_epochs=args.model_epochs)
     with progress.phase("scoring Eq. 5.12 and its reference scores"):
-        pair = score_pair(
-            "source", alignment, source, source_models, target, target_models, args.actions,
-            args.seed, dynamics=dynamics,
-        )  # fmt: skip
+        inputs = PairInputs(source, source_models, target, target_models, args.actions, args.seed)
+        pair = score_pair("source", alignment, inputs, dynamics=dynamics)
     if pair.alignment.dynamics is not None:
         pair.alignment.dynamics.save(out / "alignment")
     result = best_map(pair.similarity, allowed) if allowed else pair.similarity

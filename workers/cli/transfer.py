@@ -131,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
     from workers.core.nn.device import resolve_device
     from workers.core.run_info import write_run_record
     from workers.core.sac.outputs import write_curve, write_seed_artifacts
-    from workers.core.transfer import budget_for, run_transfer
+    from workers.core.transfer import TransferHooks, TransferRequest, budget_for, run_transfer
     from workers.core.transfer.mode_names import with_transfer_mode
 
     torch.set_num_threads(1)
@@ -164,12 +164,8 @@ def run(args: argparse.Namespace) -> int:
 
     bar = None if args.no_progress else PhaseProgressBar(args.method, budget.total_steps)
     result = run_transfer(
-        task,
-        entries,
-        args.method,
-        budget,
-        args.seeds,
-        callback=None if bar is None else bar.on_event,
+        TransferRequest(task, entries, args.method, budget, args.seeds),
+        TransferHooks(callback=None if bar is None else bar.on_event),
     )
     if bar is not None:
         bar.close()

@@ -20,7 +20,7 @@ from workers.core.envs import TaskSpec, make_env
 from workers.core.envs.rewards import env_family
 from workers.core.knowledge import KnowledgeEntry
 from workers.core.seeding import Stream, derive_seed
-from workers.core.transfer import budget_for, run_transfer
+from workers.core.transfer import TransferRequest, budget_for, run_transfer
 
 ORDER_KEY = 6_100_001
 
@@ -77,7 +77,7 @@ def source_selection(
             run_seed = int(
                 derive_seed(seed, Stream.EVALUATION, ORDER_KEY, permutation, position) % 2**31
             )
-            result = run_transfer(task, entries, "simknot", cut, [run_seed])
+            result = run_transfer(TransferRequest(task, entries, "simknot", cut, [run_seed]))
             result.trainer.close()
             choice = Choice(
                 permutation,

@@ -16,7 +16,7 @@ from workers.core.dataset import Dataset
 from workers.core.knowledge import prepare
 from workers.core.sac import SACTrainer
 from workers.core.transfer import TransferBudget, align_and_score
-from workers.core.transfer.pairwise import PairResult, train_target_models
+from workers.core.transfer.pairwise import PairInputs, PairResult, train_target_models
 from workers.jobs.archives import pack_folder
 from workers.jobs.entries import local_entries
 from workers.jobs.runner import JobRun
@@ -72,11 +72,13 @@ def align_job(run: JobRun) -> dict[str, Any]:
             hand_written = budget.hand_written(
                 spec.task.env_id, source.env_id, source.bounds(), target.bounds
             )
-            pair = align_and_score(
-                source.id, source_data, source_models, target, target_models, reba,
-                budget.similarity_actions, seed, run.should_stop, budget.dynamics_map_config(),
-                hand_written,
+            inputs = PairInputs(
+                source_data, source_models, target, target_models, budget.similarity_actions,
+                seed, run.should_stop,
             )  # fmt: skip
+            pair = align_and_score(
+                source.id, inputs, reba, budget.dynamics_map_config(), hand_written
+            )
             run.check()
             pairs.append({
                 "seed": seed,

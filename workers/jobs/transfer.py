@@ -12,7 +12,7 @@ from typing import Any
 from contract.specs import TransferSpec
 from workers.core.envs import is_discrete_task
 from workers.core.metrics import total_reward
-from workers.core.transfer import TransferResult
+from workers.core.transfer import TransferHooks, TransferRequest, TransferResult
 from workers.core.transfer import run_transfer as run_core_transfer
 from workers.core.transfer.cells import mean_over_seeds, most_chosen, row_details
 from workers.core.transfer.matrix import forced_budget, outcome_of
@@ -84,9 +84,11 @@ def _continuous_transfer(run: JobRun, spec: TransferSpec) -> tuple[TransferResul
         )  # fmt: skip
     with CurveRecorder(run, "transfer", spec.seeds, budget.total_steps, config) as recorder:
         result = run_core_transfer(
-            task_spec(spec.task), list(entries.values()), spec.method, budget, spec.seeds,
-            callback=recorder, should_stop=run.should_stop, score_entries=scorer,
-        )  # fmt: skip
+            TransferRequest(
+                task_spec(spec.task), list(entries.values()), spec.method, budget, spec.seeds
+            ),
+            TransferHooks(callback=recorder, should_stop=run.should_stop, score_entries=scorer),
+        )
     if result.stopped:
         result.trainer.close()
     run.check()

@@ -6,7 +6,7 @@ A step's transfer run starts with ``I_preTL`` steps of plain SAC from scratch (`
 whatever the knowledge base holds; only what follows (aligning, the choice, the transfer)
 reads it. So while step t learns, a child process (``workers.core.lifelong.ahead_process``,
 a fresh interpreter, one torch thread) trains step t+1's sampling phase and leaves a
-checkpoint of its trainer; step t+1 continues from it (``run_transfer(sampled=...)``) instead
+checkpoint of its trainer; step t+1 continues from it (``TransferRequest.sampled``) instead
 of sampling on its own critical path. A checkpoint resumes exactly (the trainer's tests pin
 it), so the step's curves, data, similarities and choices are the ones it has without this.
 

@@ -44,7 +44,7 @@ from workers.core.envs import TaskSpec
 from workers.core.run_info import package_versions
 from workers.core.sac.events import Callback
 from workers.core.stopping import StopCheck
-from workers.core.transfer import run_transfer
+from workers.core.transfer import TransferHooks, TransferRequest, run_transfer
 from workers.core.transfer.budget import TransferBudget
 from workers.core.transfer.simknot import SampledStart
 
@@ -227,8 +227,10 @@ def train_from_scratch(
     The one definition of a scratch baseline, here or in a second process. ``sampled``: its
     ``sampling`` phase, trained elsewhere (its step's: ``workers.core.lifelong.shared_sampling``).
     """
-    scratch = run_transfer(spec, [], "sac", budget, seeds, callback=callback,
-                           should_stop=should_stop, sampled=sampled)  # fmt: skip
+    scratch = run_transfer(
+        TransferRequest(spec, [], "sac", budget, seeds, sampled=sampled),
+        TransferHooks(callback=callback, should_stop=should_stop),
+    )
     try:
         if scratch.stopped:
             return None

@@ -70,7 +70,7 @@ from workers.core.stopping import StoppedError
 from workers.core.tabular.budget import tabular_budget_for
 from workers.core.tabular.qlearning import curve_of, learn_from_scratch
 from workers.core.tabular.value_transfer import ValueSource, run_value_transfer
-from workers.core.transfer import TransferBudget, run_transfer
+from workers.core.transfer import TransferBudget, TransferHooks, TransferRequest, run_transfer
 from workers.core.transfer.cells import mean_over_seeds, most_chosen, row_details
 from workers.core.transfer.record import transfer_slot_record
 from workers.core.transfer.shortlist import Screening
@@ -226,13 +226,17 @@ class SimKnoTLearner:
     ) -> TransferResult:
         """``run_transfer`` against the entries (its pairs scored as the ports say)."""
         ports, settings, sampled = self.ports, self.settings, self.ahead.sampled
-        return run_transfer(
-            run.task.spec, list(entries.values()), settings.method, budget, settings.seeds,
-            callback=callback, should_stop=ports.should_stop,
+        hooks = TransferHooks(
+            callback=callback,
+            should_stop=ports.should_stop,
             score_entries=ports.entries.scorer(run, budget) if entries else None,
+        )
+        request = TransferRequest(
+            run.task.spec, list(entries.values()), settings.method, budget, settings.seeds,
             guard=settings.guard,
             sampled=None if sampled is None else sampled.take(ports.should_stop),
         )  # fmt: skip
+        return run_transfer(request, hooks)
 
     def report(self, outcome: TransferResult, to_public: Mapping[str, str]) -> StepReport:
         """The similarity row, the choice, the guard, the shortlist and the transfer slot."""

@@ -2,17 +2,33 @@
 
 from workers.core.transfer.budget import PROFILES, TransferBudget, budget_for
 from workers.core.transfer.mapping import PerSeedBehaviour, TransferredPolicy
-from workers.core.transfer.pairwise import PairAlignment, PairResult, align, align_and_score
-from workers.core.transfer.simknot import METHODS, Phase, TransferResult, run_transfer
+from workers.core.transfer.pairwise import (
+    PairAlignment,
+    PairInputs,
+    PairResult,
+    align,
+    align_and_score,
+)
+from workers.core.transfer.simknot import (
+    METHODS,
+    Phase,
+    TransferHooks,
+    TransferRequest,
+    TransferResult,
+    run_transfer,
+)
 
 __all__ = [
     "METHODS",
     "PROFILES",
     "PairAlignment",
+    "PairInputs",
     "PairResult",
     "PerSeedBehaviour",
     "Phase",
     "TransferBudget",
+    "TransferHooks",
+    "TransferRequest",
     "TransferResult",
     "TransferredPolicy",
     "align",

@@ -23,7 +23,7 @@ from workers.core.models.regression import ModelConfig, Regressors
 from workers.core.reba.config import ReBAConfig
 from workers.core.seeding import Stream, derive_seed
 from workers.core.stopping import StopCheck
-from workers.core.transfer.pairwise import PairResult, align_and_score
+from workers.core.transfer.pairwise import PairInputs, PairResult, align_and_score
 
 GUARD_KEY = 7_777_777
 
@@ -60,9 +60,8 @@ def null_score(
     shuffled = replace(dataset, rewards=dataset.rewards[rng.permutation(len(dataset.rewards))])
     source = prepare(shuffled, reba.k, index=reba.needs_neighbours, should_stop=should_stop)
     source_models = train_source_models(source, models, seed, should_stop)
-    pair = align_and_score(
-        "null", source, source_models, target, target_models, reba, n_actions, seed, should_stop
-    )
+    inputs = PairInputs(source, source_models, target, target_models, n_actions, seed, should_stop)
+    pair = align_and_score("null", inputs, reba)
     return float(pair.similarity.score)
 
 

@@ -32,7 +32,12 @@ from workers.core.metrics.ratios import total_reward_ratio
 from workers.core.stopping import StoppedError
 from workers.core.transfer.budget import TransferBudget, budget_for
 from workers.core.transfer.cells import IDENTITY_MAPPINGS
-from workers.core.transfer.simknot import TransferResult, run_transfer
+from workers.core.transfer.simknot import (
+    TransferHooks,
+    TransferRequest,
+    TransferResult,
+    run_transfer,
+)
 
 SCRATCH = "scratch"
 """The key of a target's plain-SAC run among its pairs."""
@@ -135,7 +140,10 @@ def run_matrix_pair(
     if not isinstance(budget, TransferBudget):
         budget = budget_for(budget, task_family(task))
     forced = forced_budget(budget)
-    result = run_transfer(task, entries, method, forced, seeds, should_stop=should_stop)
+    result = run_transfer(
+        TransferRequest(task, entries, method, forced, seeds),
+        TransferHooks(should_stop=should_stop),
+    )
     try:
         if result.stopped:
             raise StoppedError("the transfer run was stopped")

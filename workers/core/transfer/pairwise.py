@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -233,16 +233,33 @@ class PairResult:
     alignment: PairAlignment
 
 
+class PairInputs(NamedTuple):
+    """What one (source, target) pair is aligned and scored from: both sides and the draw.
+
+    Every function that aligns or scores one pair takes these together (Algorithm 1, lines
+    8-9, for one source); ``n_actions`` and ``seed`` are Eq. 5.12's ``|A_y|`` and its seed.
+    """
+
+    source: PreparedData
+    """The source entry's normalised data ``D_X`` (with neighbours where ReBA needs them)."""
+    source_models: Regressors
+    """``R̂_X`` and ``Φ̂_X``, the source's reward and transition models."""
+    target: PreparedData
+    """The target's normalised data ``D_Y``."""
+    target_models: Regressors
+    """``R̂_Y``, the target's reward model."""
+    n_actions: int = 10
+    """``|A_y|``: actions drawn per target state in Eq. 5.12."""
+    seed: int = 0
+    """Seeds the alignment, the fit and the draw of ``A_y``."""
+    should_stop: StopCheck | None = None
+    """Cooperative cancel, checked inside every phase."""
+
+
 def align_and_score(
     entry_id: str,
-    source: PreparedData,
-    source_models: Regressors,
-    target: PreparedData,
-    target_models: Regressors,
+    pair: PairInputs,
     config: ReBAConfig,
-    n_actions: int = 10,
-    seed: int = 0,
-    should_stop: StopCheck | None = None,
     dynamics: DynamicsMapConfig | None = None,
     hand_written: tuple[AffineMap, AffineMap] | None = None,
 ) -> PairResult:
@@ -251,23 +268,14 @@ def align_and_score(
     Raises:
         StoppedError: ``should_stop`` said so, aligning or scoring.
     """
-    alignment = align(source, target, config, seed, should_stop=should_stop)
-    return score_pair(
-        entry_id, alignment, source, source_models, target, target_models, n_actions, seed,
-        should_stop, dynamics, hand_written,
-    )  # fmt: skip
+    alignment = align(pair.source, pair.target, config, pair.seed, should_stop=pair.should_stop)
+    return score_pair(entry_id, alignment, pair, dynamics, hand_written)
 
 
 def score_pair(
     entry_id: str,
     alignment: PairAlignment,
-    source: PreparedData,
-    source_models: Regressors,
-    target: PreparedData,
-    target_models: Regressors,
-    n_actions: int = 10,
-    seed: int = 0,
-    should_stop: StopCheck | None = None,
+    pair: PairInputs,
     dynamics: DynamicsMapConfig | None = None,
     hand_written: tuple[AffineMap, AffineMap] | None = None,
 ) -> PairResult:
@@ -282,30 +290,28 @@ def score_pair(
     Raises:
         StoppedError: ``should_stop`` said so.
     """
-    score = dynamics_similarity(
-        target, alignment.states, alignment.actions, source_models, target_models, n_actions,
-        seed, should_stop,
+    source, source_models, target, target_models, n_actions, seed, should_stop = pair
+    eq_5_12 = partial(
+        dynamics_similarity, target, source_models=source_models, target_models=target_models,
+        n_actions=n_actions, seed=seed, should_stop=should_stop,
     )  # fmt: skip
+    score = eq_5_12(alignment.states, alignment.actions)
     references = reference_scores(
         source, target, source_models, target_models, n_actions, seed, should_stop
     )
     if hand_written is not None and alignment.hand_written is None:
         alignment = replace(alignment, hand_written=hand_written)
     if alignment.hand_written is not None:
-        references["hand_written"] = dynamics_similarity(
-            target, *alignment.hand_written, source_models, target_models, n_actions, seed,
-            should_stop,
-        ).score  # fmt: skip
+        references["hand_written"] = eq_5_12(*alignment.hand_written).score
     errors: dict[str, float | None] = {}
     if dynamics is not None:
         if alignment.dynamics is None:
             fitted = fit_dynamics_map(source, source_models, target, dynamics, seed, should_stop)
             alignment = replace(alignment, dynamics=fitted)
         assert alignment.dynamics is not None
-        references["dynamics"] = dynamics_similarity(
-            target, alignment.dynamics.states, alignment.dynamics.actions, source_models,
-            target_models, n_actions, seed, should_stop,
-        ).score  # fmt: skip
+        references["dynamics"] = eq_5_12(
+            alignment.dynamics.states, alignment.dynamics.actions
+        ).score
         errors = candidate_dynamics_errors(alignment, source, target, source_models)
     similarity = replace(score, reference_scores=references, dynamics_errors=errors)
     return PairResult(entry_id, similarity, alignment)

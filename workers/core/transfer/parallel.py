@@ -27,7 +27,14 @@ from workers.core.knowledge.prepared import PreparedData
 from workers.core.models.regression import Regressors
 from workers.core.stopping import StopCheck, StoppedError
 from workers.core.transfer.budget import TransferBudget
-from workers.core.transfer.pairwise import SPACES, PairResult, Space, pair_alignment, score_pair
+from workers.core.transfer.pairwise import (
+    SPACES,
+    PairInputs,
+    PairResult,
+    Space,
+    pair_alignment,
+    score_pair,
+)
 from workers.core.transfer.simknot import Report, ScoringRequest
 
 CHILD_MODULE = "workers.core.transfer.pair_process"
@@ -148,10 +155,12 @@ class _PairsInProgress:
             (states, s_history), (actions, a_history), target, s_seconds + a_seconds
         )
         source, source_models = self._source(position, entry_id)
-        self.rows[index][entry_id] = score_pair(
-            entry_id, aligned, source, source_models, target, request.target_models[index],
+        pair = PairInputs(
+            source, source_models, target, request.target_models[index],
             request.budget.similarity_actions, request.seeds[index], self.stop,
-            request.budget.dynamics_map_config(),
+        )  # fmt: skip
+        self.rows[index][entry_id] = score_pair(
+            entry_id, aligned, pair, request.budget.dynamics_map_config(),
             request.hand_written(request.entries[position], index),
         )  # fmt: skip
         self.done += 1

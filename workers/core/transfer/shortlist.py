@@ -38,7 +38,7 @@ from workers.core.reba.config import ReBAConfig
 from workers.core.similarity.dynamics import dynamics_similarity
 from workers.core.similarity.references import data_identity_maps
 from workers.core.stopping import StopCheck
-from workers.core.transfer.pairwise import align
+from workers.core.transfer.pairwise import PairInputs, align
 
 SCREENING_UPDATES = 100
 """ReBA updates per space (at least) of a screening alignment."""
@@ -87,18 +87,8 @@ def screening_source(source: PreparedData) -> PreparedData:
     )
 
 
-def screening_score(
-    source: PreparedData,
-    source_models: Regressors,
-    target: PreparedData,
-    target_models: Regressors,
-    reba: ReBAConfig,
-    n_actions: int,
-    seed: int,
-    should_stop: StopCheck | None = None,
-    identity_candidate: bool = False,
-) -> float:
-    """Eq. 5.12 of ``target`` against ``source`` after a short ReBA.
+def screening_score(pair: PairInputs, reba: ReBAConfig, identity_candidate: bool = False) -> float:
+    """Eq. 5.12 of the pair's target against its source after a short ReBA.
 
     With ``identity_candidate``, the better of that and the env-unit identity's Eq. 5.12 where
     the spaces have the same sizes (the score a full pair gets as its ``identity_env``
@@ -107,11 +97,12 @@ def screening_score(
     Raises:
         StoppedError: ``should_stop`` said so, aligning or scoring.
     """
+    source, source_models, target, target_models, n_actions, seed, should_stop = pair
     config = screening_config(reba)
     if config.needs_neighbours:  # the seed-literal geometry reads Eq. 5.11's neighbours
         config = replace(config, geometry="all_pairs")
-    pair = align(screening_source(source), target, config, seed, should_stop=should_stop)
-    maps: list[tuple[Any, Any]] = [(pair.states, pair.actions)]
+    aligned = align(screening_source(source), target, config, seed, should_stop=should_stop)
+    maps: list[tuple[Any, Any]] = [(aligned.states, aligned.actions)]
     env_identity = data_identity_maps(source, target)
     if identity_candidate and env_identity is not None:
         maps.append(env_identity)
@@ -151,14 +142,8 @@ def screen(
         source, models = entry.prepared(neighbours=False), entry.source_models()  # unread
         per_seed = [
             screening_score(
-                source,
-                models,
-                target,
-                target_model,
+                PairInputs(source, models, target, target_model, n_actions, seed, should_stop),
                 reba,
-                n_actions,
-                seed,
-                should_stop,
                 identity_candidate,
             )
             for target, target_model, seed in zip(targets, target_models, seeds, strict=True)

@@ -52,7 +52,12 @@ from workers.core.transfer.candidates import prefer_best_maps
 from workers.core.transfer.guard import GuardDecision, decide, null_score
 from workers.core.transfer.judge import Verdict, judge
 from workers.core.transfer.modes import set_up_period
-from workers.core.transfer.pairwise import PairResult, align_and_score, train_target_models
+from workers.core.transfer.pairwise import (
+    PairInputs,
+    PairResult,
+    align_and_score,
+    train_target_models,
+)
 from workers.core.transfer.plan import TransferPlan, candidates, chosen_plan
 from workers.core.transfer.shortlist import Screening, screen
 from workers.core.transfer.skill_check import SkillCheck, check_transferred_skill
@@ -202,56 +207,67 @@ def score_locally(
         source_models = entry.source_models()
         for index, seed in enumerate(request.seeds):
             report("aligning", e_index * len(request.seeds) + index, n_pairs)
+            pair = PairInputs(
+                source, source_models, request.targets[index], request.target_models[index],
+                request.budget.similarity_actions, seed, stop,
+            )  # fmt: skip
             rows[index][entry.id] = align_and_score(
-                entry.id,
-                source,
-                source_models,
-                request.targets[index],
-                request.target_models[index],
-                request.reba,
-                request.budget.similarity_actions,
-                seed,
-                stop,
-                request.budget.dynamics_map_config(),
+                entry.id, pair, request.reba, request.budget.dynamics_map_config(),
                 request.hand_written(entry, index),
-            )
+            )  # fmt: skip
     return rows
 
 
-def run_transfer(
-    task: TaskSpec,
-    entries: Sequence[KnowledgeEntry],
-    method: str,
-    budget: str | dict[str, Any] | TransferBudget,
-    seeds: Sequence[int],
-    sac_config: SACConfig | None = None,
-    reba_config: ReBAConfig | None = None,
-    callback: Callback | None = None,
-    should_stop: Callable[[], bool] | None = None,
-    score_entries: EntryScorer | None = None,
-    guard: bool = False,
-    sampled: SampledStart | None = None,
-) -> TransferResult:
-    """Learn ``task`` with ``method`` against the knowledge-base ``entries``.
+@dataclass(frozen=True)
+class TransferRequest:
+    """What one transfer learns: a target, a knowledge base, a method and its budget."""
 
-    Args:
-        task: The target task.
-        entries: The knowledge base's entries (ids and data only: task names are never used).
-        method: ``simknot``, ``simknot-lss``, ``sac`` or ``sac-fbo``.
-        budget: A profile name, an override object, or a ready budget.
-        seeds: Target seeds, stacked in one SAC.
-        sac_config: SAC settings; evaluation cadence comes from the budget.
-        reba_config: ReBA settings; epochs and device come from the budget.
-        callback: Receives training events and ``ProgressEvent`` for every phase.
-        should_stop: Cooperative cancel, checked inside every phase.
-        score_entries: How the (target, entry) pairs are aligned and scored; by default
-            here, one after the other (``score_locally``). A service worker passes one that
-            fans the pairs out to other workers.
-        guard: Learn from scratch when no entry beats the null score (``transfer.guard``).
-        sampled: The ``sampling`` phase, already trained elsewhere on this task, budget,
-            seeds and SAC settings (a lifelong sequence samples its next task ahead:
-            ``workers.core.lifelong.ahead``); the run continues from it.
-    """
+    task: TaskSpec
+    """The target task."""
+    entries: Sequence[KnowledgeEntry]
+    """The knowledge base's entries (ids and data only: task names are never used)."""
+    method: str
+    """``simknot``, ``simknot-lss``, ``sac`` or ``sac-fbo``."""
+    budget: str | dict[str, Any] | TransferBudget
+    """A profile name, an override object, or a ready budget."""
+    seeds: Sequence[int]
+    """Target seeds, stacked in one SAC."""
+    sac_config: SACConfig | None = None
+    """SAC settings; evaluation cadence comes from the budget."""
+    reba_config: ReBAConfig | None = None
+    """ReBA settings; epochs and device come from the budget."""
+    guard: bool = False
+    """Learn from scratch when no entry beats the null score (``transfer.guard``)."""
+    sampled: SampledStart | None = None
+    """The ``sampling`` phase, already trained elsewhere on this task, budget, seeds and SAC
+    settings (a lifelong sequence samples its next task ahead: ``workers.core.lifelong.ahead``);
+    the run continues from it."""
+
+
+@dataclass(frozen=True)
+class TransferHooks:
+    """How a running transfer talks to its caller; each is optional."""
+
+    callback: Callback | None = None
+    """Receives training events and ``ProgressEvent`` for every phase."""
+    should_stop: Callable[[], bool] | None = None
+    """Cooperative cancel, checked inside every phase."""
+    score_entries: EntryScorer | None = None
+    """How the (target, entry) pairs are aligned and scored; by default here, one after the
+    other (``score_locally``). A service worker passes one that fans the pairs out to other
+    workers."""
+
+
+def run_transfer(request: TransferRequest, hooks: TransferHooks | None = None) -> TransferResult:
+    """Learn the request's task with its method against its knowledge-base entries."""
+    task, entries, method, budget, seeds = (
+        request.task, request.entries, request.method, request.budget, request.seeds
+    )  # fmt: skip
+    sac_config, reba_config, guard, sampled = (
+        request.sac_config, request.reba_config, request.guard, request.sampled
+    )  # fmt: skip
+    hooks = hooks or TransferHooks()
+    callback, should_stop, score_entries = hooks.callback, hooks.should_stop, hooks.score_entries
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
     if not isinstance(budget, TransferBudget):

@@ -24,7 +24,7 @@ from workers.core.lifelong.ahead import (
 from workers.core.lifelong.baseline import FolderBaselines
 from workers.core.sac.events import TrainingEvent
 from workers.core.stopping import StoppedError
-from workers.core.transfer import budget_for, run_transfer
+from workers.core.transfer import TransferRequest, budget_for, run_transfer
 
 TASKS = [
     LifelongTask("ip", TaskSpec("InvertedPendulum-v5", reward="dense")),
@@ -107,7 +107,7 @@ def test_a_run_refuses_a_sampled_start_of_another_task_or_seeds() -> None:
     sampled = train_sampling_phase(TASKS[0].spec, IP_BUDGET, (0,), IP_BUDGET.sac_config())
     assert sampled is not None
     with pytest.raises(ValueError, match="not this run's sampling phase"):
-        run_transfer(TASKS[0].spec, [], "sac", IP_BUDGET, (1,), sampled=sampled)
+        run_transfer(TransferRequest(TASKS[0].spec, [], "sac", IP_BUDGET, (1,), sampled=sampled))
 
 
 def test_a_stopped_sampling_ahead_raises_and_leaves_no_process_or_folder() -> None:

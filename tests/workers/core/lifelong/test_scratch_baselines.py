@@ -18,7 +18,7 @@ from workers.core.lifelong.background import BaselineInBackground
 from workers.core.lifelong.baseline import FolderBaselines
 from workers.core.sac.events import EvaluationEvent, TrainingEvent
 from workers.core.stopping import StoppedError
-from workers.core.transfer import budget_for, run_transfer
+from workers.core.transfer import TransferRequest, budget_for, run_transfer
 from workers.core.transfer.parallel import MIN_TARGET_ROWS
 
 TASKS = [
@@ -62,8 +62,8 @@ def test_with_no_entry_the_transfer_run_is_the_baseline() -> None:
     """Algorithm 1 without a source is SAC on the same seeds: the very same curves."""
     budget = budget_for("smoke", "InvertedPendulumEnv")
     spec = TASKS[0].spec
-    simknot = run_transfer(spec, [], "simknot", budget, [0, 1])
-    sac = run_transfer(spec, [], "sac", budget, [0, 1])
+    simknot = run_transfer(TransferRequest(spec, [], "simknot", budget, [0, 1]))
+    sac = run_transfer(TransferRequest(spec, [], "sac", budget, [0, 1]))
     try:
         assert not simknot.transferred
         np.testing.assert_array_equal(

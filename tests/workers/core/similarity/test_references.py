@@ -23,7 +23,7 @@ from workers.core.similarity.references import (
     UniformMap,
     reference_scores,
 )
-from workers.core.transfer.pairwise import align_and_score, train_target_models
+from workers.core.transfer.pairwise import PairInputs, align_and_score, train_target_models
 
 MODELS = ModelConfig(hidden_sizes=(32, 32), lr=3e-3, batch_size=128, epochs=40, patience=None)
 
@@ -94,9 +94,8 @@ REGRESSION = {"hidden_sizes": (32, 32), "epochs": 1, "min_updates": 800, "batch_
 
 def _pair(twin: Twin, variant: str):
     config = ReBAConfig.variant(variant, **REGRESSION)
-    return align_and_score(
-        "twin", twin.source, twin.source_models, twin.target, twin.target_models, config
-    )
+    inputs = PairInputs(twin.source, twin.source_models, twin.target, twin.target_models)
+    return align_and_score("twin", inputs, config)
 
 
 def test_the_default_alignment_carries_information_on_a_twin(twin: Twin) -> None:

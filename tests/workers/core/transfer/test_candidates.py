@@ -14,7 +14,7 @@ from workers.core.reba.alignment import AlignmentHistory, SpaceAlignment
 from workers.core.reba.config import ReBAConfig
 from workers.core.similarity.dynamics import SimilarityResult
 from workers.core.similarity.references import EnvIdentityMap, IdentityMap
-from workers.core.transfer import TransferredPolicy, run_transfer
+from workers.core.transfer import TransferredPolicy, TransferRequest, run_transfer
 from workers.core.transfer.candidates import CANDIDATES, best_map, prefer_best_map, transfer_maps
 from workers.core.transfer.cells import cell_details
 from workers.core.transfer.pairwise import PairAlignment, PairResult
@@ -118,11 +118,16 @@ def test_algorithm_2_acts_through_the_map_that_won(pendulum_kb: KnowledgeBase) -
 def test_a_transfer_run_scores_each_pair_with_the_better_map(pendulum_kb: KnowledgeBase) -> None:
     """Without dynamics maps, Eq. 5.12 picks between the learned map and the identity."""
     by_score = {"profile": "smoke", "dynamics_map": False}
-    both = run_transfer(TARGET, pendulum_kb.entries(), "simknot", by_score, [0, 1])
+    both = run_transfer(TransferRequest(TARGET, pendulum_kb.entries(), "simknot", by_score, [0, 1]))
     learned = run_transfer(
-        TARGET, pendulum_kb.entries(), "simknot", {**by_score, "identity_candidate": False},
-        [0, 1],
-    )  # fmt: skip
+        TransferRequest(
+            TARGET,
+            pendulum_kb.entries(),
+            "simknot",
+            {**by_score, "identity_candidate": False},
+            [0, 1],
+        )
+    )
     twin, other = (e.id for e in pendulum_kb.entries())  # IP (4 / 1 variables), IDP (9 / 1)
     for row_both, row_learned, chosen in zip(
         both.similarity, learned.similarity, both.chosen, strict=True
@@ -145,7 +150,9 @@ def test_a_transfer_run_scores_each_pair_with_the_better_map(pendulum_kb: Knowle
 def test_with_dynamics_maps_the_map_that_respects_the_dynamics_wins(
     pendulum_kb: KnowledgeBase,
 ) -> None:
-    result = run_transfer(TARGET, pendulum_kb.entries(), "simknot", "smoke", [0, 1])
+    result = run_transfer(
+        TransferRequest(TARGET, pendulum_kb.entries(), "simknot", "smoke", [0, 1])
+    )
     assert result.budget.dynamics_map
     twin = pendulum_kb.entries()[0].id  # IP, the target's own task
     for row in result.similarity:

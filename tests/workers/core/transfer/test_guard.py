@@ -6,7 +6,7 @@ import pytest
 
 from workers.core.envs import TaskSpec
 from workers.core.knowledge import KnowledgeBase
-from workers.core.transfer import run_transfer
+from workers.core.transfer import TransferRequest, run_transfer
 from workers.core.transfer.guard import decide
 
 TARGET = TaskSpec("InvertedPendulum-v5", reward="dense")
@@ -30,7 +30,9 @@ def test_the_guard_fires_when_no_entry_beats_the_null_score() -> None:
 def test_a_guarded_transfer_reports_its_decision_and_obeys_it(
     pendulum_kb: KnowledgeBase,
 ) -> None:
-    result = run_transfer(TARGET, pendulum_kb.entries(), "simknot", "smoke", [0, 1], guard=True)
+    result = run_transfer(
+        TransferRequest(TARGET, pendulum_kb.entries(), "simknot", "smoke", [0, 1], guard=True)
+    )
     guard = result.guard
     assert guard is not None and guard.best_entry in {e.id for e in pendulum_kb.entries()}
     assert -1.0 < guard.null_score <= 1.0
@@ -45,5 +47,5 @@ def test_a_guarded_transfer_reports_its_decision_and_obeys_it(
 
 @pytest.mark.slow
 def test_without_the_guard_nothing_changes(pendulum_kb: KnowledgeBase) -> None:
-    result = run_transfer(TARGET, pendulum_kb.entries(), "simknot", "smoke", [0])
+    result = run_transfer(TransferRequest(TARGET, pendulum_kb.entries(), "simknot", "smoke", [0]))
     assert result.guard is None and result.chosen[0] is not None

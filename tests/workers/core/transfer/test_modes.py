@@ -7,7 +7,7 @@ import torch
 from workers.core.envs import TaskSpec
 from workers.core.knowledge import KnowledgeBase
 from workers.core.sac import SACConfig, SACTrainer
-from workers.core.transfer import budget_for, run_transfer
+from workers.core.transfer import TransferRequest, budget_for, run_transfer
 from workers.core.transfer.modes import RollIn, clone_actor, seed_mode, warm_start_mode
 from workers.core.transfer.plan import TransferPlan, candidates
 from workers.core.transfer.simknot import _scoring_request, score_locally
@@ -158,7 +158,7 @@ def test_the_judge_tries_the_candidates_and_records_their_returns(
     pendulum_kb: KnowledgeBase, mode: str
 ) -> None:
     budget = {"profile": "smoke", "transfer_mode": mode}
-    result = run_transfer(IP, pendulum_kb.entries(), "simknot", budget, [0, 1])
+    result = run_transfer(TransferRequest(IP, pendulum_kb.entries(), "simknot", budget, [0, 1]))
     names = [(p.name, p.start_step, p.end_step) for p in result.phases]
     assert names[:3] == [("sampling", 0, 300), ("judging", 300, 400), ("transfer", 400, 600)]
     assert names[-1] == ("training", 600, 1000)

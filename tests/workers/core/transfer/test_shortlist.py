@@ -10,8 +10,8 @@ from workers.core.models import ModelConfig
 from workers.core.reba.config import ReBAConfig
 from workers.core.sac import ProgressEvent, SACConfig, SACTrainer
 from workers.core.similarity import dynamics_similarity
-from workers.core.transfer import align, run_transfer, shortlist
-from workers.core.transfer.pairwise import train_target_models
+from workers.core.transfer import TransferHooks, TransferRequest, align, run_transfer, shortlist
+from workers.core.transfer.pairwise import PairInputs, train_target_models
 from workers.core.transfer.shortlist import (
     SCREENING_UPDATES,
     screen,
@@ -30,7 +30,8 @@ def _smoke(shortlist: int) -> dict[str, object]:
 def test_only_the_shortlisted_entry_is_aligned_and_chosen(pendulum_kb: KnowledgeBase) -> None:
     events: list[object] = []
     result = run_transfer(
-        TARGET, pendulum_kb.entries(), "simknot", _smoke(1), [0, 1], callback=events.append
+        TransferRequest(TARGET, pendulum_kb.entries(), "simknot", _smoke(1), [0, 1]),
+        TransferHooks(callback=events.append),
     )
     screening = result.screening
     assert screening is not None and screening.k == 1
@@ -48,14 +49,18 @@ def test_only_the_shortlisted_entry_is_aligned_and_chosen(pendulum_kb: Knowledge
 def test_a_knowledge_base_within_the_shortlist_is_aligned_whole(
     pendulum_kb: KnowledgeBase, shortlist: int
 ) -> None:
-    result = run_transfer(TARGET, pendulum_kb.entries(), "simknot", _smoke(shortlist), [0])
+    result = run_transfer(
+        TransferRequest(TARGET, pendulum_kb.entries(), "simknot", _smoke(shortlist), [0])
+    )
     assert result.screening is None
     assert sorted(result.similarity[0]) == sorted(e.id for e in pendulum_kb.entries())
     assert result.summary()["screening"] is None
 
 
 def test_lss_shortlists_the_least_promising_end(pendulum_kb: KnowledgeBase) -> None:
-    result = run_transfer(TARGET, pendulum_kb.entries(), "simknot-lss", _smoke(1), [0])
+    result = run_transfer(
+        TransferRequest(TARGET, pendulum_kb.entries(), "simknot-lss", _smoke(1), [0])
+    )
     assert result.screening is not None
     scores = result.screening.scores
     assert result.screening.kept == [min(scores, key=scores.__getitem__)]
@@ -86,9 +91,8 @@ def test_the_screening_score_is_eq_5_12_after_a_short_reba(pendulum_kb: Knowledg
         expected = dynamics_similarity(
             target, pair.states, pair.actions, models, target_models, 4, 0
         )
-        assert screening_score(source, models, target, target_models, REBA, 4, 0) == pytest.approx(
-            expected.score, abs=1e-6
-        )
+        inputs = PairInputs(source, models, target, target_models, 4, 0)
+        assert screening_score(inputs, REBA) == pytest.approx(expected.score, abs=1e-6)
 
 
 def test_the_screening_lets_the_identity_maps_compete(pendulum_kb: KnowledgeBase) -> None:
@@ -98,8 +102,9 @@ def test_the_screening_lets_the_identity_maps_compete(pendulum_kb: KnowledgeBase
     twin, other = pendulum_kb.entries()  # IP (4 / 1 variables), IDP (9 / 1)
     for entry, same_sizes in ((twin, True), (other, False)):
         source, models = entry.prepared(), entry.source_models()
-        learned = screening_score(source, models, target, target_models, REBA, 4, 0)
-        both = screening_score(source, models, target, target_models, REBA, 4, 0, None, True)
+        inputs = PairInputs(source, models, target, target_models, 4, 0)
+        learned = screening_score(inputs, REBA)
+        both = screening_score(inputs, REBA, identity_candidate=True)
         references = reference_scores(source, target, models, target_models, 4, 0)
         identities = [references["identity_env"]] if "identity_env" in references else []
         assert bool(identities) == same_sizes
@@ -120,9 +125,8 @@ def test_a_screening_alignment_reads_a_bounded_reward_stratified_source(
     # The seed-literal variant's neighbours index the whole dataset: screening uses all pairs.
     target, target_models = _target()
     literal = ReBAConfig.variant("seed-literal", hidden_sizes=(16, 16))
-    score = screening_score(
-        source, pendulum_kb.entries()[0].source_models(), target, target_models, literal, 4, 0
-    )
+    inputs = PairInputs(source, pendulum_kb.entries()[0].source_models(), target, target_models, 4)
+    score = screening_score(inputs, literal)
     assert np.isfinite(score)
 
 
@@ -136,7 +140,7 @@ def test_screening_averages_the_seeds_and_keeps_the_best_k(pendulum_kb: Knowledg
     for entry in entries:
         source, models = entry.prepared(), entry.source_models()
         per_seed = [
-            screening_score(source, models, t, m, REBA, 4, s)
+            screening_score(PairInputs(source, models, t, m, 4, s), REBA)
             for t, m, s in ((t0, m0, 0), (t1, m1, 1))
         ]
         assert screening.scores[entry.id] == pytest.approx(np.mean(per_seed))

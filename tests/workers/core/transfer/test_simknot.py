@@ -4,7 +4,7 @@ import pytest
 from workers.core.envs import TaskSpec
 from workers.core.knowledge import KnowledgeBase
 from workers.core.sac import ProgressEvent, TrainingEvent
-from workers.core.transfer import TransferredPolicy, run_transfer
+from workers.core.transfer import TransferHooks, TransferredPolicy, TransferRequest, run_transfer
 from workers.core.transfer.simknot import choose_entry
 
 TARGET = TaskSpec("InvertedPendulum-v5", reward="dense")
@@ -15,7 +15,8 @@ SEED_MODE = {"profile": "smoke", "transfer_mode": "seed"}
 def test_smoke_transfer_goes_through_every_phase_in_order(pendulum_kb: KnowledgeBase) -> None:
     events: list[TrainingEvent] = []
     result = run_transfer(
-        TARGET, pendulum_kb.entries(), "simknot", SEED_MODE, [0, 1], callback=events.append
+        TransferRequest(TARGET, pendulum_kb.entries(), "simknot", SEED_MODE, [0, 1]),
+        TransferHooks(callback=events.append),
     )
     phases = [(p.name, p.start_step, p.end_step) for p in result.phases]
     assert phases == [
@@ -48,7 +49,9 @@ def test_smoke_transfer_goes_through_every_phase_in_order(pendulum_kb: Knowledge
 
 
 def test_lss_picks_the_least_similar_entry(pendulum_kb: KnowledgeBase) -> None:
-    result = run_transfer(TARGET, pendulum_kb.entries(), "simknot-lss", "smoke", [3])
+    result = run_transfer(
+        TransferRequest(TARGET, pendulum_kb.entries(), "simknot-lss", "smoke", [3])
+    )
     scores = {k: r.similarity.score for k, r in result.similarity[0].items()}
     assert result.chosen == [min(scores, key=scores.__getitem__)]
 
@@ -63,7 +66,7 @@ def test_lss_picks_the_least_similar_entry(pendulum_kb: KnowledgeBase) -> None:
 def test_baselines_run_the_same_steps_without_transfer(
     pendulum_kb: KnowledgeBase, method: str, names: list[str]
 ) -> None:
-    result = run_transfer(TARGET, pendulum_kb.entries(), method, "smoke", [0])
+    result = run_transfer(TransferRequest(TARGET, pendulum_kb.entries(), method, "smoke", [0]))
     assert [p.name for p in result.phases] == names
     assert result.phases[-1].end_step == 1000
     assert result.similarity == [] and result.chosen == [None]
@@ -73,14 +76,14 @@ def test_baselines_run_the_same_steps_without_transfer(
 def test_the_scratch_baseline_equals_plain_sac(pendulum_kb: KnowledgeBase) -> None:
     from workers.core.sac import SACConfig, SACTrainer
 
-    result = run_transfer(TARGET, pendulum_kb.entries(), "sac", "smoke", [4])
+    result = run_transfer(TransferRequest(TARGET, pendulum_kb.entries(), "sac", "smoke", [4]))
     plain = SACTrainer(TARGET, [4], SACConfig(eval_every=250, eval_episodes=2))
     plain.train(1000)
     np.testing.assert_array_equal(result.trainer.curve.mean_returns(), plain.curve.mean_returns())
 
 
 def test_an_empty_knowledge_base_learns_from_scratch() -> None:
-    result = run_transfer(TARGET, [], "simknot", "smoke", [0])
+    result = run_transfer(TransferRequest(TARGET, [], "simknot", "smoke", [0]))
     assert not result.transferred and result.phases[0].name == "sampling"
     assert "fbo" not in [p.name for p in result.phases]
 
@@ -90,7 +93,8 @@ def test_the_target_sac_is_built_with_the_budgets_evaluation_cadence() -> None:
 
     base = SACConfig(batch_size=64)
     result = run_transfer(
-        TARGET, [], "sac", "smoke", [0], sac_config=base, should_stop=lambda: True
+        TransferRequest(TARGET, [], "sac", "smoke", [0], sac_config=base),
+        TransferHooks(should_stop=lambda: True),
     )
     config = result.trainer.config
     assert config is result.trainer.agent.config
@@ -102,12 +106,13 @@ def test_choose_entry_and_unknown_method() -> None:
     assert choose_entry({"a": 0.2, "b": 0.9}, "simknot") == "b"
     assert choose_entry({"a": 0.2, "b": 0.9}, "simknot-lss") == "a"
     with pytest.raises(ValueError, match="unknown method"):
-        run_transfer(TARGET, [], "magic", "smoke", [0])
+        run_transfer(TransferRequest(TARGET, [], "magic", "smoke", [0]))
 
 
 def test_cancel_stops_the_run(pendulum_kb: KnowledgeBase) -> None:
     result = run_transfer(
-        TARGET, pendulum_kb.entries(), "simknot", "smoke", [0], should_stop=lambda: True
+        TransferRequest(TARGET, pendulum_kb.entries(), "simknot", "smoke", [0]),
+        TransferHooks(should_stop=lambda: True),
     )
     assert result.stopped
     assert [p.name for p in result.phases] == ["sampling"]
@@ -115,7 +120,7 @@ def test_cancel_stops_the_run(pendulum_kb: KnowledgeBase) -> None:
 
 
 def test_transferred_policy_maps_shapes_and_bounds(pendulum_kb: KnowledgeBase) -> None:
-    result = run_transfer(TARGET, pendulum_kb.entries(), "simknot", "smoke", [0])
+    result = run_transfer(TransferRequest(TARGET, pendulum_kb.entries(), "simknot", "smoke", [0]))
     entry = pendulum_kb.entries()[1]  # InvertedDoublePendulum: 9 obs, 1 action
     pair = result.similarity[0][entry.id].alignment
     assert (pair.states.x_dim, pair.states.y_dim) == (9, 4)
@@ -143,7 +148,7 @@ def test_min_updates_extend_training_on_small_data(pendulum_kb: KnowledgeBase) -
 
 
 def test_summary_reports_alignment_diagnostics(pendulum_kb: KnowledgeBase) -> None:
-    result = run_transfer(TARGET, pendulum_kb.entries(), "simknot", "smoke", [0])
+    result = run_transfer(TransferRequest(TARGET, pendulum_kb.entries(), "simknot", "smoke", [0]))
     diagnostics = result.summary()["alignment_diagnostics"][0]
     assert sorted(diagnostics) == sorted(e.id for e in pendulum_kb.entries())
     for values in diagnostics.values():
