@@ -1,1 +1,12 @@
-"""SimKnoT from Python, without the workers: ``simknot.local`` starts its processes."""
+"""SimKnoT from Python, without the workers or torch.
+
+* :class:`Client`: the REST API (tasks, knowledge bases, sequences, jobs, runs, artifacts),
+  with pages followed, retries, idempotent creates and DataFrames (``simknot[notebook]``).
+* :mod:`simknot.local`: start ``simknot serve`` / ``api`` / workers on this machine.
+"""
+
+from simknot.client import Client
+from simknot.errors import ApiError, SequenceFailedError
+from simknot.sequence_files import SequenceFileError
+
+__all__ = ["ApiError", "Client", "SequenceFailedError", "SequenceFileError"]

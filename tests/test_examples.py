@@ -27,7 +27,7 @@ def test_every_sequence_file_is_a_valid_submission() -> None:
 
     from service.envcheck import check_env_id
     from service.schemas.sequences import SequenceCreate
-    from workers.cli.remote import sequence_body
+    from simknot.sequence_files import sequence_body
 
     files = sorted((ROOT / "examples").glob("*.yaml"))
     assert {f.name for f in files} >= {

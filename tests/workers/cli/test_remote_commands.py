@@ -8,8 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from workers.cli.errors import CliError
-from workers.cli.remote import sequence_body
+from simknot.sequence_files import SequenceFileError, sequence_body
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -39,7 +38,7 @@ def test_a_sequence_file_becomes_the_post_body() -> None:
     ],
 )
 def test_bad_sequence_files_are_refused(document: object, message: str) -> None:
-    with pytest.raises(CliError, match=message):
+    with pytest.raises(SequenceFileError, match=message):
         sequence_body(document)
 
 

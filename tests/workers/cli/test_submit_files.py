@@ -8,9 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from workers.cli.errors import CliError
+from simknot.sequence_files import SequenceFileError, load_sequence_file
 from workers.cli.main import main
-from workers.cli.remote import load_sequence_file
 
 ROOT = Path(__file__).resolve().parents[3]
 TASKS = "tasks: [{id: 1}]\n"
@@ -55,7 +54,7 @@ def test_a_file_json_cannot_carry_is_one_line_and_exit_2(
 def test_the_error_points_at_the_value(tmp_path: Path) -> None:
     path = tmp_path / "s.yaml"
     path.write_text("name: s\ntasks:\n  - !!binary aGVsbG8=\n")
-    with pytest.raises(CliError, match="line 3, column 5"):
+    with pytest.raises(SequenceFileError, match="line 3, column 5"):
         load_sequence_file(path)
 
 

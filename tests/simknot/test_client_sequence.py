@@ -1,0 +1,78 @@
+"""A sequence through ``simknot.Client`` on the embedded default (``simknot serve``), to the
+DataFrames a notebook draws from."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+
+import pytest
+
+import simknot
+from simknot.local import LocalSystem
+
+SEQUENCE = {
+    "name": "client-smoke",
+    "budget": "smoke",
+    "seeds": [0, 1],
+    "knowledge_base": None,
+    "tasks": [
+        {"name": "ip-dense", "env_id": "InvertedPendulum-v5", "reward": "dense"},
+        {"name": "ip-again", "env_id": "InvertedPendulum-v5", "reward": "dense"},
+    ],
+}
+
+
+@pytest.fixture(scope="module")
+def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[simknot.Client]:
+    data_dir = tmp_path_factory.mktemp("served") / "data"
+    env = {k: v for k, v in os.environ.items() if not k.startswith("SIMKNOT_")}
+    with LocalSystem(data_dir, env) as system:
+        system.start_serve()
+        with simknot.Client(system.url, data_dir=data_dir) as client:
+            yield client
+
+
+@pytest.fixture(scope="module")
+def finished(served: simknot.Client) -> dict:
+    submitted = served.submit_sequence(SEQUENCE)
+    return served.wait(submitted["id"], progress=True, poll=0.5, timeout=600)
+
+
+def test_wait_returns_the_finished_sequence(finished: dict) -> None:
+    assert finished["status"] == "succeeded"
+    assert [s["status"] for s in finished["steps"]] == ["succeeded", "succeeded"]
+
+
+def test_the_frames_hold_the_matrix_the_steps_the_curves_and_the_entries(
+    served: simknot.Client, finished: dict
+) -> None:
+    similarity = served.similarity_frame(finished["id"])
+    matrix = served.similarity_matrix(finished["similarity_matrix_id"])
+    assert similarity.shape == (len(matrix["rows"]), len(matrix["columns"]))
+    assert list(similarity.index) == [r["label"] for r in matrix["rows"]]
+    steps = served.steps_frame(finished["id"])
+    assert list(steps["task"]) == ["ip-dense", "ip-again"]
+    second = steps.iloc[1]
+    assert second["source_task"] == "ip-dense"  # the only entry there was to transfer from
+    assert second["total_reward_ratio"] == finished["steps"][1]["total_reward_ratio"]
+    curves = served.curves_frame(finished["id"])
+    assert {"task", "method", "seed", "step", "return", "phase"} <= set(curves.columns)
+    assert set(curves["seed"]) == {0, 1}
+    assert set(curves[curves["task"] == "ip-again"]["method"]) == {"simknot", "sac"}
+    run_id = finished["steps"][1]["metrics"]["transfer_run_ids"][0]
+    api_points = served.metrics(run_id)
+    mine = curves[curves["run_id"] == run_id]
+    assert list(mine["step"]) == [p["step"] for p in api_points]
+    assert list(mine["return"]) == pytest.approx([p["value"] for p in api_points])
+    assert "transfer" in set(mine["phase"])  # the transfer period is labelled
+    entries = served.entries_frame(finished["knowledge_base_id"])
+    assert sorted(entries["task"]) == ["ip-again", "ip-dense"]
+
+
+def test_wait_raises_when_a_sequence_does_not_succeed(served: simknot.Client) -> None:
+    submitted = served.submit_sequence({**SEQUENCE, "name": "cancelled"})
+    served.cancel_sequence(submitted["id"])
+    with pytest.raises(simknot.SequenceFailedError, match="cancelled") as failed:
+        served.wait(submitted["id"], progress=False, poll=0.2, timeout=60)
+    assert failed.value.sequence["id"] == submitted["id"]
