@@ -28,6 +28,7 @@ import httpx
 
 from simknot import frames
 from simknot.errors import ApiError, SequenceFailedError
+from simknot.records import SequenceRecord, record_from_service
 from simknot.sequence_files import load_sequence_file, sequence_body
 
 if TYPE_CHECKING:
@@ -365,6 +366,10 @@ class Client:
             for run_id in dict.fromkeys(r.run_id for r in runs)  # each run read once
         }
         return frames.curves_frame(runs, points, frames.step_phases(sequence))
+
+    def record(self, sequence_id: int) -> SequenceRecord:
+        """The whole sequence (steps, matrix, every curve at full resolution, figures)."""
+        return record_from_service(self, sequence_id)
 
     def entries_frame(self, knowledge_base_id: int) -> pd.DataFrame:
         """A knowledge base's entries, one row each, with their tasks' names."""

@@ -16,7 +16,7 @@ if TYPE_CHECKING:
 CURVE_COLUMNS = ("task", "position", "method", "seed", "run_id", "phase", "step", "return")
 STEP_COLUMNS = (
     "position", "task", "status", "source_entry_id", "source_task", "score", "margin",
-    "total_reward_ratio", "jumpstart", "asymptotic_performance", "forgetting",
+    "total_reward_ratio", "jumpstart", "asymptotic_return", "forgetting",
 )  # fmt: skip
 
 
@@ -85,7 +85,7 @@ def steps_frame(sequence: Mapping[str, Any]) -> pd.DataFrame:
             "margin": details.get("margin"),
             "total_reward_ratio": step.get("total_reward_ratio"),
             "jumpstart": metrics.get("jumpstart"),
-            "asymptotic_performance": metrics.get("asymptotic_performance"),
+            "asymptotic_return": metrics.get("asymptotic_return"),
             "forgetting": _forgetting(metrics),
         })  # fmt: skip
     return _pandas().DataFrame(rows, columns=list(STEP_COLUMNS))

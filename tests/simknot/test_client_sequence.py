@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
@@ -76,3 +77,38 @@ def test_wait_raises_when_a_sequence_does_not_succeed(served: simknot.Client) ->
     with pytest.raises(simknot.SequenceFailedError, match="cancelled") as failed:
         served.wait(submitted["id"], progress=False, poll=0.2, timeout=60)
     assert failed.value.sequence["id"] == submitted["id"]
+
+
+def test_a_service_sequence_exports_to_mlflow_with_the_apis_curves(
+    served: simknot.Client, finished: dict, tmp_path: Path
+) -> None:
+    from mlflow import MlflowClient
+
+    from simknot.export import to_mlflow, to_tensorboard
+
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    record = served.record(finished["id"])
+    parent_id = to_mlflow(record, uri)
+    client = MlflowClient(tracking_uri=uri)
+    children = client.search_runs(
+        [client.get_run(parent_id).info.experiment_id],
+        filter_string=f"tags.`mlflow.parentRunId` = '{parent_id}'",
+    )
+    assert len(children) == 4
+    child = next(c for c in children if c.data.params["position"] == "1"
+                 and c.data.params["seed"] == "0")  # fmt: skip
+    run_id = finished["steps"][1]["metrics"]["transfer_run_ids"][0]
+    api_points = served.metrics(run_id)
+    history = client.get_metric_history(child.info.run_id, "return")
+    assert [(m.step, m.value) for m in history] == [(p["step"], p["value"]) for p in api_points]
+    assert {a.path for a in client.list_artifacts(parent_id, "figures")} >= {
+        "figures/similarity.png"
+    }
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    root = to_tensorboard(record, tmp_path / "tb")
+    events = EventAccumulator(str(root / "1-ip-again" / "simknot" / "seed-0"))
+    events.Reload()
+    scalars = events.Scalars("return")
+    assert [e.step for e in scalars] == [p["step"] for p in api_points]
+    assert [e.value for e in scalars] == pytest.approx([p["value"] for p in api_points])  # f32

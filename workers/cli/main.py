@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from workers.cli import (
     align,
     experiment,
+    export,
     kb,
     lifelong,
     remote,
@@ -36,6 +37,7 @@ def build_parser() -> OneLineParser:
     experiment.add_parser(commands)
     service_commands.add_parsers(commands)
     remote.add_parsers(commands)
+    export.add_parser(commands)
     return parser
 
 
