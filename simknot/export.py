@@ -123,14 +123,27 @@ def _int_or(value: Any) -> Any:
         return value
 
 
-def to_mlflow(record: SequenceRecord, tracking_uri: str, experiment: str | None = None) -> str:
-    """Export ``record`` to MLflow at ``tracking_uri``; the parent run's id (see the module)."""
+def to_mlflow(
+    record: SequenceRecord,
+    tracking_uri: str,
+    experiment: str | None = None,
+    artifact_location: str | None = None,
+) -> str:
+    """Export ``record`` to MLflow at ``tracking_uri``; the parent run's id (see the module).
+
+    ``artifact_location`` is where a new experiment keeps its artifacts (MLflow's default
+    with a database URI is ``./mlruns`` under the current directory).
+    """
     from mlflow import MlflowClient
 
     client = MlflowClient(tracking_uri=tracking_uri)
     name = experiment or f"simknot/{record.name}"
     found = client.get_experiment_by_name(name)
-    experiment_id = found.experiment_id if found else client.create_experiment(name)
+    experiment_id = (
+        found.experiment_id
+        if found
+        else client.create_experiment(name, artifact_location=artifact_location)
+    )
     existing = _existing_parent(client, experiment_id, record.source)
     if existing is not None:
         return str(existing.info.run_id)

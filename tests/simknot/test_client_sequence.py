@@ -88,7 +88,7 @@ def test_a_service_sequence_exports_to_mlflow_with_the_apis_curves(
 
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     record = served.record(finished["id"])
-    parent_id = to_mlflow(record, uri)
+    parent_id = to_mlflow(record, uri, artifact_location=str(tmp_path / "artifacts"))
     client = MlflowClient(tracking_uri=uri)
     children = client.search_runs(
         [client.get_run(parent_id).info.experiment_id],

@@ -68,7 +68,7 @@ def test_mlflow_holds_one_nested_run_per_step_and_seed_and_a_reexport_adds_nothi
     monkeypatch.setenv("MLFLOW_ALLOW_FILE_STORE", "true")  # MLflow 3 keeps it, deprecated
     uri = f"sqlite:///{tmp_path}/mlflow.db" if store == "sqlite" else f"file:{tmp_path}/mlruns"
     record = simknot.load_folder(folder)
-    parent_id = to_mlflow(record, uri)
+    parent_id = to_mlflow(record, uri, artifact_location=str(tmp_path / "artifacts"))
     client = MlflowClient(tracking_uri=uri)
     experiment = client.get_experiment_by_name("simknot/export-smoke")
     runs = client.search_runs([experiment.experiment_id])
@@ -89,7 +89,9 @@ def test_mlflow_holds_one_nested_run_per_step_and_seed_and_a_reexport_adds_nothi
     artifacts = {a.path for a in client.list_artifacts(parent_id)}
     assert artifacts == {"figures", "summary.json"}
     assert len(client.list_artifacts(parent_id, "figures")) == len(record.figures) > 0
-    assert to_mlflow(record, uri) == parent_id  # again: the same parent, nothing new
+    assert (
+        to_mlflow(record, uri, artifact_location=str(tmp_path / "artifacts")) == parent_id
+    )  # again: the same parent, nothing new
     assert len(client.search_runs([experiment.experiment_id])) == 5
 
 
@@ -98,7 +100,7 @@ def test_an_export_cut_short_is_redone(folder: Path, tmp_path: Path) -> None:
 
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     record = simknot.load_folder(folder)
-    first = to_mlflow(record, uri)
+    first = to_mlflow(record, uri, artifact_location=str(tmp_path / "artifacts"))
     client = MlflowClient(tracking_uri=uri)
     client.set_tag(first, COMPLETE_TAG, "false")  # as if the export had died halfway
     second = to_mlflow(record, uri)

@@ -37,6 +37,10 @@ def add_parser(commands: Any) -> None:
         target.add_argument(option, dest="destination", required=True, help=what)
         if name == "mlflow":
             target.add_argument("--experiment", help="the experiment (default simknot/<name>)")
+            target.add_argument(
+                "--artifact-location",
+                help="where a new experiment keeps its artifacts (MLflow's default: ./mlruns)",
+            )
         target.add_argument("--api-url", default=None, help="the service ($SIMKNOT_URL)")
         target.add_argument("--token", default=None, help="the user token ($SIMKNOT_API_TOKEN)")
         target.add_argument(
@@ -69,7 +73,9 @@ def run_export(args: argparse.Namespace) -> int:
     record = _record(args)
     if args.target == "mlflow":
         try:
-            run_id = export.to_mlflow(record, args.destination, args.experiment)
+            run_id = export.to_mlflow(
+                record, args.destination, args.experiment, args.artifact_location
+            )
         except ImportError as exc:
             raise CliError("MLflow export needs mlflow: pip install mlflow") from exc
         print(json.dumps({"tracking_uri": args.destination, "parent_run_id": run_id}))
