@@ -367,6 +367,13 @@ class Client:
         }
         return frames.curves_frame(runs, points, frames.step_phases(sequence))
 
+    def transfer_matrix_frame(self, job_id: int) -> pd.DataFrame:
+        """A finished ``transfer-matrix`` job's cells, long (see ``frames``)."""
+        job = self.job(job_id)
+        if job["kind"] != "transfer-matrix" or not job.get("result"):
+            raise ApiError(0, f"job {job_id} is not a finished transfer-matrix job")
+        return frames.transfer_matrix_frame(job["result"])
+
     def record(self, sequence_id: int) -> SequenceRecord:
         """The whole sequence (steps, matrix, every curve at full resolution, figures)."""
         return record_from_service(self, sequence_id)

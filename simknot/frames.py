@@ -161,3 +161,36 @@ def entries_frame(
     ]  # fmt: skip
     columns = ["entry_id", "task_id", "task", "kind", "n_transitions", "final_return"]
     return pandas.DataFrame(rows, columns=[*columns, "created_at"])
+
+
+MATRIX_COLUMNS = (
+    "target", "source", "similarity", "similarity_std", "realised", "realised_std", "margin",
+    "collapsed", "transferred_return", "random_return", "constant_return",
+    "seeds_beating_trivial", "chosen", "best",
+)  # fmt: skip
+
+
+def transfer_matrix_frame(matrix: Mapping[str, Any]) -> pd.DataFrame:
+    """A realised-transfer matrix, long: one row per (target, forced source) cell.
+
+    ``similarity`` is Eq. 5.12 and ``realised`` Eq. 6.1 against the target's scratch run
+    (each ± its std over seeds); ``transferred_return`` is what the source's policy did in
+    the transfer period, beside a uniform-random and a constant policy's returns on the same
+    target; ``chosen`` marks the source the similarity ranks first, ``best`` the one that
+    realised the most. ``matrix`` is a ``transfer-matrix`` job's result or what
+    ``simknot experiment transfer-matrix`` wrote.
+    """
+    rows = []
+    for row in matrix["rows"]:
+        for source, cell in row["cells"].items():
+            references = cell.get("reference_returns") or {}
+            rows.append({
+                "target": row["target"], "source": source,
+                **{k: cell.get(k) for k in ("similarity", "similarity_std", "realised",
+                                            "realised_std", "margin", "collapsed",
+                                            "transferred_return", "seeds_beating_trivial")},
+                "random_return": references.get("random"),
+                "constant_return": references.get("constant"),
+                "chosen": source == row.get("chosen"), "best": source == row.get("best"),
+            })  # fmt: skip
+    return _pandas().DataFrame(rows, columns=list(MATRIX_COLUMNS))

@@ -112,3 +112,16 @@ def test_a_service_sequence_exports_to_mlflow_with_the_apis_curves(
     scalars = events.Scalars("return")
     assert [e.step for e in scalars] == [p["step"] for p in api_points]
     assert [e.value for e in scalars] == pytest.approx([p["value"] for p in api_points])  # f32
+
+
+def test_artifacts_stream_to_a_file_and_a_missing_one_leaves_none(
+    served: simknot.Client, finished: dict, tmp_path: Path
+) -> None:
+    figures = [a for a in served.artifacts() if a["kind"] == "figure"]
+    assert figures  # the heatmap, each step's curves, the Eq. 6.1 bars
+    path = served.download(figures[0]["id"], tmp_path / "deep" / "figure.png")
+    assert path.read_bytes().startswith(b"\x89PNG")
+    with pytest.raises(simknot.ApiError) as missing:
+        served.download(987654, tmp_path / "missing.png")
+    assert missing.value.status == 404
+    assert not list(tmp_path.glob("missing.png*"))  # no file, no partial one
