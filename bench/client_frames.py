@@ -1,8 +1,8 @@
 """Benchmark: a finished sequence into DataFrames through ``simknot.Client``, and into MLflow.
 
 Starts ``simknot serve`` (the embedded default) on a fresh data dir, runs a ``--steps``-step,
-``--seeds``-seed sequence at ``smoke`` (alternating InvertedPendulum dense and
-InvertedDoublePendulum, so each step has a source), then times, ``--repeats`` times each:
+``--seeds``-seed sequence at ``--budget`` (``smoke`` by default; alternating InvertedPendulum
+dense and InvertedDoublePendulum, so each step has a source), then times, ``--repeats`` times each:
 
 * ``curves_frame``: every step's transfer and scratch curves read into one long DataFrame
   (the issue's bar: at most 1 s);
@@ -10,8 +10,9 @@ InvertedDoublePendulum, so each step has a source), then times, ``--repeats`` ti
 * ``record``: everything the export reads (curves at full resolution, the figures);
 * ``to_mlflow``: the export into a fresh SQLite-backed MLflow, and the read-back of every
   nested run's ``return`` history through ``MlflowClient``;
-* ``mlflow_own_logging``: the reference, the same points logged the way an MLflow user
-  would, ``mlflow.log_metric`` per point inside ``mlflow.start_run`` (nested runs alike).
+* ``mlflow_own_logging``: the reference, the export's content (nested runs, params, every
+  metric point, the figures) logged the way an MLflow user would, ``mlflow.log_metric`` per
+  point inside nested ``mlflow.start_run``.
 
 Prints one JSON document. ``python bench/client_frames.py --steps 6 --seeds 3``
 """
@@ -31,7 +32,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import simknot
-from simknot.export import to_mlflow
+from simknot.export import step_params, step_series, to_mlflow
 from simknot.local import LocalSystem
 from workers.core.run_info import run_metadata
 
@@ -51,19 +52,30 @@ def timed(call: Any, repeats: int) -> dict[str, Any]:
 
 
 def mlflow_own_logging(record: simknot.SequenceRecord, uri: str, artifacts: Path) -> int:
-    """The same points through MLflow's fluent API, one ``log_metric`` per point."""
+    """The export's content through MLflow's fluent API, the way its users log.
+
+    The same nested runs, params and metric points as ``to_mlflow`` writes, with
+    ``mlflow.log_params`` per run and ``mlflow.log_metric`` per point, and the figures as
+    artifacts of the parent; the number of points logged.
+    """
     import mlflow
 
     mlflow.set_tracking_uri(uri)
     mlflow.create_experiment("reference", artifact_location=artifacts.as_uri())
     mlflow.set_experiment("reference")
     logged = 0
-    with mlflow.start_run(run_name=record.name):
-        for run in record.runs:
-            with mlflow.start_run(run_name=f"{run.position} {run.method} {run.seed}", nested=True):
-                for point in record.points[run.run_id]:
-                    mlflow.log_metric("return", point["value"], step=point["step"])
-                    logged += 1
+    with mlflow.start_run(run_name=record.name), tempfile.TemporaryDirectory() as tmp:
+        for name, content in record.figures.items():
+            (Path(tmp) / name).write_bytes(content)
+        mlflow.log_artifacts(tmp, "figures")
+        for step in record.steps:
+            for index, seed in enumerate(record.seeds):
+                with mlflow.start_run(run_name=f"{step['position']} seed {seed}", nested=True):
+                    mlflow.log_params(step_params(record, step, seed))
+                    for key, points in step_series(record, step, index).items():
+                        for at, value in points:
+                            mlflow.log_metric(key, value, step=at)
+                            logged += 1
     return logged
 
 
@@ -74,7 +86,11 @@ def export_and_read_back(record: simknot.SequenceRecord, uri: str, artifacts: Pa
     client = MlflowClient(tracking_uri=uri)
     experiment = client.get_run(parent).info.experiment_id
     children = client.search_runs([experiment], f"tags.`mlflow.parentRunId` = '{parent}'")
-    return sum(len(client.get_metric_history(c.info.run_id, "return")) for c in children)
+    return sum(
+        len(client.get_metric_history(child.info.run_id, key))
+        for child in children
+        for key in child.data.metrics
+    )
 
 
 def main() -> None:
@@ -82,6 +98,11 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=6)
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--budget", type=json.loads, default="smoke",
+        help='the sequence\'s budget, as JSON (default "smoke"; e.g. {"profile": "smoke", '
+        '"eval_every": 50} for longer curves)',
+    )  # fmt: skip
     parser.add_argument("--out", type=Path, help="also write the JSON here")
     args = parser.parse_args()
     env = {k: v for k, v in os.environ.items() if not k.startswith("SIMKNOT_")}
@@ -89,7 +110,7 @@ def main() -> None:
         with LocalSystem(Path(tmp) / "data", env) as system:
             system.start_serve()
             client = simknot.Client(system.url, system.token)
-            body = {"name": "bench", "budget": "smoke", "seeds": list(range(args.seeds)),
+            body = {"name": "bench", "budget": args.budget, "seeds": list(range(args.seeds)),
                     "tasks": [TASKS[i % 2] for i in range(args.steps)]}  # fmt: skip
             started = time.perf_counter()
             done = client.wait(client.submit_sequence(body)["id"], progress=False, poll=1.0)

@@ -28,7 +28,7 @@ import httpx
 
 from simknot import frames
 from simknot.errors import ApiError, SequenceFailedError
-from simknot.records import SequenceRecord, record_from_service
+from simknot.records import SequenceRecord
 from simknot.sequence_files import load_sequence_file, sequence_body
 
 if TYPE_CHECKING:
@@ -376,7 +376,23 @@ class Client:
 
     def record(self, sequence_id: int) -> SequenceRecord:
         """The whole sequence (steps, matrix, every curve at full resolution, figures)."""
-        return record_from_service(self, sequence_id)
+        sequence = self.sequence(sequence_id)
+        runs = frames.sequence_runs(sequence)
+        points = {
+            run_id: self.metrics(run_id)
+            for run_id in dict.fromkeys(r.run_id for r in runs)  # each run read once
+        }
+        figures = {
+            f"{name}.png": self.request("GET", f"/sequences/{sequence_id}/figures/{name}").content
+            for name in self.get(f"/sequences/{sequence_id}/figures")  # name → its artifact
+        }
+        return SequenceRecord(
+            name=sequence["name"], method=sequence["method"], budget=sequence["budget"],
+            seeds=list(sequence["seeds"]), steps=sequence["steps"],
+            matrix=self.similarity_matrix(sequence["similarity_matrix_id"]), runs=runs,
+            points=points, figures=figures, summary=sequence, id=sequence_id,
+            source=f"{self.url}/api/v1/sequences/{sequence_id}",
+        )  # fmt: skip
 
     def entries_frame(self, knowledge_base_id: int) -> pd.DataFrame:
         """A knowledge base's entries, one row each, with their tasks' names."""

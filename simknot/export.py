@@ -82,7 +82,8 @@ def _existing_parent(client: Any, experiment_id: str, source: str) -> Any | None
     return None
 
 
-def _step_params(record: SequenceRecord, step: dict[str, Any], seed: int) -> dict[str, str]:
+def step_params(record: SequenceRecord, step: dict[str, Any], seed: int) -> dict[str, str]:
+    """The MLflow params of one step's run for ``seed``."""
     source = step.get("source_entry_id")
     names = {s.get("entry_id"): s["task_name"] for s in record.steps if s.get("entry_id")}
     return {
@@ -92,9 +93,10 @@ def _step_params(record: SequenceRecord, step: dict[str, Any], seed: int) -> dic
     }  # fmt: skip
 
 
-def _step_series(
+def step_series(
     record: SequenceRecord, step: dict[str, Any], seed_index: int
 ) -> dict[str, list[tuple[int, float]]]:
+    """The metrics of one step's run for its ``seed_index``-th seed: key → (step, value)."""
     grouped = _step_runs(record)
     position = step["position"]
     transfer = grouped.get((position, record.method), [])
@@ -163,8 +165,8 @@ def to_mlflow(
                 experiment_id, run_name=f"{step['position']}: {step['task_name']} seed {seed}",
                 tags={"mlflow.parentRunId": parent_id, SOURCE_TAG + ".step": str(step["position"])},
             )  # fmt: skip
-            client.log_batch(child.info.run_id, params=_params(_step_params(record, step, seed)))
-            _log_metrics(client, child.info.run_id, _step_series(record, step, index))
+            client.log_batch(child.info.run_id, params=_params(step_params(record, step, seed)))
+            _log_metrics(client, child.info.run_id, step_series(record, step, index))
             client.set_terminated(child.info.run_id)
     _log_files(client, parent_id, record)
     client.set_tag(parent_id, COMPLETE_TAG, "true")

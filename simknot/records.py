@@ -3,7 +3,7 @@
 :class:`SequenceRecord` is what the DataFrames and the exports read: the sequence's header,
 its steps in the API's shape (``task_name``, ``similarity``, ``metrics`` with ``phases`` and
 ``forgetting``...), its similarity matrix, every learning curve with its points, and its
-figures. :func:`record_from_service` builds one through a :class:`~simknot.Client`;
+figures. :meth:`simknot.Client.record` builds one from the service;
 :func:`load_folder` from what ``simknot lifelong`` wrote, so a notebook does not care where the
 run happened.
 """
@@ -20,8 +20,6 @@ from simknot.frames import CurveRun
 
 if TYPE_CHECKING:
     import pandas as pd
-
-    from simknot.client import Client
 
 
 @dataclass
@@ -62,27 +60,6 @@ class SequenceRecord:
         """Every learning curve, long (see :func:`simknot.frames.curves_frame`)."""
         sequence = self.as_sequence()
         return frames.curves_frame(self.runs, self.points, frames.step_phases(sequence))
-
-
-def record_from_service(client: Client, sequence_id: int) -> SequenceRecord:
-    """Everything the service holds of one sequence (curves at full resolution)."""
-    sequence = client.sequence(sequence_id)
-    runs = frames.sequence_runs(sequence)
-    points = {
-        run_id: client.metrics(run_id, max_points=None)
-        for run_id in dict.fromkeys(r.run_id for r in runs)
-    }
-    figures: dict[str, bytes] = {}
-    for name in client.get(f"/sequences/{sequence_id}/figures"):  # name → its artifact
-        response = client.request("GET", f"/sequences/{sequence_id}/figures/{name}")
-        figures[f"{name}.png"] = response.content
-    return SequenceRecord(
-        name=sequence["name"], method=sequence["method"], budget=sequence["budget"],
-        seeds=list(sequence["seeds"]), steps=sequence["steps"],
-        matrix=client.similarity_matrix(sequence["similarity_matrix_id"]), runs=runs,
-        points=points, figures=figures, summary=sequence, id=sequence_id,
-        source=f"{client.url}/api/v1/sequences/{sequence_id}",
-    )  # fmt: skip
 
 
 def _offline_step(step: dict[str, Any], names: dict[str, str]) -> dict[str, Any]:

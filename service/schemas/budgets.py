@@ -7,6 +7,7 @@ from typing import Annotated, Any, Final, Literal
 
 from pydantic import BeforeValidator, Field
 
+from contract.budgets import check_transfer_mode
 from contract.common import MAX_STEPS
 
 Profile = Literal["smoke", "cpu", "paper"]
@@ -47,9 +48,6 @@ REBA_VARIANTS: Final[tuple[str, ...]] = ("informative", "seed-literal")
 DEVICE_NAMES: Final[tuple[str, ...]] = ("cpu", "cuda", "cuda:N", "auto")
 """``budget.device``: where ReBA, the models and Eq. 5.12 run (the workers'
 ``workers.core.nn.device.DEVICE_NAMES``; whether a worker has a GPU is its own to say)."""
-TRANSFER_MODES: Final[tuple[str, ...]] = ("seed", "warm-start", "roll-in")
-"""``budget.transfer_mode``: how the chosen source enters the target's learner (the workers'
-``workers.core.transfer.mode_names.TRANSFER_MODES``)."""
 TransferModeName = Literal["seed", "warm-start", "roll-in"]
 MAX_BC_WEIGHT: Final[float] = 1000.0
 _DEVICE = re.compile(r"cpu|auto|cuda(:\d{1,2})?")
@@ -87,7 +85,7 @@ def _check_budget(value: Any) -> Any:
                 raise ValueError(f"budget.{key} must be true or false")
             continue
         if key == "transfer_mode":
-            _check_transfer_mode(number, "budget.transfer_mode")
+            check_transfer_mode(number, "budget.transfer_mode")
             continue
         if key == "bc_weight":
             if isinstance(number, bool) or not isinstance(number, int | float):
@@ -112,28 +110,6 @@ def _check_budget(value: Any) -> Any:
         if key == "judge_steps" and number < 1:
             raise ValueError("budget field 'judge_steps' must be at least 1")
     return {"profile": profile, **{k: v for k, v in value.items() if k != "profile"}}
-
-
-def _check_transfer_mode(value: Any, where: str) -> str:
-    if value not in TRANSFER_MODES:
-        raise ValueError(f"unknown {where} {value!r}; use one of {', '.join(TRANSFER_MODES)}")
-    return str(value)
-
-
-def with_transfer_mode(budget: Any, mode: str | None) -> Any:
-    """``budget`` with a top-level ``transfer_mode`` folded in (``None``: as it is).
-
-    A body may name the mode beside its budget (``"transfer_mode": "seed"``) rather than
-    inside it; both at once must agree.
-    """
-    if mode is None:
-        return budget
-    _check_transfer_mode(mode, "transfer_mode")
-    values = {"profile": budget} if isinstance(budget, str) else dict(budget)
-    inside = values.get("transfer_mode")
-    if inside is not None and inside != mode:
-        raise ValueError(f"transfer_mode {mode!r} disagrees with budget.transfer_mode {inside!r}")
-    return {**values, "transfer_mode": mode}
 
 
 def _check_discrete(value: Any) -> None:

@@ -7,8 +7,9 @@ from typing import Annotated, Any, Literal, Self
 
 from pydantic import Field, field_validator, model_validator
 
+from contract.budgets import with_transfer_mode
 from contract.common import Input, Output, ResourceId, Seeds, Steps
-from service.schemas.budgets import Budget, TransferModeName, with_transfer_mode
+from service.schemas.budgets import Budget, TransferModeName
 from service.schemas.sequences import Method
 
 

@@ -7,10 +7,11 @@ from typing import Any, Literal
 
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
+from contract.budgets import with_transfer_mode
 from contract.common import Input, Name, Output, ResourceId, Seeds
 from contract.similarity import CellDetails
 from contract.specs import check_guard
-from service.schemas.budgets import Budget, TransferModeName, with_transfer_mode
+from service.schemas.budgets import Budget, TransferModeName
 from service.schemas.tasks import TaskCreate
 
 Method = Literal["simknot", "simknot-lss", "sac", "sac-fbo", "apgt"]

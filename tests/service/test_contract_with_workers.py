@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from typing import get_args
 
+from contract.budgets import TRANSFER_MODES as CONTRACT_TRANSFER_MODES
 from contract.similarity import ReferenceName
 from contract.specs import SPEC_MODELS, SequenceOptions
 from contract.specs import Method as ContractMethod
@@ -17,7 +18,6 @@ from service.schemas.budgets import (
     REBA_VARIANTS,
     TransferModeName,
 )
-from service.schemas.budgets import TRANSFER_MODES as SERVICE_TRANSFER_MODES
 from service.schemas.sequences import Method, SequenceCreate
 from service.schemas.tasks import Reward
 from workers.celery_app import handlers
@@ -47,7 +47,7 @@ def test_budget_fields_match_the_transfer_budget() -> None:
         "transfer_mode",
     }
     assert fields - others - {"bc_weight"} == BUDGET_FIELDS
-    assert SERVICE_TRANSFER_MODES == TRANSFER_MODES == get_args(TransferModeName)
+    assert CONTRACT_TRANSFER_MODES == TRANSFER_MODES == get_args(TransferModeName)
     assert REBA_VARIANTS == VARIANTS
     assert DEVICE_NAMES == WORKER_DEVICE_NAMES
     assert tuple(PROFILES) == tuple(WORKER_PROFILES)

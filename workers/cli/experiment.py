@@ -203,11 +203,11 @@ def run_transfer_matrix(args: argparse.Namespace) -> int:
     import torch
     from tqdm import tqdm
 
+    from contract.budgets import with_transfer_mode
     from workers.core.envs import TaskSpec
     from workers.core.knowledge import KnowledgeBase
     from workers.core.run_info import write_run_record
     from workers.core.transfer.matrix import transfer_matrix
-    from workers.core.transfer.mode_names import with_transfer_mode
     from workers.reports.transfer_matrix import transfer_matrix_figure, transfer_matrix_markdown
 
     torch.set_num_threads(1)

@@ -120,7 +120,7 @@ def read_sequence_file(args: argparse.Namespace) -> SequenceFile:
         ]
     except (AttributeError, KeyError, TypeError, ValueError) as exc:
         raise CliError(f"bad task in {args.sequence}: {exc}") from exc
-    from workers.core.transfer.mode_names import with_transfer_mode
+    from contract.budgets import with_transfer_mode
 
     budget = _budget_argument(args.budget) or document.get("budget")
     try:  # a file's top-level transfer_mode, or --transfer-mode, goes into its budget

@@ -125,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
     """Execute ``simknot transfer``."""
     import torch
 
+    from contract.budgets import with_transfer_mode
     from workers.core.envs import TaskSpecError, describe_env, make_env
     from workers.core.envs.rewards import env_family
     from workers.core.knowledge import KnowledgeBase
@@ -132,7 +133,6 @@ def run(args: argparse.Namespace) -> int:
     from workers.core.run_info import write_run_record
     from workers.core.sac.outputs import write_curve, write_seed_artifacts
     from workers.core.transfer import TransferHooks, TransferRequest, budget_for, run_transfer
-    from workers.core.transfer.mode_names import with_transfer_mode
 
     torch.set_num_threads(1)
     try:
