@@ -93,13 +93,18 @@ def export_and_read_back(record: simknot.SequenceRecord, uri: str, artifacts: Pa
     )
 
 
+def budget_value(text: str) -> Any:
+    """A profile name (``smoke``) or a JSON override object."""
+    return json.loads(text) if text.lstrip().startswith("{") else text
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=6)
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument(
-        "--budget", type=json.loads, default="smoke",
+        "--budget", type=budget_value, default="smoke",
         help='the sequence\'s budget, as JSON (default "smoke"; e.g. {"profile": "smoke", '
         '"eval_every": 50} for longer curves)',
     )  # fmt: skip
