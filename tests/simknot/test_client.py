@@ -6,7 +6,6 @@ calls need. The end-to-end wait and the frames are ``test_client_sequence.py``.
 
 from __future__ import annotations
 
-import os
 import threading
 import time
 from collections.abc import Iterator
@@ -16,43 +15,17 @@ import pytest
 
 import simknot
 from simknot.local import LocalSystem, free_port
-from tests.support.databases import (
-    REDIS_URL,
-    drop_postgres_database,
-    new_postgres_database,
-    unavailable,
-    worker_index,
-)
-
-
-def _environment(data_dir: Path, extra: dict[str, str]) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items() if not k.startswith("SIMKNOT_")}
-    return {**env, "SIMKNOT_DATA_DIR": str(data_dir), **extra}
+from tests.support.databases import service_environment, service_stores
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])
 def api(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[LocalSystem]:
     """A running ``simknot api`` with no worker."""
-    extra: dict[str, str] = {}
-    database = None
-    if request.param == "postgresql":
-        import redis
-
-        database = new_postgres_database("simknot_client")
-        broker = f"{REDIS_URL}/{5 + worker_index(request)}"
-        try:
-            redis.Redis.from_url(broker, socket_connect_timeout=2).flushdb()
-        except Exception as exc:  # redis.ConnectionError and friends
-            unavailable("Redis at " + REDIS_URL, exc)
-        extra = {"SIMKNOT_DATABASE_URL": database, "SIMKNOT_BROKER_URL": broker}
-    system = LocalSystem(tmp_path / "data", _environment(tmp_path / "data", extra))
-    try:
-        system.start_api()
-        yield system
-    finally:
-        system.stop()
-        if database is not None:
-            drop_postgres_database(database)
+    with service_stores(request, request.param, "simknot_client", 5) as extra:
+        data_dir = tmp_path / "data"
+        with LocalSystem(data_dir, service_environment(data_dir, extra)) as system:
+            system.start_api()
+            yield system
 
 
 def test_the_url_and_token_come_from_the_environment(
@@ -123,7 +96,7 @@ def test_the_same_idempotency_key_creates_one_thing(api: LocalSystem) -> None:
 
 
 def test_a_create_retried_until_the_service_is_up_creates_one(tmp_path: Path) -> None:
-    system = LocalSystem(tmp_path / "data", _environment(tmp_path / "data", {}))
+    system = LocalSystem(tmp_path / "data", service_environment(tmp_path / "data", {}))
     system.data_dir.mkdir(parents=True)
     (system.data_dir / "api-token").write_text("a-token-known-before-the-start\n")
     starter = threading.Timer(1.0, system.start_api)

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
@@ -38,3 +41,34 @@ def new_postgres_database(prefix: str) -> str:
 def drop_postgres_database(url: str) -> None:
     """Drop a database made by ``new_postgres_database``."""
     local.drop_postgres_database(POSTGRES_ADMIN_URL, url)
+
+
+@contextlib.contextmanager
+def service_stores(
+    request: pytest.FixtureRequest, kind: str, prefix: str, redis_db: int
+) -> Iterator[dict[str, str]]:
+    """The environment of a service on ``kind``: nothing for ``sqlite`` (the embedded
+    default); for ``postgresql``, a fresh database and a flushed Redis database
+    ``redis_db + <xdist worker>`` as the broker, dropped on the way out."""
+    if kind == "sqlite":
+        yield {}
+        return
+    import redis
+
+    database = new_postgres_database(prefix)
+    broker = f"{REDIS_URL}/{redis_db + worker_index(request)}"  # one per xdist worker
+    try:
+        try:
+            redis.Redis.from_url(broker, socket_connect_timeout=2).flushdb()
+        except Exception as exc:  # redis.ConnectionError and friends
+            unavailable("Redis at " + REDIS_URL, exc)
+        yield {"SIMKNOT_DATABASE_URL": database, "SIMKNOT_BROKER_URL": broker}
+    finally:
+        drop_postgres_database(database)
+
+
+def service_environment(data_dir: Path, extra: dict[str, str]) -> dict[str, str]:
+    """This process's environment less every ``SIMKNOT_`` setting, plus the data dir and
+    ``extra``: what a test's ``simknot`` processes run with."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("SIMKNOT_")}
+    return {**env, "SIMKNOT_DATA_DIR": str(data_dir), **extra}
