@@ -41,6 +41,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.support.realistic_data import sac_dataset
+from workers.core.correspondence.hand_written import hand_written_between
 from workers.core.envs import TaskSpec
 from workers.core.knowledge import KnowledgeBase, prepare
 from workers.core.similarity.dynamics import SimilarityResult
@@ -261,6 +262,25 @@ def cell_mapping(found: dict[str, Any], learned_only: bool) -> str:
     return max(maps, key=lambda n: (maps[n], n == "reba"))
 
 
+def by_todays_bodies(found: dict[str, Any], target: str, source: str) -> dict[str, Any]:
+    """A cached cell as today's candidates see it (no hand-written map between bodies).
+
+    Where today's mappings file gives the two tasks different kinds of body (``bodies``),
+    the cell's hand-written candidate is dropped: a step offers none there.
+    """
+    target_env, source_env = TASKS[target].env_id, TASKS[source].env_id
+    if hand_written_between(target_env, source_env):
+        return found
+    drop = {"hand_written"}
+    return {
+        **found,
+        "reference_scores": {k: v for k, v in found.get("reference_scores", {}).items()
+                             if k not in drop},
+        "dynamics_errors": {k: v for k, v in (found.get("dynamics_errors") or {}).items()
+                            if k not in drop},
+    }  # fmt: skip
+
+
 def cell_score(found: dict[str, Any], learned_only: bool) -> float:
     """A cached cell's score: the winning map's, or the learned map's (``learned_only``)."""
     return cell_maps(found)[cell_mapping(found, learned_only)]
@@ -275,10 +295,11 @@ def summary(
         by_source: dict[str, Any] = {}
         for source in TASKS:
             found = [
-                json.loads(cell(cells, target, source, s).read_text())
+                by_todays_bodies(json.loads(cell(cells, target, source, s).read_text()),
+                                 target, source)
                 for s in seeds
                 if cell(cells, target, source, s).exists()
-            ]
+            ]  # fmt: skip
             if prior is not None:
                 found += prior_seeds(prior, target, source)
             if not found:

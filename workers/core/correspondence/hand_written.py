@@ -47,6 +47,14 @@ def _packaged() -> Mappings:
     return Mappings.load()
 
 
+def hand_written_between(
+    target_env: str, source_env: str, mappings: Mappings | None = None
+) -> bool:
+    """Whether the mappings file offers a hand-written candidate between the two tasks."""
+    mappings = mappings if mappings is not None else _packaged()
+    return target_env != source_env and mappings.same_body(target_env, source_env)
+
+
 def hand_written_maps(
     target_env: str,
     source_env: str,
@@ -57,10 +65,12 @@ def hand_written_maps(
     """The (states, actions) maps the mappings file writes from ``target_env`` to ``source_env``.
 
     ``None`` where the file does not describe both tasks' states and actions at these sizes,
-    and between two runs of one task (the env-unit identity is that task's map).
+    where it gives them different kinds of body (``bodies``: a cart-pole's policy cannot act
+    through a walker's torso), and between two runs of one task (the env-unit identity is
+    that task's map).
     """
     mappings = mappings if mappings is not None else _packaged()
-    if target_env == source_env:
+    if not hand_written_between(target_env, source_env, mappings):
         return None
     dims = (len(target.obs.low), len(source.obs.low))
     act_dims = (len(target.actions.low), len(source.actions.low))

@@ -78,6 +78,9 @@ class Mappings:
         for target, sources in self.pairs.items():
             for source, explicit in (sources or {}).items():
                 self._check_pair(str(target), str(source), explicit)
+        self.bodies: dict[str, str] = {
+            str(env_id): str(kind) for env_id, kind in (document.get("bodies") or {}).items()
+        }
         self.actuators: dict[str, list[str]] = document.get("actions") or {}
         for env_id, driven in self.actuators.items():
             known = self.names(env_id) if env_id in self.variables else []
@@ -103,6 +106,11 @@ class Mappings:
     def knows(self, env_id: str) -> bool:
         """Whether the file describes ``env_id``'s variables."""
         return env_id in self.variables
+
+    def same_body(self, target: str, source: str) -> bool:
+        """Whether the file gives both tasks one kind of body (``bodies``)."""
+        kind = self.bodies.get(target)
+        return kind is not None and kind == self.bodies.get(source)
 
     def mapping(self, target: str, source: str, dims: tuple[int, int]) -> StateMapping:
         """The map from ``target``'s states into ``source``'s.

@@ -103,6 +103,20 @@ tasks:
     - {name: first_joint_angular_velocity, role: thigh_velocity}
     - {name: second_joint_angular_velocity, role: leg_velocity}
 
+# * `bodies`: each task's kind of body. APGT reads a map between any two tasks the file
+#   describes (its critics tolerate a rough one); SimKnoT offers the file's maps as candidate
+#   maps a source policy acts through only between tasks of one kind: a pendulum's policy
+#   fed a walker's torso angle, or a walker's fed a swimmer's joints, acts on nothing it knows
+#   (Fig. 5.6's cells: such maps scored up to 0.95 in Eq. 5.12 with dynamics errors up to
+#   46 times the fit's; docs/results.md).
+bodies:
+  InvertedPendulum-v5: cart-pole
+  InvertedDoublePendulum-v5: cart-pole
+  Hopper-v5: planar-legged
+  Walker2d-v5: planar-legged
+  HalfCheetah-v5: planar-legged
+  Swimmer-v5: swimmer
+
 actions:
   InvertedPendulum-v5: [cart_position]
   InvertedDoublePendulum-v5: [cart_position]

@@ -1,10 +1,16 @@
 """Hand-written maps between two bodies: the mappings file read as maps of states and actions."""
 
 import numpy as np
+import yaml
 
-from workers.core.correspondence.hand_written import env_unit_affine, hand_written_maps
+from workers.core.correspondence.hand_written import (
+    env_unit_affine,
+    hand_written_between,
+    hand_written_maps,
+)
 from workers.core.dataset import DatasetBounds
 from workers.core.envs.bounds import Bounds
+from workers.core.envs.mappings import DEFAULT_MAPPINGS, Mappings
 from workers.core.transfer.budget import budget_for
 
 
@@ -48,6 +54,23 @@ def test_no_hand_written_map_for_one_task_an_unknown_one_or_other_sizes() -> Non
     assert hand_written_maps("Hopper-v5", "Hopper-v5", hopper, hopper) is None
     assert hand_written_maps("mymod:MyEnv-v0", "Hopper-v5", hopper, walker) is None
     assert hand_written_maps("Walker2d-v5", "Hopper-v5", hopper, _bounds(18, 6, rng)) is None
+
+
+def test_hand_written_candidates_only_between_bodies_of_one_kind() -> None:
+    rng = np.random.default_rng(4)
+    ip, idp, hopper = _bounds(4, 1, rng), _bounds(9, 1, rng), _bounds(11, 3, rng)
+    swimmer, walker = _bounds(8, 2, rng), _bounds(17, 6, rng)
+    assert hand_written_maps("InvertedDoublePendulum-v5", "InvertedPendulum-v5", ip, idp)
+    assert hand_written_maps("Hopper-v5", "InvertedPendulum-v5", ip, hopper) is None
+    assert hand_written_maps("InvertedPendulum-v5", "Hopper-v5", hopper, ip) is None
+    assert hand_written_maps("Walker2d-v5", "Swimmer-v5", swimmer, walker) is None
+    assert hand_written_between("HalfCheetah-v5", "Walker2d-v5")
+    assert not hand_written_between("Hopper-v5", "Hopper-v5")  # the identity's case
+    # A mappings file without `bodies` offers none (APGT still reads its maps).
+    document = yaml.safe_load(DEFAULT_MAPPINGS.read_text())
+    document.pop("bodies")
+    assert not hand_written_between("Walker2d-v5", "Hopper-v5", Mappings(document))
+    assert Mappings(document).mapping("Walker2d-v5", "Hopper-v5", (17, 11)) is not None
 
 
 def test_the_budget_offers_them_except_as_the_seed_wrote_it() -> None:
