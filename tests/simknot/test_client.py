@@ -6,6 +6,9 @@ calls need. The end-to-end wait and the frames are ``test_client_sequence.py``.
 
 from __future__ import annotations
 
+import socket
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -14,7 +17,7 @@ from pathlib import Path
 import pytest
 
 import simknot
-from simknot.local import LocalSystem, free_port
+from simknot.local import LocalSystem, free_port, stop, wait_for
 from tests.support.databases import service_environment, service_stores
 
 
@@ -141,3 +144,50 @@ def test_a_missing_token_says_where_it_looked(
     monkeypatch.delenv("SIMKNOT_API_TOKEN", raising=False)
     with pytest.raises(simknot.ApiError, match="no token"):
         simknot.Client("http://127.0.0.1:1", data_dir=tmp_path)
+
+
+FLAKY_SERVER = """
+import http.server, json, sys
+calls = {"n": 0}
+class Handler(http.server.BaseHTTPRequestHandler):
+    def do_GET(self):
+        calls["n"] += 1
+        if calls["n"] <= int(sys.argv[2]):
+            self.send_response(503)
+            self.send_header("Content-Type", "application/problem+json")
+            self.end_headers()
+            self.wfile.write(json.dumps({"title": "Service Unavailable", "status": 503,
+                                         "detail": f"busy {calls['n']}"}).encode())
+            return
+        self.send_response(200)
+        self.send_header("Content-Type", "application/json")
+        self.end_headers()
+        self.wfile.write(json.dumps({"items": [{"id": calls["n"]}], "next_cursor": None}).encode())
+    def log_message(self, *args):
+        pass
+http.server.HTTPServer(("127.0.0.1", int(sys.argv[1])), Handler).serve_forever()
+"""
+
+
+@pytest.mark.parametrize(("busy", "retries", "outcome"), [(2, 3, "answer"), (3, 2, "503")])
+def test_a_503_is_retried_with_backoff_and_the_last_one_raised(
+    busy: int, retries: int, outcome: str
+) -> None:
+    port = free_port()
+    server = subprocess.Popen([sys.executable, "-c", FLAKY_SERVER, str(port), str(busy)])
+    try:
+
+        def listening() -> bool:
+            with socket.socket() as probe:
+                return probe.connect_ex(("127.0.0.1", port)) == 0
+
+        assert wait_for(listening, 30, every=0.05)
+        with simknot.Client(f"http://127.0.0.1:{port}", "t", retries=retries, backoff=0.01) as c:
+            if outcome == "answer":
+                assert c.tasks() == [{"id": busy + 1}]  # the third request was answered
+            else:
+                with pytest.raises(simknot.ApiError) as error:
+                    c.tasks()
+                assert error.value.status == 503 and error.value.detail == "busy 3"
+    finally:
+        stop(server, seconds=5)
