@@ -4,6 +4,8 @@ DataFrames a notebook draws from."""
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -25,13 +27,18 @@ SEQUENCE = {
 
 
 @pytest.fixture(scope="module")
-def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[simknot.Client]:
+def serving(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LocalSystem]:
     data_dir = tmp_path_factory.mktemp("served") / "data"
     env = {k: v for k, v in os.environ.items() if not k.startswith("SIMKNOT_")}
     with LocalSystem(data_dir, env) as system:
         system.start_serve()
-        with simknot.Client(system.url, data_dir=data_dir) as client:
-            yield client
+        yield system
+
+
+@pytest.fixture(scope="module")
+def served(serving: LocalSystem) -> Iterator[simknot.Client]:
+    with simknot.Client(serving.url, data_dir=serving.data_dir) as client:
+        yield client
 
 
 @pytest.fixture(scope="module")
@@ -125,3 +132,23 @@ def test_artifacts_stream_to_a_file_and_a_missing_one_leaves_none(
         served.download(987654, tmp_path / "missing.png")
     assert missing.value.status == 404
     assert not list(tmp_path.glob("missing.png*"))  # no file, no partial one
+
+
+def test_the_export_command_reads_the_sequence_from_the_service(
+    serving: LocalSystem, finished: dict, tmp_path: Path
+) -> None:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("SIMKNOT_")}
+    done = subprocess.run(
+        [sys.executable, "-m", "workers.cli.main", "export", "tensorboard", str(finished["id"]),
+         "--url", serving.url, "--token", serving.token, "--logdir", str(tmp_path / "tb")],
+        capture_output=True, text=True, env=env, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "tb" / "client-smoke" / "1-ip-again" / "simknot" / "seed-0").is_dir()
+    refused = subprocess.run(
+        [sys.executable, "-m", "workers.cli.main", "export", "tensorboard", "987654",
+         "--url", serving.url, "--token", serving.token, "--logdir", str(tmp_path / "no")],
+        capture_output=True, text=True, env=env, check=False,
+    )  # fmt: skip
+    assert refused.returncode == 2 and "404" in refused.stderr
+    assert len(refused.stderr.strip().splitlines()) == 1 and not (tmp_path / "no").exists()

@@ -41,7 +41,10 @@ def add_parser(commands: Any) -> None:
                 "--artifact-location",
                 help="where a new experiment keeps its artifacts (MLflow's default: ./mlruns)",
             )
-        target.add_argument("--api-url", default=None, help="the service ($SIMKNOT_URL)")
+        target.add_argument(
+            "--url", "--api-url", dest="api_url", default=None,
+            help="the service (default $SIMKNOT_URL, else $SIMKNOT_API_URL, else 127.0.0.1:8000)",
+        )  # fmt: skip
         target.add_argument("--token", default=None, help="the user token ($SIMKNOT_API_TOKEN)")
         target.add_argument(
             "--data-dir", type=Path, default=Path(os.environ.get("SIMKNOT_DATA_DIR", "data")),
