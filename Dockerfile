@@ -9,7 +9,9 @@ WORKDIR /app
 # The CPU build of torch, pinned as in pyproject.toml (the default wheel is a CUDA build).
 RUN pip install torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu
 COPY pyproject.toml README.md alembic.ini ./
+COPY contract contract
 COPY service service
+COPY simknot simknot
 COPY workers workers
 COPY migrations migrations
 RUN pip install '.[s3]'
